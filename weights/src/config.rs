@@ -71,8 +71,21 @@ pub struct TrainConfig {
     /// Behaviour-cloning warm start: updates in which the actor imitates this planner
     /// (`ws`), actions taken by the planner, before MAPPO takes over. 0 = none.
     pub bc_updates: u64,
-    /// The planner imitated during the BC warm start.
+    /// The planner imitated during the BC warm start: `ws` (continuous commands rounded to the
+    /// nearest discrete action) or `wsd` (WS with a discrete-action follower that re-routes
+    /// from wherever the robot is, so it can label the student's own states).
     pub bc_planner: String,
+    /// DAgger during the BC warm start: at update `u` each robot's executed action is the
+    /// teacher's with probability β = max(0, 1 − u / bc_beta_updates), the student's sampled
+    /// action otherwise; the labels are always the teacher's action in the visited state.
+    /// 0 = the teacher always drives (plain behaviour cloning).
+    pub bc_beta_updates: u64,
+    /// After the warm start, an imitation term `coef × NLL(teacher action)` on the student's
+    /// own states is added to the MAPPO loss (it keeps the fine-tuned policy near the
+    /// teacher while the critic and advantages settle). 0 = none.
+    pub bc_aux_coef: f32,
+    /// Updates over which `bc_aux_coef` decays linearly to 0 after the warm start.
+    pub bc_aux_updates: u64,
     /// Validation episodes (fixed seeds, greedy float policy) per evaluation.
     pub val_episodes: usize,
     /// Evaluate on the validation set every this many updates (and at the last).
@@ -116,6 +129,9 @@ impl Default for TrainConfig {
             total_steps: 2_000_000,
             bc_updates: 0,
             bc_planner: "ws".into(),
+            bc_beta_updates: 0,
+            bc_aux_coef: 0.0,
+            bc_aux_updates: 0,
             val_episodes: 4,
             val_every: 5,
             checkpoint_secs: 300,

@@ -115,8 +115,12 @@ pub struct EnvBuf {
     pub hum: Vec<f32>,
     /// Detections per row `[T, N]`.
     pub counts: Vec<u8>,
-    /// Speed actions `[T, N]`.
+    /// Speed actions `[T, N]` (executed).
     pub act_speed: Vec<u8>,
+    /// The teacher's speed action in the visited state `[T, N]` (when labelling).
+    pub label_speed: Vec<u8>,
+    /// The teacher's turn action `[T, N]`.
+    pub label_turn: Vec<u8>,
     /// Turn actions `[T, N]`.
     pub act_turn: Vec<u8>,
     /// Behaviour log-probabilities (joint) `[T, N]`.
@@ -153,6 +157,8 @@ impl EnvBuf {
             hum: vec![0.0; t * n * MAX_HUMANS * HUM_IN],
             counts: vec![0; t * n],
             act_speed: vec![0; t * n],
+            label_speed: vec![0; t * n],
+            label_turn: vec![0; t * n],
             act_turn: vec![0; t * n],
             logp: vec![0.0; t * n],
             logits: vec![0.0; t * n * (N_SPEEDS + N_TURNS)],
@@ -374,6 +380,11 @@ pub struct RolloutCtx<'a, T> {
     pub reward_scale: f32,
     /// Acting mode.
     pub mode: ActMode,
+    /// With [`ActMode::Sample`]: probability that a robot executes the teacher's action
+    /// instead of its sample (DAgger's β; 0 draws no coin).
+    pub teacher_beta: f32,
+    /// Run the teacher on every step and store its actions as labels.
+    pub labels: bool,
 }
 
 /// Steps one slot for a whole rollout, filling its buffer.
@@ -425,7 +436,8 @@ pub fn rollout_env<T: AsRef<[f32]>>(
             &mut buf.chum[t * m * CRITIC_HUM_IN..(t + 1) * m * CRITIC_HUM_IN],
         );
         let (state, logits) = team_forward(cx.fw, &env.state, &out.frames);
-        if cx.mode == ActMode::Expert {
+        let teach = cx.mode == ActMode::Expert || cx.labels || cx.teacher_beta > 0.0;
+        if teach {
             if let Some(p) = env.expert.as_mut() {
                 expert_cmd.fill(Command::STILL);
                 let site = env.world.site().clone();
@@ -441,19 +453,28 @@ pub fn rollout_env<T: AsRef<[f32]>>(
         }
         for (i, l) in logits.iter().enumerate() {
             let row = t * n + i;
+            let label = discretise(&expert_cmd[i], cx.scenario);
+            buf.label_speed[row] = label.speed_index();
+            buf.label_turn[row] = label.turn_index();
             let (s, t_, lp) = match cx.mode {
                 ActMode::Sample => {
                     let (s, a) = sample(&l.speed, &mut rng);
                     let (t_, b) = sample(&l.turn, &mut rng);
-                    (s, t_, a + b)
+                    let coin = cx.teacher_beta > 0.0
+                        && ((rng.next_u64() >> 40) as f32 / (1u64 << 24) as f32) < cx.teacher_beta;
+                    if coin {
+                        let (s, t_) = (label.speed_index(), label.turn_index());
+                        (s, t_, logp_of(&l.speed, s) + logp_of(&l.turn, t_))
+                    } else {
+                        (s, t_, a + b)
+                    }
                 }
                 ActMode::Greedy => {
                     let (s, t_) = (argmax(&l.speed), argmax(&l.turn));
                     (s, t_, logp_of(&l.speed, s) + logp_of(&l.turn, t_))
                 }
                 ActMode::Expert => {
-                    let a = discretise(&expert_cmd[i], cx.scenario);
-                    let (s, t_) = (a.speed_index(), a.turn_index());
+                    let (s, t_) = (label.speed_index(), label.turn_index());
                     (s, t_, logp_of(&l.speed, s) + logp_of(&l.turn, t_))
                 }
             };

@@ -200,6 +200,11 @@ fn expert(cfg: &TrainConfig, site: &Arc<Site>) -> Option<Box<dyn Planner>> {
         "ws" => Some(Box::new(cisense_sim_host::planners::ws::WsPlanner::new(
             Arc::new(cisense_sim_host::planners::ws::WsSite::new(site)),
         ))),
+        "wsd" => Some(Box::new(
+            cisense_sim_host::planners::wsd::WsdPlanner::teacher(Arc::new(
+                cisense_sim_host::planners::ws::WsSite::new(site),
+            )),
+        )),
         other => cisense_sim_host::planners::by_name(other),
     }
 }
@@ -314,11 +319,31 @@ impl Trainer {
             .install(|| validate_with(vs, site, n, task, &make))
     }
 
+    /// DAgger's β at this update (see [`TrainConfig::bc_beta_updates`]).
+    pub fn dagger_beta(&self) -> f32 {
+        let c = self.cfg();
+        if c.bc_beta_updates == 0 {
+            return 1.0;
+        }
+        (1.0 - self.st.update as f32 / c.bc_beta_updates as f32).max(0.0)
+    }
+
+    /// The imitation coefficient at this update (see [`TrainConfig::bc_aux_coef`]).
+    pub fn aux_coef(&self) -> f32 {
+        let c = self.cfg();
+        if self.st.update < c.bc_updates || c.bc_aux_coef <= 0.0 || c.bc_aux_updates == 0 {
+            return 0.0;
+        }
+        let k = (self.st.update - c.bc_updates) as f32 / c.bc_aux_updates as f32;
+        c.bc_aux_coef * (1.0 - k).max(0.0)
+    }
+
     /// One full update (rollout → values → GAE → epochs of minibatches); returns metrics.
     pub fn update(&mut self) -> Result<Metrics, String> {
         let cfg = self.st.config.clone();
         let mut mx = Metrics::default();
         let bc = self.st.update < cfg.bc_updates;
+        let aux_now = self.aux_coef();
         mx.set("charts/phase", if bc { 0.0 } else { 1.0 });
         let (t_len, e_len, n, m, l) = (
             cfg.rollout_steps,
@@ -340,7 +365,13 @@ impl Trainer {
             chunk: l,
             task: cfg.task,
             reward_scale: cfg.reward_scale,
-            mode: if bc { ActMode::Expert } else { ActMode::Sample },
+            mode: if bc && cfg.bc_beta_updates == 0 {
+                ActMode::Expert
+            } else {
+                ActMode::Sample
+            },
+            teacher_beta: if bc { self.dagger_beta() } else { 0.0 },
+            labels: bc || self.aux_coef() > 0.0,
         };
         let envs = &mut self.envs;
         let bufs = &mut self.bufs;
@@ -461,7 +492,7 @@ impl Trainer {
             mx.set("losses/policy_loss", f64::NAN);
             mx.set("losses/approx_kl", f64::NAN);
             mx.set("losses/clipfrac", f64::NAN);
-        } else {
+        } else if aux_now <= 0.0 {
             mx.set("losses/bc_loss", f64::NAN);
         }
         let samples = (e_len * t_len) as f64;
@@ -506,6 +537,9 @@ impl Trainer {
         };
         let mut act_s = Vec::with_capacity(rows);
         let mut act_t = Vec::with_capacity(rows);
+        let mut lab_s = Vec::with_capacity(rows);
+        let mut lab_t = Vec::with_capacity(rows);
+        let aux = self.aux_coef();
         let mut old_logp = Vec::with_capacity(rows);
         let mut adv = Vec::with_capacity(rows);
         let mut vold = Vec::with_capacity(l * b_len);
@@ -518,6 +552,8 @@ impl Trainer {
                     let row = t * n + i;
                     act_s.push(b.act_speed[row]);
                     act_t.push(b.act_turn[row]);
+                    lab_s.push(b.label_speed[row]);
+                    lab_t.push(b.label_turn[row]);
                     old_logp.push(b.logp[row]);
                     let a = b.adv[t];
                     adv.push(if cfg.adv_norm {
@@ -560,8 +596,18 @@ impl Trainer {
         let old_t = model::tensor(old_logp.clone(), [rows], &dev);
         let logratio = hs.logp.clone() - old_t;
         let ratio = logratio.clone().exp();
+        // Imitation targets: the teacher's action in each visited state (equal to the executed
+        // action when the teacher drives).
+        let imitation = || {
+            let hl = model::head_stats(
+                &out,
+                model::one_hot(&lab_s, N_SPEEDS, &dev),
+                model::one_hot(&lab_t, N_TURNS, &dev),
+            );
+            -hl.logp.mean()
+        };
         let (loss, ploss, bcloss) = if bc {
-            let bcl = -hs.logp.clone().mean();
+            let bcl = imitation();
             (
                 bcl.clone() + vloss.clone() * cfg.value_coef,
                 f64::NAN,
@@ -575,7 +621,13 @@ impl Trainer {
             let loss = pl.clone() - ent_s.clone() * cfg.ent_speed - ent_t.clone() * cfg.ent_turn
                 + vloss.clone() * cfg.value_coef;
             let p = scalar(&pl);
-            (loss, p, f64::NAN)
+            if aux > 0.0 {
+                let bcl = imitation();
+                let b = scalar(&bcl);
+                (loss + bcl * aux, p, b)
+            } else {
+                (loss, p, f64::NAN)
+            }
         };
         let lr_host = model::to_vec(logratio.detach());
         let (mut kl, mut cf) = (0.0f64, 0.0f64);

@@ -95,6 +95,8 @@ fn export_matches_the_runtime_float_and_quantised_paths() {
         task: cisense_runtime::belief::Task::Tracking,
         reward_scale: 1.0,
         mode: ActMode::Sample,
+        teacher_beta: 0.0,
+        labels: false,
     };
     rollout_env(&cx, &mut env, &mut buf).unwrap();
     let sel: Vec<(usize, usize)> = (0..t / l).map(|c| (0, c)).collect();
@@ -228,4 +230,108 @@ fn smoke_training_beats_the_random_policy() {
         trained.reward,
         random.reward
     );
+}
+
+/// DAgger labels: the teacher (`wsd`) labels every visited state; with β = 1 it drives (the
+/// executed actions are its labels), with β = 0 the student drives and the labels are still
+/// the teacher's (they differ from a random student's actions on most steps).
+#[test]
+fn dagger_labels_the_students_states() {
+    let sc = tiny();
+    let site = Site::generate(&sc).unwrap();
+    let fw = test_actor(5).to_float_weights(norm_of(&sc));
+    let (t, l, n) = (100usize, 25usize, 2usize);
+    let teacher = || -> Option<Box<dyn cisense_sim_host::planners::Planner>> {
+        Some(Box::new(
+            cisense_sim_host::planners::wsd::WsdPlanner::teacher(std::sync::Arc::new(
+                cisense_sim_host::planners::ws::WsSite::new(&site),
+            )),
+        ))
+    };
+    let run = |beta: f32| {
+        let mut env = Env::new(0, &sc, &site, train_seed(1, 0, 0, 1), 0, teacher()).unwrap();
+        let mut buf = EnvBuf::new(t, n, sc.humans.count, l);
+        let cx = RolloutCtx {
+            fw: &fw,
+            scenario: &sc,
+            seed: 1,
+            envs: 1,
+            update: 0,
+            steps: t,
+            chunk: l,
+            task: cisense_runtime::belief::Task::Tracking,
+            reward_scale: 1.0,
+            mode: ActMode::Sample,
+            teacher_beta: beta,
+            labels: true,
+        };
+        rollout_env(&cx, &mut env, &mut buf).unwrap();
+        buf
+    };
+    let same = |b: &EnvBuf| {
+        (0..t * n)
+            .filter(|&r| b.act_speed[r] == b.label_speed[r] && b.act_turn[r] == b.label_turn[r])
+            .count()
+    };
+    let driven = run(1.0);
+    assert_eq!(same(&driven), t * n, "β = 1: the teacher drives");
+    // The teacher moves: some label asks for speed.
+    assert!(driven.label_speed.iter().any(|&s| s > 0));
+    let student = run(0.0);
+    let agree = same(&student);
+    assert!(agree < t * n / 2, "β = 0: {agree} of {} agree", t * n);
+    let moving = student.label_speed.iter().filter(|&&s| s > 0).count();
+    // (a random student faces the wrong way often: then the teacher turns in place)
+    assert!(
+        moving > t * n / 10,
+        "labels ask for speed on {moving} rows only"
+    );
+}
+
+/// A run with the DAgger warm start and the decaying imitation term resumes exactly across
+/// the switch from behaviour cloning to MAPPO (the teacher restarts at episode boundaries,
+/// where checkpoints are taken).
+#[test]
+fn dagger_run_resumes_exactly() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (cfg, _) = tiny_config(tmp.path());
+    let cfg = TrainConfig {
+        total_steps: 4 * 100 * 4,
+        epochs: 1,
+        bc_updates: 2,
+        bc_planner: "wsd".into(),
+        bc_beta_updates: 2,
+        bc_aux_coef: 0.5,
+        bc_aux_updates: 2,
+        ..cfg
+    };
+    let opts = LegOptions {
+        no_validation: true,
+        ..LegOptions::default()
+    };
+    let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
+    let ta = train(cfg.clone(), &a, Path::new("."), false, &opts).unwrap();
+    let first = LegOptions {
+        max_updates: Some(2),
+        ..opts.clone()
+    };
+    train(cfg.clone(), &b, Path::new("."), false, &first).unwrap();
+    let tb = train(cfg, &b, Path::new("."), true, &opts).unwrap();
+    assert_eq!((ta.st.update, tb.st.update), (4, 4));
+    assert!(
+        ta.st.actor.data == tb.st.actor.data,
+        "actor parameters differ"
+    );
+    assert!(
+        ta.st.critic.data == tb.st.critic.data,
+        "critic parameters differ"
+    );
+    // The imitation term was on after the warm start: its loss is logged.
+    let log = std::fs::read_to_string(a.join("log.csv")).unwrap();
+    let col = LOG_COLUMNS
+        .iter()
+        .position(|c| *c == "losses/bc_loss")
+        .unwrap();
+    let row3: Vec<&str> = log.lines().nth(3).unwrap().split(',').collect();
+    assert!(row3[col].parse::<f64>().unwrap().is_finite(), "{row3:?}");
 }

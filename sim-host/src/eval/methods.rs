@@ -14,6 +14,7 @@ use crate::planners::marl::{MarlModel, MarlPlanner};
 use crate::planners::mcpp::{self, McppPlan, McppPlanner};
 use crate::planners::pm::{self, PmPlan, PmPlanner};
 use crate::planners::ws::{WsPlanner, WsSite};
+use crate::planners::wsd::WsdPlanner;
 use crate::planners::{Planner, RandomPlanner, StillPlanner};
 use crate::sensors::camera::{Camera, Pose};
 use crate::world::Site;
@@ -28,6 +29,9 @@ pub enum Method {
     Fc,
     /// Waypoint sampling.
     Ws,
+    /// Waypoint sampling restricted to the policy's 3 × 3 discrete actions (reference row:
+    /// what the discrete action set costs WS; the trainer's imitation teacher).
+    Wsd,
     /// Multi-robot spanning-tree coverage loops.
     Mcpp,
     /// Persistent monitoring: MCPP loops at LP speed profiles.
@@ -45,6 +49,7 @@ impl Method {
     pub const ALL: &'static [Method] = &[
         Method::Fc,
         Method::Ws,
+        Method::Wsd,
         Method::Mcpp,
         Method::Pm,
         Method::Random,
@@ -59,6 +64,7 @@ impl Method {
         match self {
             Method::Fc => "fc",
             Method::Ws => "ws",
+            Method::Wsd => "wsd",
             Method::Mcpp => "mcpp",
             Method::Pm => "pm",
             Method::Random => "random",
@@ -72,6 +78,7 @@ impl Method {
         match self {
             Method::Fc => "FC",
             Method::Ws => "WS",
+            Method::Wsd => "WS-D",
             Method::Mcpp => "MCPP",
             Method::Pm => "PM",
             Method::Random => "Random",
@@ -164,7 +171,7 @@ impl Baselines {
                 f.stride,
             ));
         }
-        if methods.contains(&Method::Ws) {
+        if methods.contains(&Method::Ws) || methods.contains(&Method::Wsd) {
             b.ws = Some(Arc::new(WsSite::new(&site)));
         }
         if methods.contains(&Method::Mcpp) || methods.contains(&Method::Pm) {
@@ -221,6 +228,7 @@ impl Baselines {
         Ok(match method {
             Method::Fc => Box::new(FcPlanner::default()),
             Method::Ws => Box::new(WsPlanner::new(self.ws.clone().ok_or_else(missing)?)),
+            Method::Wsd => Box::new(WsdPlanner::new(self.ws.clone().ok_or_else(missing)?)),
             Method::Mcpp => Box::new(McppPlanner::new(
                 self.mcpp.get(&n).cloned().ok_or_else(missing)?,
                 map,

@@ -23,6 +23,7 @@ pub mod mcpp;
 pub mod nav;
 pub mod pm;
 pub mod ws;
+pub mod wsd;
 
 use crate::map::Map;
 use crate::robots::RobotState;

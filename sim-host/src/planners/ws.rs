@@ -116,6 +116,9 @@ pub struct WsPlanner {
     rngs: Vec<Rng>,
     at: Vec<(usize, usize)>,
     legs: Vec<Option<Leg>>,
+    /// Re-route a leg to its goal when the robot is this far (m) from its track (off for the
+    /// baseline, which always follows its own commands; on when WS labels a student's states).
+    replan_off_track: Option<f64>,
 }
 
 impl WsPlanner {
@@ -126,6 +129,36 @@ impl WsPlanner {
             rngs: Vec::new(),
             at: Vec::new(),
             legs: Vec::new(),
+            replan_off_track: None,
+        }
+    }
+
+    /// A WS that re-routes to its current goal whenever a robot is more than `d` metres from
+    /// its track, so its commands stay sensible in states its own commands did not lead to
+    /// (a teacher labelling another policy's trajectory).
+    pub fn replanning(ws: Arc<WsSite>, d: f64) -> WsPlanner {
+        WsPlanner {
+            replan_off_track: Some(d),
+            ..WsPlanner::new(ws)
+        }
+    }
+
+    /// Routes robot `r` from `p` to its current goal again (a new goal if that fails).
+    fn reroute(&mut self, r: usize, p: (f64, f64)) {
+        let per = self.ws.per_room.max(1);
+        let (room, k) = self.at[r];
+        let ws = self.ws.clone();
+        let path = ws
+            .fields
+            .get(room * per + k)
+            .and_then(|f| f.descend(&ws.map.grid, p));
+        match path {
+            Some(path) => {
+                let track = Track::new(&simplify(&path), false, 0.25);
+                let follow = Follower::new(&track, p);
+                self.legs[r] = Some(Leg { track, follow });
+            }
+            None => self.next_leg(r, p),
         }
     }
 
@@ -192,6 +225,17 @@ impl Planner for WsPlanner {
             };
             if finished {
                 self.next_leg(r, p);
+            } else if let (Some(d), Some(l)) = (self.replan_off_track, &self.legs[r]) {
+                let i = l.follow.index.min(l.track.len().saturating_sub(1));
+                let near = l
+                    .track
+                    .points
+                    .get(i)
+                    .is_some_and(|q| super::nav::dist(p, *q) <= d)
+                    || super::nav::dist(p, l.track.points[l.track.nearest(p)]) <= d;
+                if !near {
+                    self.reroute(r, p);
+                }
             }
             if let Some(l) = &mut self.legs[r] {
                 let kin = Kin {

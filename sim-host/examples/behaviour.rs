@@ -1,0 +1,163 @@
+//! Behaviour statistics of a method on a few evaluation episodes: how fast robots drive, how
+//! often they touch walls, how many zones each visits, how far apart they stay, how many
+//! humans the team sees. A diagnostic for training, not an experiment.
+//!
+//! `cargo run --release -p cisense-sim-host --example behaviour -- ws|ws-rounded|wsd|mcpp|pm|marl|random [episodes] [blob]`
+//! (`ws-rounded`: WS with each command rounded to the nearest discrete action.)
+use cisense_runtime::belief::Task;
+use cisense_runtime::Action;
+use cisense_runtime::{Detection, TeamBelief};
+use cisense_sim_host::episode::{run_episode_with, EpisodeOptions};
+use cisense_sim_host::eval::methods::{Baselines, Method};
+use cisense_sim_host::planners::marl::MarlModel;
+use cisense_sim_host::planners::{Command, EpisodeContext, Observation, Planner};
+use cisense_sim_host::scenario::Scenario;
+use cisense_sim_host::world::{Site, World};
+use std::collections::BTreeSet;
+use std::path::Path;
+
+/// A planner whose continuous commands are rounded to the nearest discrete action.
+struct Discretised(Box<dyn Planner>, Scenario);
+
+impl Planner for Discretised {
+    fn name(&self) -> &str {
+        "discretised"
+    }
+    fn reset(&mut self, ctx: &EpisodeContext) {
+        self.0.reset(ctx);
+    }
+    fn act(&mut self, obs: &Observation, out: &mut [Command]) {
+        self.0.act(obs, out);
+        let near = |vals: &[f64], x: f64| {
+            (0..vals.len())
+                .min_by(|&a, &b| (vals[a] - x).abs().total_cmp(&(vals[b] - x).abs()))
+                .unwrap_or(0) as u8
+        };
+        for c in out.iter_mut() {
+            if let Command::Continuous { v_cmd, delta_cmd } = *c {
+                let a = Action::new(
+                    near(&self.1.robots.speeds, v_cmd),
+                    near(&self.1.robots.turn_rates, delta_cmd),
+                );
+                *c = Command::Discrete(a.unwrap_or(Action::STILL));
+            }
+        }
+    }
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let method = match args.get(1).map(String::as_str).unwrap_or("ws") {
+        "ws" => Method::Ws,
+        "mcpp" => Method::Mcpp,
+        "pm" => Method::Pm,
+        "marl" => Method::Marl,
+        "random" => Method::Random,
+        "wsd" => Method::Wsd,
+        "ws-rounded" => Method::Ws,
+        m => panic!("unknown method {m}"),
+    };
+    let episodes: u64 = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(4);
+    let blob = args
+        .get(3)
+        .cloned()
+        .unwrap_or_else(|| "weights/policies/marl-n5.cisw".into());
+    let sc = Scenario::default();
+    let site = Site::generate(&sc).expect("site");
+    let n = sc.robots.count;
+    let mut b = Baselines::prepare(site.clone(), &[method], &[n]).expect("prepare");
+    if method == Method::Marl {
+        b.set_marl(MarlModel::load(Path::new(&blob)).expect("blob"))
+            .expect("marl");
+    }
+    let (mut v_sum, mut contact, mut steps, mut seen, mut pair, mut err) =
+        (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+    let mut zones_per_robot = 0.0;
+    let mut truth_reward = 0.0;
+    let mut noisy_reward = 0.0;
+    let mut speed_hist = [0usize; 3];
+    for e in 0..episodes {
+        let mut world = World::new(&sc, site.clone(), 1_000_000_000 + e, vec![]).expect("world");
+        let inner = b.make_planner(method, n).expect("planner");
+        let mut planner: Box<dyn Planner> = if args.get(1).map(String::as_str) == Some("ws-rounded")
+        {
+            Box::new(Discretised(inner, sc.clone()))
+        } else {
+            inner
+        };
+        let mut visited: Vec<BTreeSet<usize>> = vec![BTreeSet::new(); n];
+        let mut tb: TeamBelief = TeamBelief::new(
+            sc.belief_config(),
+            site.zone_map.clone(),
+            &world.initial_belief(),
+        )
+        .expect("belief");
+        let res = run_episode_with(
+            &mut world,
+            planner.as_mut(),
+            &EpisodeOptions::default(),
+            &mut |_, view| {
+                let rs = &view.output.truth.robots;
+                for (i, r) in rs.iter().enumerate() {
+                    v_sum += r.v;
+                    contact += f64::from(u8::from(r.contact));
+                    visited[i].insert(site.zone_map.bin_of(r.x as f32, r.y as f32));
+                    let k = ((r.v + 0.5).floor() as usize).min(2);
+                    speed_hist[k] += 1;
+                }
+                let mut d = 0.0;
+                let mut c = 0.0;
+                for i in 0..rs.len() {
+                    for j in i + 1..rs.len() {
+                        d += ((rs[i].x - rs[j].x).powi(2) + (rs[i].y - rs[j].y).powi(2)).sqrt();
+                        c += 1.0;
+                    }
+                }
+                pair += d / c;
+                seen += (0..view.output.truth.humans.len())
+                    .filter(|&j| view.output.truth.visible(j))
+                    .count() as f64;
+                steps += 1.0;
+                let dets: Vec<Detection> = view
+                    .output
+                    .truth
+                    .humans
+                    .iter()
+                    .enumerate()
+                    .filter(|(j, _)| view.output.truth.visible(*j))
+                    .map(|(j, h)| Detection {
+                        id: j as u16,
+                        x: h.x as f32,
+                        y: h.y as f32,
+                        heading: h.heading as f32,
+                        speed: h.speed as f32,
+                    })
+                    .collect();
+                if let Ok(r) = tb.update(view.output.step, &dets) {
+                    if view.output.step > 0 {
+                        truth_reward += f64::from(r.get(Task::Tracking));
+                    }
+                }
+            },
+        )
+        .expect("episode");
+        err += res.tracking_error;
+        noisy_reward += res.rewards.tracking;
+        zones_per_robot += visited.iter().map(|s| s.len() as f64).sum::<f64>() / n as f64;
+    }
+    let rs = steps * n as f64;
+    println!(
+        "{method}: tracking {:.2} | mean v {:.2} m/s | v≈0/1/2 {:.2}/{:.2}/{:.2} | contact {:.3} | zones/robot {:.1} | pair dist {:.1} m | humans seen {:.2} | reward/ep truth {:.0} noisy {:.0}",
+        err / episodes as f64,
+        v_sum / rs,
+        speed_hist[0] as f64 / rs,
+        speed_hist[1] as f64 / rs,
+        speed_hist[2] as f64 / rs,
+        contact / rs,
+        zones_per_robot / episodes as f64,
+        pair / steps,
+        seen / steps,
+        truth_reward / episodes as f64,
+        noisy_reward / episodes as f64
+    );
+}
