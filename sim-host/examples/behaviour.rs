@@ -10,11 +10,14 @@ use cisense_runtime::{Detection, TeamBelief};
 use cisense_sim_host::episode::{run_episode_with, EpisodeOptions};
 use cisense_sim_host::eval::methods::{Baselines, Method};
 use cisense_sim_host::planners::marl::MarlModel;
+use cisense_sim_host::planners::ws::WsPlanner;
+use cisense_sim_host::planners::wsd::WsdPlanner;
 use cisense_sim_host::planners::{Command, EpisodeContext, Observation, Planner};
 use cisense_sim_host::scenario::Scenario;
 use cisense_sim_host::world::{Site, World};
 use std::collections::BTreeSet;
 use std::path::Path;
+use std::sync::Arc;
 
 /// A planner whose continuous commands are rounded to the nearest discrete action.
 struct Discretised(Box<dyn Planner>, Scenario);
@@ -54,7 +57,7 @@ fn main() {
         "marl" => Method::Marl,
         "random" => Method::Random,
         "wsd" => Method::Wsd,
-        "ws-rounded" => Method::Ws,
+        "ws-rounded" | "wsc" | "wsdc" => Method::Ws,
         m => panic!("unknown method {m}"),
     };
     let episodes: u64 = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(4);
@@ -79,11 +82,12 @@ fn main() {
     for e in 0..episodes {
         let mut world = World::new(&sc, site.clone(), 1_000_000_000 + e, vec![]).expect("world");
         let inner = b.make_planner(method, n).expect("planner");
-        let mut planner: Box<dyn Planner> = if args.get(1).map(String::as_str) == Some("ws-rounded")
-        {
-            Box::new(Discretised(inner, sc.clone()))
-        } else {
-            inner
+        let ws_site = || Arc::new(cisense_sim_host::planners::ws::WsSite::new(&site));
+        let mut planner: Box<dyn Planner> = match args.get(1).map(String::as_str) {
+            Some("ws-rounded") => Box::new(Discretised(inner, sc.clone())),
+            Some("wsc") => Box::new(WsPlanner::new(ws_site()).coordinated()),
+            Some("wsdc") => Box::new(WsdPlanner::coordinated_teacher(ws_site())),
+            _ => inner,
         };
         let mut visited: Vec<BTreeSet<usize>> = vec![BTreeSet::new(); n];
         let mut tb: TeamBelief = TeamBelief::new(

@@ -4,6 +4,9 @@ use cisense_runtime::belief::Task;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
+/// Planners `bc_planner` may name.
+pub const TEACHERS: &[&str] = &["ws", "wsd", "wsdc", "random", "still"];
+
 /// Everything a training run depends on. Two runs with the same config (and code) produce the
 /// same log and the same weights, bit for bit, whatever the thread count of the rollout pool.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -72,8 +75,10 @@ pub struct TrainConfig {
     /// (`ws`), actions taken by the planner, before MAPPO takes over. 0 = none.
     pub bc_updates: u64,
     /// The planner imitated during the BC warm start: `ws` (continuous commands rounded to the
-    /// nearest discrete action) or `wsd` (WS with a discrete-action follower that re-routes
-    /// from wherever the robot is, so it can label the student's own states).
+    /// nearest discrete action), `wsd` (WS with a discrete-action follower that re-routes
+    /// from wherever the robot is, so it can label the student's own states) or `wsdc` (`wsd`
+    /// with coordinated waypoint selection: rooms split among robots, stalest likely room
+    /// first).
     pub bc_planner: String,
     /// DAgger during the BC warm start: at update `u` each robot's executed action is the
     /// teacher's with probability β = max(0, 1 − u / bc_beta_updates), the student's sampled
@@ -174,6 +179,15 @@ impl TrainConfig {
         )?;
         let chunks = self.num_envs * self.rollout_steps / self.chunk_len;
         chk(self.minibatches <= chunks, "more minibatches than chunks")?;
+        let teaches = self.bc_updates > 0 || self.bc_aux_coef > 0.0;
+        chk(
+            !teaches || TEACHERS.contains(&self.bc_planner.as_str()),
+            "bc_planner must be one of ws, wsd, wsdc, random, still",
+        )?;
+        chk(
+            self.bc_aux_coef.is_finite() && self.bc_aux_coef >= 0.0,
+            "bc_aux_coef must be ≥ 0",
+        )?;
         Ok(())
     }
 

@@ -15,7 +15,8 @@ pub struct Args {
     /// Suite: `main` (the paper's main results: methods × team sizes × scenarios).
     #[arg(long, default_value = "main")]
     suite: String,
-    /// Methods, comma-separated (fc, ws, mcpp, pm, marl, random, still). Default: the four
+    /// Methods, comma-separated (fc, ws, mcpp, pm, marl, random, still; reference rows: wsd =
+    /// WS with the discrete actions, wsc = coordinated WS, wsdc = both). Default: the four
     /// baselines, plus marl when the policy blob exists.
     #[arg(long)]
     methods: Option<String>,

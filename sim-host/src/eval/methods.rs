@@ -30,8 +30,13 @@ pub enum Method {
     /// Waypoint sampling.
     Ws,
     /// Waypoint sampling restricted to the policy's 3 × 3 discrete actions (reference row:
-    /// what the discrete action set costs WS; the trainer's imitation teacher).
+    /// what the discrete action set costs WS).
     Wsd,
+    /// Coordinated waypoint sampling: rooms split among robots, the stalest likely room first
+    /// (reference row, our addition; continuous commands like WS).
+    Wsc,
+    /// Coordinated waypoint sampling with the discrete actions (the trainer's teacher).
+    Wsdc,
     /// Multi-robot spanning-tree coverage loops.
     Mcpp,
     /// Persistent monitoring: MCPP loops at LP speed profiles.
@@ -50,6 +55,8 @@ impl Method {
         Method::Fc,
         Method::Ws,
         Method::Wsd,
+        Method::Wsc,
+        Method::Wsdc,
         Method::Mcpp,
         Method::Pm,
         Method::Random,
@@ -65,6 +72,8 @@ impl Method {
             Method::Fc => "fc",
             Method::Ws => "ws",
             Method::Wsd => "wsd",
+            Method::Wsc => "wsc",
+            Method::Wsdc => "wsdc",
             Method::Mcpp => "mcpp",
             Method::Pm => "pm",
             Method::Random => "random",
@@ -79,6 +88,8 @@ impl Method {
             Method::Fc => "FC",
             Method::Ws => "WS",
             Method::Wsd => "WS-D",
+            Method::Wsc => "WS-C",
+            Method::Wsdc => "WS-DC",
             Method::Mcpp => "MCPP",
             Method::Pm => "PM",
             Method::Random => "Random",
@@ -171,7 +182,8 @@ impl Baselines {
                 f.stride,
             ));
         }
-        if methods.contains(&Method::Ws) || methods.contains(&Method::Wsd) {
+        let ws_family = [Method::Ws, Method::Wsd, Method::Wsc, Method::Wsdc];
+        if ws_family.iter().any(|m| methods.contains(m)) {
             b.ws = Some(Arc::new(WsSite::new(&site)));
         }
         if methods.contains(&Method::Mcpp) || methods.contains(&Method::Pm) {
@@ -229,6 +241,12 @@ impl Baselines {
             Method::Fc => Box::new(FcPlanner::default()),
             Method::Ws => Box::new(WsPlanner::new(self.ws.clone().ok_or_else(missing)?)),
             Method::Wsd => Box::new(WsdPlanner::new(self.ws.clone().ok_or_else(missing)?)),
+            Method::Wsc => {
+                Box::new(WsPlanner::new(self.ws.clone().ok_or_else(missing)?).coordinated())
+            }
+            Method::Wsdc => Box::new(WsdPlanner::coordinated(
+                self.ws.clone().ok_or_else(missing)?,
+            )),
             Method::Mcpp => Box::new(McppPlanner::new(
                 self.mcpp.get(&n).cloned().ok_or_else(missing)?,
                 map,

@@ -119,6 +119,46 @@ pub struct WsPlanner {
     /// Re-route a leg to its goal when the robot is this far (m) from its track (off for the
     /// baseline, which always follows its own commands; on when WS labels a student's states).
     replan_off_track: Option<f64>,
+    /// How the next room is chosen.
+    rule: GoalRule,
+}
+
+/// How a robot's next room is chosen.
+#[derive(Clone, Debug)]
+enum GoalRule {
+    /// The humans' room chain (WS as the paper describes it).
+    Chain,
+    /// Coordinated: the room not targeted by another robot with the largest
+    /// `(idle + travel) × occupancy / (travel + 10 s)`, where `idle` is the time since any
+    /// robot was in it, `travel` the route length at 1 m/s and `occupancy` the chain's
+    /// stationary probability (where the humans spend their time).
+    Stalest {
+        /// Step at which a robot was last inside each room.
+        last: Vec<u32>,
+        /// Stationary probability of each room.
+        weight: Vec<f64>,
+        /// Current step.
+        step: u32,
+    },
+}
+
+/// The stationary distribution of a row-stochastic matrix (power iteration).
+fn stationary(p: &[Vec<f64>]) -> Vec<f64> {
+    let n = p.len();
+    let mut x = vec![1.0 / n.max(1) as f64; n];
+    for _ in 0..500 {
+        let mut y = vec![0.0; n];
+        for (i, row) in p.iter().enumerate() {
+            for (j, pij) in row.iter().enumerate() {
+                if let Some(v) = y.get_mut(j) {
+                    *v += x[i] * pij;
+                }
+            }
+        }
+        let s: f64 = y.iter().sum();
+        x = y.iter().map(|v| v / s.max(1e-12)).collect();
+    }
+    x
 }
 
 impl WsPlanner {
@@ -130,7 +170,49 @@ impl WsPlanner {
             at: Vec::new(),
             legs: Vec::new(),
             replan_off_track: None,
+            rule: GoalRule::Chain,
         }
+    }
+
+    /// Coordinated waypoint selection (see `GoalRule::Stalest`): robots split the rooms
+    /// between them and go where the humans are likely and nobody has been for longest.
+    pub fn coordinated(mut self) -> WsPlanner {
+        let rooms = self.ws.goals.len();
+        self.rule = GoalRule::Stalest {
+            last: vec![0; rooms],
+            weight: stationary(&self.ws.chain.p),
+            step: 0,
+        };
+        self
+    }
+
+    /// The room robot `r` at `p` goes to next under the coordinated rule.
+    fn stalest_room(&self, r: usize, p: (f64, f64)) -> Option<usize> {
+        let GoalRule::Stalest { last, weight, step } = &self.rule else {
+            return None;
+        };
+        let per = self.ws.per_room.max(1);
+        let mut best: Option<(f64, usize)> = None;
+        for (k, w) in weight.iter().enumerate() {
+            let taken = self
+                .at
+                .iter()
+                .enumerate()
+                .any(|(o, a)| o != r && a.0 == k && self.legs[o].is_some());
+            if taken || k == self.at[r].0 {
+                continue;
+            }
+            let travel = f64::from(self.ws.fields[k * per].at_point(&self.ws.map.grid, p));
+            if !travel.is_finite() {
+                continue;
+            }
+            let idle = f64::from(step.saturating_sub(last[k]));
+            let score = (idle + travel) * w / (travel + 10.0);
+            if best.is_none_or(|(b, _)| score > b) {
+                best = Some((score, k));
+            }
+        }
+        best.map(|(_, k)| k)
     }
 
     /// A WS that re-routes to its current goal whenever a robot is more than `d` metres from
@@ -167,8 +249,9 @@ impl WsPlanner {
         let per = self.ws.per_room.max(1);
         for _ in 0..8 {
             let (room, goal) = self.at[r];
+            let stalest = self.stalest_room(r, p);
             let rng = &mut self.rngs[r];
-            let next_room = ws.chain.next(room, rng);
+            let next_room = stalest.unwrap_or_else(|| ws.chain.next(room, rng));
             let mut k = (rng.next_u64() % per as u64) as usize;
             if next_room == room && per > 1 && k == goal {
                 k = (k + 1 + (rng.next_u64() % (per as u64 - 1)) as usize) % per;
@@ -196,6 +279,10 @@ impl Planner for WsPlanner {
         self.rngs = (0..n)
             .map(|r| substream(ctx.seed, "planner.ws", r as u64))
             .collect();
+        if let GoalRule::Stalest { last, step, .. } = &mut self.rule {
+            last.iter_mut().for_each(|v| *v = 0);
+            *step = 0;
+        }
         let rooms = ctx.site.humans.goals.len().max(1);
         self.at = ctx
             .robots
@@ -217,6 +304,16 @@ impl Planner for WsPlanner {
 
     fn act(&mut self, obs: &Observation, out: &mut [Command]) {
         let lim = self.ws.limits;
+        if let GoalRule::Stalest { last, step, .. } = &mut self.rule {
+            *step = obs.step;
+            for s in obs.robots {
+                if let Some(k) = obs.map.room_of(s.x, s.y) {
+                    if let Some(v) = last.get_mut(k) {
+                        *v = obs.step;
+                    }
+                }
+            }
+        }
         for (r, s) in obs.robots.iter().enumerate().take(out.len()) {
             let p = (s.x, s.y);
             let finished = match &self.legs[r] {
@@ -282,5 +379,65 @@ mod tests {
             assert!(site.map.grid.wall_distance(p.0, p.1) >= ws.limits.path_clearance());
             assert!(ws.unreachable(&site.map, p).is_empty(), "from {p:?}");
         }
+    }
+
+    #[test]
+    fn stationary_distribution_is_a_fixed_point() {
+        let p = vec![
+            vec![0.5, 0.5, 0.0],
+            vec![0.25, 0.5, 0.25],
+            vec![0.0, 0.5, 0.5],
+        ];
+        let x = stationary(&p);
+        assert!((x.iter().sum::<f64>() - 1.0).abs() < 1e-9);
+        for j in 0..3 {
+            let y: f64 = (0..3).map(|i| x[i] * p[i][j]).sum();
+            assert!((y - x[j]).abs() < 1e-9, "{x:?}");
+        }
+        // This chain's stationary distribution is (1/4, 1/2, 1/4).
+        assert!((x[1] - 0.5).abs() < 1e-9);
+    }
+
+    /// Coordinated WS never sends two robots to the same room, and its robots spread over more
+    /// rooms in an episode than there are robots.
+    #[test]
+    fn coordinated_robots_split_the_rooms() {
+        use crate::world::World;
+        let sc = Scenario::default();
+        let site = Site::generate(&sc).unwrap();
+        let mut world = World::new(&sc, site.clone(), 3, vec![]).unwrap();
+        let mut p = WsPlanner::new(Arc::new(WsSite::new(&site))).coordinated();
+        let ctx = EpisodeContext {
+            map: &site.map,
+            site: &site,
+            scenario: &sc,
+            robots: world.robots(),
+            fixed_cameras: &[],
+            seed: 3,
+        };
+        p.reset(&ctx);
+        let n = world.robots().len();
+        let mut targets = std::collections::BTreeSet::new();
+        let mut cmds = vec![Command::STILL; n];
+        for _ in 0..300 {
+            let out = world.observe().clone();
+            let obs = Observation {
+                step: out.step,
+                frames: &out.frames,
+                robots: &out.truth.robots,
+                map: &site.map,
+                scenario: &sc,
+            };
+            p.act(&obs, &mut cmds);
+            let rooms: Vec<usize> = (0..n)
+                .filter(|&r| p.legs[r].is_some())
+                .map(|r| p.at[r].0)
+                .collect();
+            let distinct: std::collections::BTreeSet<_> = rooms.iter().collect();
+            assert_eq!(distinct.len(), rooms.len(), "step {}: {rooms:?}", out.step);
+            targets.extend(rooms);
+            world.step(&cmds);
+        }
+        assert!(targets.len() > n, "only {targets:?}");
     }
 }

@@ -43,6 +43,26 @@ impl WsdPlanner {
         }
     }
 
+    /// WS-DC: WS-D with coordinated waypoint selection ([`WsPlanner::coordinated`]).
+    pub fn coordinated(site: Arc<WsSite>) -> WsdPlanner {
+        WsdPlanner {
+            grid: site.map.clone(),
+            ws: WsPlanner::new(site).coordinated(),
+            kin: None,
+            buf: vec![],
+        }
+    }
+
+    /// WS-DC as a teacher (re-routes robots off their track).
+    pub fn coordinated_teacher(site: Arc<WsSite>) -> WsdPlanner {
+        WsdPlanner {
+            grid: site.map.clone(),
+            ws: WsPlanner::replanning(site, REPLAN).coordinated(),
+            kin: None,
+            buf: vec![],
+        }
+    }
+
     /// WS-D as a teacher: re-routes robots that are more than [`REPLAN`] m off their track.
     pub fn teacher(site: Arc<WsSite>) -> WsdPlanner {
         WsdPlanner {
