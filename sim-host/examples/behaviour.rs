@@ -9,7 +9,7 @@ use cisense_runtime::Action;
 use cisense_runtime::{Detection, TeamBelief};
 use cisense_sim_host::episode::{run_episode_with, EpisodeOptions};
 use cisense_sim_host::eval::methods::{Baselines, Method};
-use cisense_sim_host::planners::marl::MarlModel;
+use cisense_sim_host::planners::marl::{MarlModel, MarlPlanner};
 use cisense_sim_host::planners::ws::WsPlanner;
 use cisense_sim_host::planners::wsd::WsdPlanner;
 use cisense_sim_host::planners::{Command, EpisodeContext, Observation, Planner};
@@ -57,7 +57,7 @@ fn main() {
         "marl" => Method::Marl,
         "random" => Method::Random,
         "wsd" => Method::Wsd,
-        "ws-rounded" | "wsc" | "wsdc" => Method::Ws,
+        "ws-rounded" | "wsc" | "wsdc" | "wsdci" | "marl-sampled" => Method::Ws,
         m => panic!("unknown method {m}"),
     };
     let episodes: u64 = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(4);
@@ -87,6 +87,11 @@ fn main() {
             Some("ws-rounded") => Box::new(Discretised(inner, sc.clone())),
             Some("wsc") => Box::new(WsPlanner::new(ws_site()).coordinated()),
             Some("wsdc") => Box::new(WsdPlanner::coordinated_teacher(ws_site())),
+            Some("wsdci") => Box::new(WsdPlanner::intent_teacher(ws_site())),
+            Some("marl-sampled") => Box::new(MarlPlanner::new(
+                MarlModel::load(Path::new(&blob)).expect("blob"),
+                true,
+            )),
             _ => inner,
         };
         let mut visited: Vec<BTreeSet<usize>> = vec![BTreeSet::new(); n];

@@ -205,6 +205,11 @@ fn expert(cfg: &TrainConfig, site: &Arc<Site>) -> Option<Box<dyn Planner>> {
                 cisense_sim_host::planners::ws::WsSite::new(site),
             )),
         )),
+        "wsdci" => Some(Box::new(
+            cisense_sim_host::planners::wsd::WsdPlanner::intent_teacher(Arc::new(
+                cisense_sim_host::planners::ws::WsSite::new(site),
+            )),
+        )),
         "wsdc" => Some(Box::new(
             cisense_sim_host::planners::wsd::WsdPlanner::coordinated_teacher(Arc::new(
                 cisense_sim_host::planners::ws::WsSite::new(site),

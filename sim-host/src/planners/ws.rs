@@ -121,6 +121,12 @@ pub struct WsPlanner {
     replan_off_track: Option<f64>,
     /// How the next room is chosen.
     rule: GoalRule,
+    /// Each robot's heading at its last command.
+    heading: Vec<f64>,
+    /// Teacher mode for a student that drives: a robot found off its track gets a *new* goal
+    /// (not a re-route to the old one), and the coordinated rule prefers rooms ahead of the
+    /// robot's heading, so the teacher's intent follows the student's instead of fighting it.
+    follow_intent: bool,
 }
 
 /// How a robot's next room is chosen.
@@ -171,6 +177,8 @@ impl WsPlanner {
             legs: Vec::new(),
             replan_off_track: None,
             rule: GoalRule::Chain,
+            heading: Vec::new(),
+            follow_intent: false,
         }
     }
 
@@ -207,7 +215,20 @@ impl WsPlanner {
                 continue;
             }
             let idle = f64::from(step.saturating_sub(last[k]));
-            let score = (idle + travel) * w / (travel + 10.0);
+            let mut score = (idle + travel) * w / (travel + 10.0);
+            if self.follow_intent {
+                // Rooms ahead: × (1 + cos Δ)/2 (floor 0.05), Δ the turn onto the route.
+                if let (Some(path), Some(h)) = (
+                    self.ws.fields[k * per].descend(&self.ws.map.grid, p),
+                    self.heading.get(r),
+                ) {
+                    let q = path[path.len().min(13) - 1];
+                    if super::nav::dist(p, q) > 0.5 {
+                        let d = crate::sensors::camera::wrap_pi((q.1 - p.1).atan2(q.0 - p.0) - h);
+                        score *= (0.5 * (1.0 + d.cos())).max(0.05);
+                    }
+                }
+            }
             if best.is_none_or(|(b, _)| score > b) {
                 best = Some((score, k));
             }
@@ -223,6 +244,12 @@ impl WsPlanner {
             replan_off_track: Some(d),
             ..WsPlanner::new(ws)
         }
+    }
+
+    /// Teacher mode that follows the student's intent (see the field `follow_intent`).
+    pub fn following_intent(mut self) -> WsPlanner {
+        self.follow_intent = true;
+        self
     }
 
     /// Routes robot `r` from `p` to its current goal again (a new goal if that fails).
@@ -297,6 +324,7 @@ impl Planner for WsPlanner {
             })
             .collect();
         self.legs = (0..n).map(|_| None).collect();
+        self.heading = ctx.robots.iter().map(|s| s.theta).collect();
         for (r, s) in ctx.robots.iter().enumerate() {
             self.next_leg(r, (s.x, s.y));
         }
@@ -314,6 +342,7 @@ impl Planner for WsPlanner {
                 }
             }
         }
+        self.heading = obs.robots.iter().map(|s| s.theta).collect();
         for (r, s) in obs.robots.iter().enumerate().take(out.len()) {
             let p = (s.x, s.y);
             let finished = match &self.legs[r] {
@@ -331,7 +360,11 @@ impl Planner for WsPlanner {
                     .is_some_and(|q| super::nav::dist(p, *q) <= d)
                     || super::nav::dist(p, l.track.points[l.track.nearest(p)]) <= d;
                 if !near {
-                    self.reroute(r, p);
+                    if self.follow_intent {
+                        self.next_leg(r, p);
+                    } else {
+                        self.reroute(r, p);
+                    }
                 }
             }
             if let Some(l) = &mut self.legs[r] {
@@ -439,5 +472,50 @@ mod tests {
             world.step(&cmds);
         }
         assert!(targets.len() > n, "only {targets:?}");
+    }
+
+    /// The intent-following teacher picks goals ahead of the robot: over many starts, the
+    /// route to the first goal leaves within ±90° of the robot's heading far more often than
+    /// the coordinated rule alone does.
+    #[test]
+    fn intent_following_prefers_rooms_ahead() {
+        use crate::world::World;
+        let sc = Scenario::default();
+        let site = Site::generate(&sc).unwrap();
+        let ws = Arc::new(WsSite::new(&site));
+        let per = ws.per_room;
+        let ahead = |mut p: WsPlanner| {
+            let mut hits = 0;
+            for seed in 0..20 {
+                let world = World::new(&sc, site.clone(), seed, vec![]).unwrap();
+                let ctx = EpisodeContext {
+                    map: &site.map,
+                    site: &site,
+                    scenario: &sc,
+                    robots: world.robots(),
+                    fixed_cameras: &[],
+                    seed,
+                };
+                p.reset(&ctx);
+                for (r, s) in world.robots().iter().enumerate() {
+                    let (room, k) = p.at[r];
+                    let path = ws.fields[room * per + k].descend(&site.map.grid, (s.x, s.y));
+                    let q = path.map(|v| v[v.len().min(13) - 1]).unwrap_or((s.x, s.y));
+                    let d = crate::sensors::camera::wrap_pi((q.1 - s.y).atan2(q.0 - s.x) - s.theta);
+                    hits += usize::from(d.cos() > 0.0);
+                }
+            }
+            hits
+        };
+        let plain = ahead(WsPlanner::new(ws.clone()).coordinated());
+        let intent = ahead(
+            WsPlanner::replanning(ws.clone(), 1.5)
+                .coordinated()
+                .following_intent(),
+        );
+        assert!(
+            intent >= 60 && intent > plain + 15,
+            "ahead: intent {intent}/100, plain {plain}/100"
+        );
     }
 }

@@ -53,6 +53,19 @@ impl WsdPlanner {
         }
     }
 
+    /// WS-DC as a teacher whose goals follow the student's intent
+    /// ([`WsPlanner::following_intent`]).
+    pub fn intent_teacher(site: Arc<WsSite>) -> WsdPlanner {
+        WsdPlanner {
+            grid: site.map.clone(),
+            ws: WsPlanner::replanning(site, REPLAN)
+                .coordinated()
+                .following_intent(),
+            kin: None,
+            buf: vec![],
+        }
+    }
+
     /// WS-DC as a teacher (re-routes robots off their track).
     pub fn coordinated_teacher(site: Arc<WsSite>) -> WsdPlanner {
         WsdPlanner {
