@@ -1,0 +1,113 @@
+//! Where the quantised policy departs from the float one, on simulator episodes of a run's
+//! exported actor: the full greedy agreement record and each tensor's error (one step from
+//! reset, so no recurrent drift; and along whole episodes with each path's own state).
+//!
+//! `cargo run --release -p cisense-weights --example quant_report -- RUN_DIR BLOB [episodes]`
+use cisense_runtime::policy::arch::{Tensor, N_TENSORS};
+use cisense_runtime::policy::check::{agreement, team_steps};
+use cisense_runtime::policy::float::{FloatPolicy, Probe};
+use cisense_runtime::policy::qpolicy::{QProbe, QVals};
+use cisense_runtime::{Policy, Weights};
+use cisense_sim_host::world::Site;
+use cisense_weights::checkpoint;
+use cisense_weights::export::record_episodes;
+use cisense_weights::rollout::norm_of;
+use cisense_weights::train::scenarios;
+use std::path::Path;
+
+#[derive(Default)]
+struct FRec(Vec<(Tensor, Vec<f32>)>);
+impl Probe for FRec {
+    fn record(&mut self, t: Tensor, v: &[f32]) {
+        self.0.push((t, v.to_vec()));
+    }
+}
+struct QRec<'a>(Vec<(Tensor, Vec<f32>)>, &'a Weights<'a>);
+impl QProbe for QRec<'_> {
+    fn record(&mut self, t: Tensor, v: QVals<'_>) {
+        let s = self.1.scale(t);
+        let v: Vec<f32> = match v {
+            QVals::I8(x) => x.iter().map(|a| f32::from(*a) * s).collect(),
+            QVals::I16(x) => x.iter().map(|a| f32::from(*a) * s).collect(),
+            QVals::I32(x) => x.iter().map(|a| *a as f32 * s).collect(),
+        };
+        self.0.push((t, v));
+    }
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let run = Path::new(&args[1]);
+    let blob = std::fs::read(&args[2]).expect("blob");
+    let episodes: usize = args.get(3).and_then(|s| s.parse().ok()).unwrap_or(3);
+    let st = checkpoint::load(&run.join(checkpoint::FILE)).expect("checkpoint");
+    let (sc, _) = scenarios(&st.config, Path::new(".")).expect("scenario");
+    let site = Site::generate(&sc).expect("site");
+    let fw = st.actor.to_float_weights(norm_of(&sc));
+    let w = Weights::from_bytes(&blob).expect("blob");
+    let eps = record_episodes(&fw, &sc, &site, &[3, 4, 5], episodes, 70_000_000, None).unwrap();
+    let a = agreement(&fw, &w, team_steps(&eps));
+    println!("{a:?}\nrate {:.4}", a.rate());
+    // One step from reset at every recorded step, and whole episodes.
+    for drift in [false, true] {
+        let (mut err, mut mx, mut sum, mut cnt) = (
+            [0f32; N_TENSORS],
+            [0f32; N_TENSORS],
+            [0f64; N_TENSORS],
+            [0usize; N_TENSORS],
+        );
+        for ep in &eps {
+            let n = ep[0].len();
+            let mut fps: Vec<_> = (0..n).map(|_| FloatPolicy::new(&fw)).collect();
+            let mut qps: Vec<Policy> = (0..n).map(|_| Policy::new(&w)).collect();
+            for st in ep {
+                if !drift {
+                    fps.iter_mut().for_each(|p| p.reset());
+                    qps.iter_mut().for_each(|p| p.reset());
+                }
+                let (mut fr, mut qr) = (FRec::default(), QRec(vec![], &w));
+                let fm: Vec<_> = fps
+                    .iter_mut()
+                    .zip(st)
+                    .map(|(p, f)| p.observe_probed(f, &mut fr))
+                    .collect();
+                let qm: Vec<_> = qps
+                    .iter_mut()
+                    .zip(st)
+                    .map(|(p, f)| p.observe_probed(f, &mut qr))
+                    .collect();
+                for (p, q) in fps.iter_mut().zip(qps.iter_mut()) {
+                    let _ = p.act_probed(&fm, &mut fr);
+                    let _ = q.act_probed(&qm, &mut qr);
+                }
+                for ((t, a), (_, b)) in fr.0.iter().zip(&qr.0) {
+                    for (x, y) in a.iter().zip(b) {
+                        let i = t.index();
+                        err[i] = err[i].max((x - y).abs());
+                        mx[i] = mx[i].max(x.abs());
+                        sum[i] += f64::from((x - y).abs());
+                        cnt[i] += 1;
+                    }
+                }
+            }
+        }
+        println!(
+            "\n{}",
+            if drift {
+                "whole episodes (own state):"
+            } else {
+                "one step from reset:"
+            }
+        );
+        for t in Tensor::ALL {
+            let i = t.index();
+            println!(
+                "{t:?}: max err {:.4} mean err {:.5} max |x| {:.3} (rel max {:.4})",
+                err[i],
+                sum[i] / cnt[i].max(1) as f64,
+                mx[i],
+                err[i] / mx[i].max(1e-6)
+            );
+        }
+    }
+}
