@@ -153,6 +153,40 @@ pub fn from_bytes(b: &[u8]) -> Result<TrainState, String> {
     })
 }
 
+/// The element-wise mean of the actor and critic parameters of `states` (weight averaging);
+/// everything else (optimisers, value normaliser, counters, config) is the last state's.
+/// Every state must have the same parameter layout.
+pub fn average(states: &[TrainState]) -> Result<TrainState, String> {
+    let last = states.last().ok_or("nothing to average")?;
+    let mut out = last.clone();
+    for st in states {
+        if st.actor.data.len() != last.actor.data.len()
+            || st.critic.data.len() != last.critic.data.len()
+        {
+            return Err(format!(
+                "update {}: parameter layout differs from update {}",
+                st.update, last.update
+            ));
+        }
+    }
+    let k = states.len() as f64;
+    for (i, v) in out.actor.data.iter_mut().enumerate() {
+        *v = (states
+            .iter()
+            .map(|s| f64::from(s.actor.data[i]))
+            .sum::<f64>()
+            / k) as f32;
+    }
+    for (i, v) in out.critic.data.iter_mut().enumerate() {
+        *v = (states
+            .iter()
+            .map(|s| f64::from(s.critic.data[i]))
+            .sum::<f64>()
+            / k) as f32;
+    }
+    Ok(out)
+}
+
 /// Writes a checkpoint atomically.
 pub fn save(path: &Path, st: &TrainState) -> Result<(), String> {
     write_atomic(path, &to_bytes(st)).map_err(|e| format!("{}: {e}", path.display()))

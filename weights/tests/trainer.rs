@@ -335,3 +335,37 @@ fn dagger_run_resumes_exactly() {
     let row3: Vec<&str> = log.lines().nth(3).unwrap().split(',').collect();
     assert!(row3[col].parse::<f64>().unwrap().is_finite(), "{row3:?}");
 }
+
+/// Weight averaging is the element-wise mean of actor and critic; layouts must match.
+#[test]
+fn average_is_the_parameter_mean() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (cfg, _) = tiny_config(tmp.path());
+    let cfg = TrainConfig {
+        total_steps: 4 * 100,
+        epochs: 1,
+        ..cfg
+    };
+    let opts = LegOptions {
+        no_validation: true,
+        ..LegOptions::default()
+    };
+    let a = train(cfg, &tmp.path().join("a"), Path::new("."), false, &opts)
+        .unwrap()
+        .st;
+    let mut b = a.clone();
+    b.actor.data.iter_mut().for_each(|v| *v += 2.0);
+    b.critic.data.iter_mut().for_each(|v| *v -= 2.0);
+    b.update += 1;
+    let m = checkpoint::average(&[a.clone(), b.clone()]).unwrap();
+    assert_eq!(m.update, b.update, "counters from the last state");
+    for ((x, y), z) in a.actor.data.iter().zip(&b.actor.data).zip(&m.actor.data) {
+        assert!((0.5 * (x + y) - z).abs() < 1e-6);
+    }
+    for (x, z) in a.critic.data.iter().zip(&m.critic.data) {
+        assert!((x - 1.0 - z).abs() < 1e-6);
+    }
+    let mut c = a.clone();
+    c.actor.data.pop();
+    assert!(checkpoint::average(&[a, c]).is_err());
+}

@@ -74,6 +74,17 @@ enum Cmd {
         #[arg(long, default_value = ".")]
         root: PathBuf,
     },
+    /// Average the actor and critic parameters of several checkpoints of one run (weight
+    /// averaging, as SWA): a folder with the averaged `checkpoint.bin` (optimiser state,
+    /// counters and config from the last input), ready for `export`.
+    Average {
+        /// Checkpoint files (of the same run: same shapes).
+        #[arg(required = true, num_args = 2..)]
+        checkpoints: Vec<PathBuf>,
+        /// Output folder.
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Compare the exported policy (quantised `marl`, float `marl-float`) with baselines.
     Compare {
         /// Run folder (float weights, scenario).
@@ -148,6 +159,22 @@ fn run(cli: Cli) -> Result<(), String> {
             let out = out.unwrap_or_else(|| dir.join("curves.png"));
             plot_training(&dir, &out)?;
             println!("wrote {}", out.display());
+            Ok(())
+        }
+        Cmd::Average { checkpoints, out } => {
+            let sts = checkpoints
+                .iter()
+                .map(|p| checkpoint::load(p).map_err(|e| format!("{}: {e}", p.display())))
+                .collect::<Result<Vec<_>, _>>()?;
+            let st = cisense_weights::checkpoint::average(&sts)?;
+            std::fs::create_dir_all(&out).map_err(|e| e.to_string())?;
+            checkpoint::save(&out.join(checkpoint::FILE), &st)?;
+            let ups: Vec<String> = sts.iter().map(|s| s.update.to_string()).collect();
+            println!(
+                "wrote {} (mean of updates {})",
+                out.join(checkpoint::FILE).display(),
+                ups.join(", ")
+            );
             Ok(())
         }
         Cmd::Export {
