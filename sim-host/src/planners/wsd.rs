@@ -8,7 +8,9 @@
 //! to a stop, and robots touch walls on 7 % of steps). WS-D is the discrete counterpart and the
 //! behaviour-cloning teacher of the trainer (`weights/`): with [`WsdPlanner::teacher`] it
 //! re-routes whenever a robot is off its track, so it labels any state a student drives into
-//! (DAgger), not only its own.
+//! (DAgger), not only its own. WS-DC ([`WsdPlanner::coordinated`]) adds WS-C's coordinated
+//! waypoints; [`WsdPlanner::intent_teacher`] (the shipped policy's teacher) gives an off-track
+//! robot a new goal ahead of it instead of pulling it back to the old one.
 //!
 //! Discretisation: the turn is the discrete rate nearest the follower's; the speed is rounded
 //! *up* (0 only when the follower asks for < 0.05 m/s, 1 m/s up to 1.2 m/s, else 2 m/s), then
@@ -28,7 +30,7 @@ pub const REPLAN: f64 = 1.5;
 pub struct WsdPlanner {
     ws: WsPlanner,
     kin: Option<Kinematics>,
-    grid: Arc<crate::map::Map>,
+    map: Arc<crate::map::Map>,
     buf: Vec<Command>,
 }
 
@@ -36,7 +38,7 @@ impl WsdPlanner {
     /// WS-D as a baseline (WS's routes, discrete actions).
     pub fn new(site: Arc<WsSite>) -> WsdPlanner {
         WsdPlanner {
-            grid: site.map.clone(),
+            map: site.map.clone(),
             ws: WsPlanner::new(site),
             kin: None,
             buf: vec![],
@@ -46,7 +48,7 @@ impl WsdPlanner {
     /// WS-DC: WS-D with coordinated waypoint selection ([`WsPlanner::coordinated`]).
     pub fn coordinated(site: Arc<WsSite>) -> WsdPlanner {
         WsdPlanner {
-            grid: site.map.clone(),
+            map: site.map.clone(),
             ws: WsPlanner::new(site).coordinated(),
             kin: None,
             buf: vec![],
@@ -57,7 +59,7 @@ impl WsdPlanner {
     /// ([`WsPlanner::following_intent`]).
     pub fn intent_teacher(site: Arc<WsSite>) -> WsdPlanner {
         WsdPlanner {
-            grid: site.map.clone(),
+            map: site.map.clone(),
             ws: WsPlanner::replanning(site, REPLAN)
                 .coordinated()
                 .following_intent(),
@@ -69,7 +71,7 @@ impl WsdPlanner {
     /// WS-DC as a teacher (re-routes robots off their track).
     pub fn coordinated_teacher(site: Arc<WsSite>) -> WsdPlanner {
         WsdPlanner {
-            grid: site.map.clone(),
+            map: site.map.clone(),
             ws: WsPlanner::replanning(site, REPLAN).coordinated(),
             kin: None,
             buf: vec![],
@@ -79,7 +81,7 @@ impl WsdPlanner {
     /// WS-D as a teacher: re-routes robots that are more than [`REPLAN`] m off their track.
     pub fn teacher(site: Arc<WsSite>) -> WsdPlanner {
         WsdPlanner {
-            grid: site.map.clone(),
+            map: site.map.clone(),
             ws: WsPlanner::replanning(site, REPLAN),
             kin: None,
             buf: vec![],
@@ -151,7 +153,7 @@ impl Planner for WsdPlanner {
         self.buf.clear();
         self.buf.resize(out.len(), Command::STILL);
         self.ws.act(obs, &mut self.buf);
-        let grid = &self.grid.grid;
+        let grid = &self.map.grid;
         for ((o, c), s) in out.iter_mut().zip(&self.buf).zip(obs.robots) {
             let (v, d) = kin.resolve(c);
             *o = Command::Discrete(discretise(&kin, grid, *s, v, d));
