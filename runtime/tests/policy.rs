@@ -2,10 +2,8 @@
 //! permutation invariance, the two-phase contract, sampling, and the blob's checked door.
 use cisense_runtime::policy::arch::{self, Tensor, N_TENSORS};
 use cisense_runtime::policy::blob::format::{header, HEADER_LEN};
-use cisense_runtime::policy::float::{FloatPolicy, Probe};
-use cisense_runtime::policy::{
-    check, export, synth, BlobError, Policy, PolicyError, QProbe, QVals, Weights,
-};
+use cisense_runtime::policy::float::FloatPolicy;
+use cisense_runtime::policy::{check, export, synth, BlobError, Policy, PolicyError, Weights};
 use cisense_runtime::{Frame, Message};
 use rand_core::SeedableRng;
 use std::sync::OnceLock;
@@ -61,26 +59,6 @@ fn greedy_agreement_on_10k_frames() {
     );
 }
 
-#[derive(Default)]
-struct FRec(Vec<(Tensor, Vec<f32>)>);
-impl Probe for FRec {
-    fn record(&mut self, t: Tensor, v: &[f32]) {
-        self.0.push((t, v.to_vec()));
-    }
-}
-struct QRec<'a>(Vec<(Tensor, Vec<f32>)>, &'a Weights<'a>);
-impl QProbe for QRec<'_> {
-    fn record(&mut self, t: Tensor, v: QVals<'_>) {
-        let s = self.1.scale(t);
-        let v: Vec<f32> = match v {
-            QVals::I8(x) => x.iter().map(|a| f32::from(*a) * s).collect(),
-            QVals::I16(x) => x.iter().map(|a| f32::from(*a) * s).collect(),
-            QVals::I32(x) => x.iter().map(|a| *a as f32 * s).collect(),
-        };
-        self.0.push((t, v));
-    }
-}
-
 /// Per-layer error after one step from reset (no recurrent drift), as a fraction of the
 /// tensor's largest float magnitude. Bounds are ~2× what the test blob measures, so a
 /// regression in any kernel or in the quantiser trips the layer it is in.
@@ -100,7 +78,7 @@ fn per_layer_error_bounds() {
         for st in &ep {
             let mut fps: Vec<_> = st.iter().map(|_| FloatPolicy::new(fw)).collect();
             let mut qps: Vec<Policy> = st.iter().map(|_| Policy::new(&w)).collect();
-            let (mut fr, mut qr) = (FRec::default(), QRec(vec![], &w));
+            let (mut fr, mut qr) = (check::FloatTrace::default(), check::QuantTrace::new(&w));
             let fm: Vec<_> = fps
                 .iter_mut()
                 .zip(st)

@@ -4,9 +4,8 @@
 //!
 //! `cargo run --release -p cisense-weights --example quant_report -- RUN_DIR BLOB [episodes]`
 use cisense_runtime::policy::arch::{Tensor, N_TENSORS};
-use cisense_runtime::policy::check::{agreement, team_steps};
-use cisense_runtime::policy::float::{FloatPolicy, Probe};
-use cisense_runtime::policy::qpolicy::{QProbe, QVals};
+use cisense_runtime::policy::check::{agreement, team_steps, FloatTrace, QuantTrace};
+use cisense_runtime::policy::float::FloatPolicy;
 use cisense_runtime::{Policy, Weights};
 use cisense_sim_host::world::Site;
 use cisense_weights::checkpoint;
@@ -14,26 +13,6 @@ use cisense_weights::export::record_episodes;
 use cisense_weights::rollout::norm_of;
 use cisense_weights::train::scenarios;
 use std::path::Path;
-
-#[derive(Default)]
-struct FRec(Vec<(Tensor, Vec<f32>)>);
-impl Probe for FRec {
-    fn record(&mut self, t: Tensor, v: &[f32]) {
-        self.0.push((t, v.to_vec()));
-    }
-}
-struct QRec<'a>(Vec<(Tensor, Vec<f32>)>, &'a Weights<'a>);
-impl QProbe for QRec<'_> {
-    fn record(&mut self, t: Tensor, v: QVals<'_>) {
-        let s = self.1.scale(t);
-        let v: Vec<f32> = match v {
-            QVals::I8(x) => x.iter().map(|a| f32::from(*a) * s).collect(),
-            QVals::I16(x) => x.iter().map(|a| f32::from(*a) * s).collect(),
-            QVals::I32(x) => x.iter().map(|a| *a as f32 * s).collect(),
-        };
-        self.0.push((t, v));
-    }
-}
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
@@ -65,7 +44,7 @@ fn main() {
                     fps.iter_mut().for_each(|p| p.reset());
                     qps.iter_mut().for_each(|p| p.reset());
                 }
-                let (mut fr, mut qr) = (FRec::default(), QRec(vec![], &w));
+                let (mut fr, mut qr) = (FloatTrace::default(), QuantTrace::new(&w));
                 let fm: Vec<_> = fps
                     .iter_mut()
                     .zip(st)

@@ -5,13 +5,48 @@
 //!
 //! Feed it [`super::synth`] episodes today and simulator recordings tomorrow: anything that
 //! yields [`TeamStep`]s.
-use super::float::{argmax_f32, FloatMessage, FloatPolicy, FloatWeights};
-use super::qpolicy::Policy;
+use super::arch::Tensor;
+use super::float::{argmax_f32, FloatMessage, FloatPolicy, FloatWeights, Probe};
+use super::qpolicy::{Policy, QProbe, QVals};
 use super::Weights;
 use crate::action::Action;
 use crate::frame::Frame;
 use crate::message::Message;
 use std::vec::Vec;
+
+/// Every tensor the f32 reference computes in a step, in order (a [`Probe`]): with
+/// [`QuantTrace`] over the same frames, a per-layer comparison of the two paths.
+#[derive(Clone, Debug, Default)]
+pub struct FloatTrace(pub Vec<(Tensor, Vec<f32>)>);
+
+impl Probe for FloatTrace {
+    fn record(&mut self, t: Tensor, v: &[f32]) {
+        self.0.push((t, v.to_vec()));
+    }
+}
+
+/// Every tensor the integer policy computes in a step, dequantised with the blob's scales, in
+/// the same order as [`FloatTrace`] (a [`QProbe`]).
+pub struct QuantTrace<'a>(pub Vec<(Tensor, Vec<f32>)>, pub &'a Weights<'a>);
+
+impl<'a> QuantTrace<'a> {
+    /// An empty trace dequantising with `w`'s scales.
+    pub fn new(w: &'a Weights<'a>) -> Self {
+        QuantTrace(Vec::new(), w)
+    }
+}
+
+impl QProbe for QuantTrace<'_> {
+    fn record(&mut self, t: Tensor, v: QVals<'_>) {
+        let s = self.1.scale(t);
+        let v: Vec<f32> = match v {
+            QVals::I8(x) => x.iter().map(|a| f32::from(*a) * s).collect(),
+            QVals::I16(x) => x.iter().map(|a| f32::from(*a) * s).collect(),
+            QVals::I32(x) => x.iter().map(|a| *a as f32 * s).collect(),
+        };
+        self.0.push((t, v));
+    }
+}
 
 /// One step of a team: every robot's frame (robot index in `Frame::robot`).
 #[derive(Clone, Copy, Debug)]
