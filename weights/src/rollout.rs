@@ -14,7 +14,7 @@ use cisense_runtime::policy::arch::{D, EGO_IN, HUM_IN, N_SPEEDS, N_TURNS};
 use cisense_runtime::policy::features::{dequantised, ego_features, human_features, Norm};
 use cisense_runtime::policy::float::{FloatLogits, FloatMessage, FloatPolicy, FloatWeights};
 use cisense_runtime::{Detection, Frame, TeamBelief};
-use cisense_sim_host::planners::{Command, EpisodeContext, Observation, Planner};
+use cisense_sim_host::planners::{Command, Planner};
 use cisense_sim_host::scenario::rng::{substream, Rng};
 use cisense_sim_host::scenario::Scenario;
 use cisense_sim_host::world::{Site, StepOutput, World};
@@ -239,16 +239,7 @@ impl Env {
             .for_each(|s| *s = ([0.0; D], [0.0; D]));
         self.ep_reward = 0.0;
         if let Some(p) = self.expert.as_mut() {
-            let site = self.world.site().clone();
-            let ctx = EpisodeContext {
-                map: &site.map,
-                site: &site,
-                scenario: self.world.scenario(),
-                robots: self.world.robots(),
-                fixed_cameras: self.world.fixed_cameras(),
-                seed: self.world.seed(),
-            };
-            p.reset(&ctx);
+            p.reset(&self.world.episode_context());
         }
     }
 
@@ -440,15 +431,7 @@ pub fn rollout_env<T: AsRef<[f32]>>(
         if teach {
             if let Some(p) = env.expert.as_mut() {
                 expert_cmd.fill(Command::STILL);
-                let site = env.world.site().clone();
-                let obs = Observation {
-                    step: out.step,
-                    frames: &out.frames,
-                    robots: &out.truth.robots,
-                    map: &site.map,
-                    scenario: env.world.scenario(),
-                };
-                p.act(&obs, &mut expert_cmd);
+                p.act(&env.world.observation(), &mut expert_cmd);
             }
         }
         for (i, l) in logits.iter().enumerate() {

@@ -23,7 +23,7 @@
 pub mod record;
 pub mod trace;
 
-use crate::planners::{Command, EpisodeContext, Observation, Planner};
+use crate::planners::{Command, Planner};
 use crate::world::{StepOutput, World};
 use cisense_runtime::belief::BeliefError;
 use cisense_runtime::metrics::{GroundTruth, StepErrors};
@@ -174,17 +174,7 @@ pub fn run_episode_with(
     let steps = opts.steps.unwrap_or(world.scenario().episode.horizon);
     let site = world.site().clone();
     let n = world.robots().len();
-    {
-        let ctx = EpisodeContext {
-            map: &site.map,
-            site: &site,
-            scenario: world.scenario(),
-            robots: world.robots(),
-            fixed_cameras: world.fixed_cameras(),
-            seed: world.seed(),
-        };
-        planner.reset(&ctx);
-    }
+    planner.reset(&world.episode_context());
     let config = world.scenario().belief_config();
     let initial = world.initial_belief();
     let mut belief = TeamBelief::new(config, site.zone_map.clone(), &initial)?;
@@ -205,14 +195,7 @@ pub fn run_episode_with(
         let last = t == steps;
         if !last {
             commands.fill(Command::STILL);
-            let obs = Observation {
-                step: t,
-                frames: &out.frames,
-                robots: &out.truth.robots,
-                map: &site.map,
-                scenario: world.scenario(),
-            };
-            planner.act(&obs, &mut commands);
+            planner.act(&world.observation(), &mut commands);
         }
         observer(
             world,

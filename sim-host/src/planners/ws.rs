@@ -440,34 +440,20 @@ mod tests {
         let site = Site::generate(&sc).unwrap();
         let mut world = World::new(&sc, site.clone(), 3, vec![]).unwrap();
         let mut p = WsPlanner::new(Arc::new(WsSite::new(&site))).coordinated();
-        let ctx = EpisodeContext {
-            map: &site.map,
-            site: &site,
-            scenario: &sc,
-            robots: world.robots(),
-            fixed_cameras: &[],
-            seed: 3,
-        };
+        let ctx = world.episode_context();
         p.reset(&ctx);
         let n = world.robots().len();
         let mut targets = std::collections::BTreeSet::new();
         let mut cmds = vec![Command::STILL; n];
         for _ in 0..300 {
-            let out = world.observe().clone();
-            let obs = Observation {
-                step: out.step,
-                frames: &out.frames,
-                robots: &out.truth.robots,
-                map: &site.map,
-                scenario: &sc,
-            };
+            let obs = world.observation();
             p.act(&obs, &mut cmds);
             let rooms: Vec<usize> = (0..n)
                 .filter(|&r| p.legs[r].is_some())
                 .map(|r| p.at[r].0)
                 .collect();
             let distinct: std::collections::BTreeSet<_> = rooms.iter().collect();
-            assert_eq!(distinct.len(), rooms.len(), "step {}: {rooms:?}", out.step);
+            assert_eq!(distinct.len(), rooms.len(), "step {}: {rooms:?}", obs.step);
             targets.extend(rooms);
             world.step(&cmds);
         }
@@ -488,14 +474,7 @@ mod tests {
             let mut hits = 0;
             for seed in 0..20 {
                 let world = World::new(&sc, site.clone(), seed, vec![]).unwrap();
-                let ctx = EpisodeContext {
-                    map: &site.map,
-                    site: &site,
-                    scenario: &sc,
-                    robots: world.robots(),
-                    fixed_cameras: &[],
-                    seed,
-                };
+                let ctx = world.episode_context();
                 p.reset(&ctx);
                 for (r, s) in world.robots().iter().enumerate() {
                     let (room, k) = p.at[r];

@@ -210,14 +210,7 @@ mod tests {
         let mut world = World::new(&sc, site.clone(), 11, vec![]).unwrap();
         let mut teacher = WsdPlanner::teacher(Arc::new(WsSite::new(&site)));
         let mut random = RandomPlanner::default();
-        let ctx = EpisodeContext {
-            map: &site.map,
-            site: &site,
-            scenario: &sc,
-            robots: world.robots(),
-            fixed_cameras: &[],
-            seed: 11,
-        };
+        let ctx = world.episode_context();
         teacher.reset(&ctx);
         random.reset(&ctx);
         let n = world.robots().len();
@@ -225,14 +218,7 @@ mod tests {
         let mut zones: Vec<std::collections::BTreeSet<Option<u8>>> = vec![Default::default(); n];
         let (mut mine, mut foreign) = (vec![Command::STILL; n], vec![Command::STILL; n]);
         for _ in 0..300 {
-            let out = world.observe().clone();
-            let obs = Observation {
-                step: out.step,
-                frames: &out.frames,
-                robots: &out.truth.robots,
-                map: &site.map,
-                scenario: &sc,
-            };
+            let obs = world.observation();
             teacher.act(&obs, &mut mine);
             random.act(&obs, &mut foreign);
             let cmds: Vec<Command> = (0..n)
@@ -244,7 +230,7 @@ mod tests {
                     }
                 })
                 .collect();
-            for (i, r) in out.truth.robots.iter().enumerate() {
+            for (i, r) in obs.robots.iter().enumerate() {
                 zones[i].insert(site.zone_map.zone_of(r.x as f32, r.y as f32));
             }
             world.step(&cmds);

@@ -37,7 +37,7 @@ pub use site::{Site, WorldError};
 
 use crate::humans::chain::{u01, uniform};
 use crate::humans::Humans;
-use crate::planners::Command;
+use crate::planners::{Command, EpisodeContext, Observation};
 use crate::robots::{Kinematics, RobotState};
 use crate::scenario::rng::{stream, Rng};
 use crate::scenario::Scenario;
@@ -176,6 +176,32 @@ impl World {
         };
         w.sense();
         Ok(w)
+    }
+
+    /// What a planner's [`Planner::reset`](crate::planners::Planner::reset) sees at this
+    /// episode's start (the one place it is assembled).
+    pub fn episode_context(&self) -> EpisodeContext<'_> {
+        EpisodeContext {
+            map: &self.site.map,
+            site: &self.site,
+            scenario: &self.scenario,
+            robots: &self.robots,
+            fixed_cameras: &self.fixed_cameras,
+            seed: self.seed,
+        }
+    }
+
+    /// What a planner's [`Planner::act`](crate::planners::Planner::act) sees at the latest
+    /// step.
+    pub fn observation(&self) -> Observation<'_> {
+        let out = self.observe();
+        Observation {
+            step: out.step,
+            frames: &out.frames,
+            robots: &out.truth.robots,
+            map: &self.site.map,
+            scenario: &self.scenario,
+        }
     }
 
     /// The latest output (step 0 right after [`World::new`]).
