@@ -3,7 +3,9 @@
 //! humans the team sees. A diagnostic for training, not an experiment.
 //!
 //! `cargo run --release -p cisense-sim-host --example behaviour -- ws|ws-rounded|wsd|mcpp|pm|marl|random [episodes] [blob]`
-//! (`ws-rounded`: WS with each command rounded to the nearest discrete action.)
+//! (`ws-rounded`: WS with each command rounded to the nearest discrete action; `marl-t0.3`:
+//! the blob sampled at temperature 0.3; `marl-t0.01b0.3`: near-greedy with `0.3 × k` added to
+//! speed logit k, a probe of how much the policy's slowness costs.)
 use cisense_runtime::belief::Task;
 use cisense_runtime::Action;
 use cisense_runtime::{Detection, TeamBelief};
@@ -48,6 +50,72 @@ impl Planner for Discretised {
     }
 }
 
+/// The MARL policy sampled at temperature `t`: softmax(logits / t) per head (`marl-t0.3`).
+/// t → 0 is the greedy policy the product ships; t = 1 is the distribution PPO trains.
+struct Tempered {
+    model: MarlModel,
+    t: f32,
+    /// Added to speed logit k as `bias * k` (a faster-speed prior; 0 = the policy as trained).
+    bias: f32,
+    policies: Vec<cisense_runtime::Policy<'static>>,
+    messages: Vec<cisense_runtime::Message>,
+    rng: cisense_sim_host::scenario::rng::Rng,
+}
+
+impl Tempered {
+    fn pick(&mut self, logits: &[f32]) -> u8 {
+        use rand_core::RngCore;
+        let m = logits.iter().fold(f32::NEG_INFINITY, |a, b| a.max(*b));
+        let e: Vec<f32> = logits.iter().map(|l| ((l - m) / self.t).exp()).collect();
+        let u = (self.rng.next_u64() >> 40) as f32 / (1u64 << 24) as f32 * e.iter().sum::<f32>();
+        let mut acc = 0.0;
+        for (i, v) in e.iter().enumerate() {
+            acc += v;
+            if u < acc {
+                return i as u8;
+            }
+        }
+        (e.len() - 1) as u8
+    }
+}
+
+impl Planner for Tempered {
+    fn name(&self) -> &str {
+        "marl-tempered"
+    }
+    fn reset(&mut self, ctx: &EpisodeContext) {
+        let w = self.model.weights;
+        self.policies = (0..ctx.robots.len())
+            .map(|_| cisense_runtime::Policy::new(w))
+            .collect();
+        self.rng = cisense_sim_host::scenario::rng::stream(ctx.seed, "planner.marl");
+    }
+    fn act(&mut self, obs: &Observation, out: &mut [Command]) {
+        self.messages.clear();
+        for (p, f) in self.policies.iter_mut().zip(obs.frames) {
+            self.messages.push(p.observe(f));
+        }
+        for (i, c) in out.iter_mut().enumerate() {
+            let Some(p) = self.policies.get_mut(i) else {
+                *c = Command::Discrete(Action::STILL);
+                continue;
+            };
+            let (mut s, t) = match p.act_logits(&self.messages) {
+                Ok(l) => l.to_f32(),
+                Err(_) => {
+                    *c = Command::Discrete(Action::STILL);
+                    continue;
+                }
+            };
+            for (k, v) in s.iter_mut().enumerate() {
+                *v += self.bias * k as f32;
+            }
+            let a = Action::new(self.pick(&s), self.pick(&t));
+            *c = Command::Discrete(a.unwrap_or(Action::STILL));
+        }
+    }
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let method = match args.get(1).map(String::as_str).unwrap_or("ws") {
@@ -58,6 +126,7 @@ fn main() {
         "random" => Method::Random,
         "wsd" => Method::Wsd,
         "ws-rounded" | "wsc" | "wsdc" | "wsdci" | "marl-sampled" => Method::Ws,
+        m if m.starts_with("marl-t") => Method::Ws,
         m => panic!("unknown method {m}"),
     };
     let episodes: u64 = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(4);
@@ -92,6 +161,22 @@ fn main() {
                 MarlModel::load(Path::new(&blob)).expect("blob"),
                 true,
             )),
+            Some(m) if m.starts_with("marl-t") => Box::new(Tempered {
+                model: MarlModel::load(Path::new(&blob)).expect("blob"),
+                t: m["marl-t".len()..]
+                    .split('b')
+                    .next()
+                    .unwrap_or("1")
+                    .parse()
+                    .expect("temperature"),
+                bias: m
+                    .split('b')
+                    .nth(1)
+                    .map_or(0.0, |b| b.parse().expect("bias")),
+                policies: Vec::new(),
+                messages: Vec::new(),
+                rng: cisense_sim_host::scenario::rng::stream(0, "planner.marl"),
+            }),
             _ => inner,
         };
         let mut visited: Vec<BTreeSet<usize>> = vec![BTreeSet::new(); n];

@@ -187,6 +187,40 @@ pub fn average(states: &[TrainState]) -> Result<TrainState, String> {
     Ok(out)
 }
 
+/// The actor's action heads (`head_speed`, `head_turn`: weights and biases).
+pub const HEAD_TENSORS: [&str; 4] = ["head_speed.w", "head_speed.b", "head_turn.w", "head_turn.b"];
+
+/// Temperature `t` folded into the actor: both heads' weights and biases divided by `t`, so
+/// the new actor's logits are the old ones / `t` — the same greedy action in every state,
+/// and its sampled policy is the old one sampled at temperature `t`. Why: PPO improves the
+/// *sampled* policy while the product acts greedily; an imitation policy with 0.55 nats of
+/// entropy per head samples much worse than it acts greedily (5.9 vs 4.6 m), so fine-tuning
+/// starts from `t < 1`, where the two nearly coincide. Critic, optimiser and counters are kept.
+pub fn temper(st: &TrainState, t: f32) -> Result<TrainState, String> {
+    if !(t.is_finite() && t > 0.0) {
+        return Err(format!("temperature must be finite and > 0, got {t}"));
+    }
+    let mut out = st.clone();
+    for name in HEAD_TENSORS {
+        let spec = out
+            .actor
+            .specs
+            .iter()
+            .find(|s| s.name == name)
+            .cloned()
+            .ok_or_else(|| format!("the actor has no `{name}`"))?;
+        let slice = out
+            .actor
+            .data
+            .get_mut(spec.offset..spec.offset + spec.len())
+            .ok_or_else(|| format!("`{name}` lies outside the actor's data"))?;
+        for v in slice {
+            *v /= t;
+        }
+    }
+    Ok(out)
+}
+
 /// Writes a checkpoint atomically.
 pub fn save(path: &Path, st: &TrainState) -> Result<(), String> {
     write_atomic(path, &to_bytes(st)).map_err(|e| format!("{}: {e}", path.display()))

@@ -93,6 +93,9 @@ pub struct TrainConfig {
     pub bc_aux_coef: f32,
     /// Updates over which `bc_aux_coef` decays linearly to 0 after the warm start.
     pub bc_aux_updates: u64,
+    /// After the warm start, this many MAPPO updates step only the critic (value pre-training
+    /// on the student's own rollouts, so the first policy steps use a fitted baseline).
+    pub actor_freeze_updates: u64,
     /// Validation episodes (fixed seeds, greedy float policy) per evaluation.
     pub val_episodes: usize,
     /// Evaluate on the validation set every this many updates (and at the last).
@@ -139,6 +142,7 @@ impl Default for TrainConfig {
             bc_beta_updates: 0,
             bc_aux_coef: 0.0,
             bc_aux_updates: 0,
+            actor_freeze_updates: 0,
             val_episodes: 4,
             val_every: 5,
             checkpoint_secs: 300,

@@ -349,6 +349,12 @@ impl Trainer {
     }
 
     /// One full update (rollout → values → GAE → epochs of minibatches); returns metrics.
+    /// Whether this update is one of the critic-only MAPPO updates after the warm start.
+    pub fn actor_frozen(&self) -> bool {
+        let c = &self.st.config;
+        self.st.update >= c.bc_updates && self.st.update < c.bc_updates + c.actor_freeze_updates
+    }
+
     pub fn update(&mut self) -> Result<Metrics, String> {
         let cfg = self.st.config.clone();
         let mut mx = Metrics::default();
@@ -667,9 +673,11 @@ impl Trainer {
             return Err(format!("non-finite gradient at update {}", self.st.update));
         }
         let (b1, b2, eps) = (cfg.adam_beta1, cfg.adam_beta2, cfg.adam_eps);
-        self.st
-            .adam_actor
-            .step(&mut self.st.actor.data, &ga, cfg.lr, b1, b2, eps);
+        if !self.actor_frozen() {
+            self.st
+                .adam_actor
+                .step(&mut self.st.actor.data, &ga, cfg.lr, b1, b2, eps);
+        }
         self.st
             .adam_critic
             .step(&mut self.st.critic.data, &gc, cfg.lr, b1, b2, eps);

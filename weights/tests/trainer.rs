@@ -369,3 +369,112 @@ fn average_is_the_parameter_mean() {
     c.actor.data.pop();
     assert!(checkpoint::average(&[a, c]).is_err());
 }
+
+/// Tempering divides both heads' logits by T in every state (so greedy actions are unchanged)
+/// and leaves everything else alone; a bad temperature is an error.
+#[test]
+fn temper_divides_the_logits_and_keeps_the_greedy_policy() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (cfg, _) = tiny_config(tmp.path());
+    let sc = tiny();
+    let site = Site::generate(&sc).unwrap();
+    let mut st = train(
+        TrainConfig {
+            total_steps: 100,
+            epochs: 1,
+            ..cfg
+        },
+        &tmp.path().join("a"),
+        Path::new("."),
+        false,
+        &LegOptions {
+            no_validation: true,
+            ..LegOptions::default()
+        },
+    )
+    .unwrap()
+    .st;
+    st.actor = test_actor(5);
+    let t = 0.3f32;
+    let hot = checkpoint::temper(&st, t).unwrap();
+    assert_eq!(hot.critic, st.critic);
+    assert_eq!(hot.update, st.update);
+    let logits = |actor: &ParamStore| {
+        let fw = actor.to_float_weights(norm_of(&sc));
+        let (steps, n) = (100usize, 2usize);
+        let mut env = Env::new(0, &sc, &site, train_seed(1, 0, 0, 1), 0, None).unwrap();
+        let mut buf = EnvBuf::new(steps, n, sc.humans.count, 25);
+        let cx = RolloutCtx {
+            fw: &fw,
+            scenario: &sc,
+            seed: 1,
+            envs: 1,
+            update: 0,
+            steps,
+            chunk: 25,
+            task: cisense_runtime::belief::Task::Tracking,
+            reward_scale: 1.0,
+            mode: ActMode::Greedy,
+            teacher_beta: 0.0,
+            labels: false,
+        };
+        rollout_env(&cx, &mut env, &mut buf).unwrap();
+        (
+            buf.logits.clone(),
+            buf.act_speed.clone(),
+            buf.act_turn.clone(),
+        )
+    };
+    let (a, sa, ta) = logits(&st.actor);
+    let (b, sb, tb) = logits(&hot.actor);
+    assert_eq!(
+        (sa, ta),
+        (sb, tb),
+        "greedy actions (hence the trajectory) unchanged"
+    );
+    let mut worst = 0.0f32;
+    for (x, y) in a.iter().zip(&b) {
+        worst = worst.max((x / t - y).abs() / (1.0 + (x / t).abs()));
+    }
+    assert!(
+        worst < 1e-4,
+        "tempered logits ≠ logits / T (rel. err {worst})"
+    );
+    assert!(a.iter().any(|x| x.abs() > 0.1), "decisive heads expected");
+    assert!(checkpoint::temper(&st, 0.0).is_err());
+    assert!(checkpoint::temper(&st, f32::NAN).is_err());
+}
+
+/// The critic-only updates after the warm start leave the actor untouched (and without them
+/// the same update moves it).
+#[test]
+fn actor_freeze_steps_only_the_critic() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (cfg, _) = tiny_config(tmp.path());
+    let per = (cfg.num_envs * cfg.rollout_steps) as u64;
+    let run = |name: &str, updates: u64, freeze: u64| {
+        let c = TrainConfig {
+            total_steps: updates * per,
+            epochs: 1,
+            actor_freeze_updates: freeze,
+            ..cfg.clone()
+        };
+        let opts = LegOptions {
+            no_validation: true,
+            ..LegOptions::default()
+        };
+        train(c, &tmp.path().join(name), Path::new("."), false, &opts)
+            .unwrap()
+            .st
+    };
+    let one = run("one", 1, 2);
+    let two = run("two", 2, 2);
+    let free = run("free", 1, 0);
+    assert_eq!(two.update, 2);
+    assert_eq!(one.actor, two.actor, "the actor must not move while frozen");
+    assert_ne!(one.critic, two.critic, "the critic trains");
+    assert_ne!(
+        free.actor, one.actor,
+        "unfrozen, the same update moves the actor"
+    );
+}

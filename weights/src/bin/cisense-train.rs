@@ -85,6 +85,24 @@ enum Cmd {
         #[arg(long)]
         out: PathBuf,
     },
+    /// Fold a temperature into a checkpoint's actor (both heads divided by T: same greedy
+    /// actions, sampled policy = the old one at temperature T), e.g. before PPO fine-tuning of
+    /// an imitation policy. Writes OUT/checkpoint.bin and OUT/config.toml (name = OUT's).
+    Temper {
+        /// Run folder to read.
+        #[arg(long)]
+        run: PathBuf,
+        /// The temperature T (> 0).
+        #[arg(long)]
+        t: f32,
+        /// Output run folder.
+        #[arg(long)]
+        out: PathBuf,
+        /// Change config keys of the new run (repeatable, TOML values; any key, it is a new
+        /// run folder), e.g. `--set num_envs=16 --set ent_speed=0`.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+    },
     /// Compare the exported policy (quantised `marl`, float `marl-float`) with baselines.
     Compare {
         /// Run folder (float weights, scenario).
@@ -174,6 +192,29 @@ fn run(cli: Cli) -> Result<(), String> {
                 "wrote {} (mean of updates {})",
                 out.join(checkpoint::FILE).display(),
                 ups.join(", ")
+            );
+            Ok(())
+        }
+        Cmd::Temper { run, t, out, set } => {
+            let st = checkpoint::load(&run.join(checkpoint::FILE))?;
+            let mut st = cisense_weights::checkpoint::temper(&st, t)?;
+            st.config = apply_set(st.config, &set, false)?;
+            if let Some(n) = out.file_name().and_then(|n| n.to_str()) {
+                st.config.name = n.to_string();
+            }
+            std::fs::create_dir_all(&out).map_err(|e| format!("{}: {e}", out.display()))?;
+            // The curve continues: the source's log up to the checkpoint comes along.
+            if let Ok(log) = std::fs::read_to_string(run.join("log.csv")) {
+                checkpoint::write_atomic(&out.join("log.csv"), log.as_bytes())
+                    .map_err(|e| e.to_string())?;
+            }
+            checkpoint::save(&out.join(checkpoint::FILE), &st)?;
+            checkpoint::write_atomic(&out.join("config.toml"), st.config.to_toml().as_bytes())
+                .map_err(|e| e.to_string())?;
+            println!(
+                "wrote {} (update {}, heads / {t})",
+                out.join(checkpoint::FILE).display(),
+                st.update
             );
             Ok(())
         }
