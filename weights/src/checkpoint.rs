@@ -221,6 +221,35 @@ pub fn temper(st: &TrainState, t: f32) -> Result<TrainState, String> {
     Ok(out)
 }
 
+/// A prior toward faster speeds folded into the actor: `b × k` added to the bias of speed
+/// logit `k` (speeds in increasing order), so greedy picks a faster speed where the policy is
+/// nearly indifferent. A logit adjustment (as for class-imbalanced classifiers), chosen on
+/// selection scenarios, never on the evaluation suite. Why: the imitation student drives
+/// 16 % slower than its teacher (0.88 vs 1.05 m/s) and stops more (30 % vs 21 % of
+/// robot-steps), hesitating where the teacher's labels are split.
+pub fn speed_prior(st: &TrainState, b: f32) -> Result<TrainState, String> {
+    if !b.is_finite() {
+        return Err(format!("speed prior must be finite, got {b}"));
+    }
+    let mut out = st.clone();
+    let spec = out
+        .actor
+        .specs
+        .iter()
+        .find(|s| s.name == "head_speed.b")
+        .cloned()
+        .ok_or("the actor has no `head_speed.b`")?;
+    let slice = out
+        .actor
+        .data
+        .get_mut(spec.offset..spec.offset + spec.len())
+        .ok_or("`head_speed.b` lies outside the actor's data")?;
+    for (k, v) in slice.iter_mut().enumerate() {
+        *v += b * k as f32;
+    }
+    Ok(out)
+}
+
 /// Writes a checkpoint atomically.
 pub fn save(path: &Path, st: &TrainState) -> Result<(), String> {
     write_atomic(path, &to_bytes(st)).map_err(|e| format!("{}: {e}", path.display()))

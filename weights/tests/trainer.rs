@@ -443,6 +443,19 @@ fn temper_divides_the_logits_and_keeps_the_greedy_policy() {
     assert!(a.iter().any(|x| x.abs() > 0.1), "decisive heads expected");
     assert!(checkpoint::temper(&st, 0.0).is_err());
     assert!(checkpoint::temper(&st, f32::NAN).is_err());
+    // The speed prior moves only the speed head's bias, by b × k.
+    let fast = checkpoint::speed_prior(&st, 0.5).unwrap();
+    let spec = st.actor.spec("head_speed.b").clone();
+    for (i, (x, y)) in st.actor.data.iter().zip(&fast.actor.data).enumerate() {
+        let k = i.wrapping_sub(spec.offset);
+        let want = if k < spec.len() {
+            x + 0.5 * k as f32
+        } else {
+            *x
+        };
+        assert_eq!(*y, want, "scalar {i}");
+    }
+    assert!(checkpoint::speed_prior(&st, f32::INFINITY).is_err());
 }
 
 /// The critic-only updates after the warm start leave the actor untouched (and without them

@@ -127,6 +127,10 @@ pub struct WsPlanner {
     /// (not a re-route to the old one), and the coordinated rule prefers rooms ahead of the
     /// robot's heading, so the teacher's intent follows the student's instead of fighting it.
     follow_intent: bool,
+    /// With `follow_intent`: prefer rooms ahead only for the new goal of a robot found off its
+    /// track; a robot that reached its goal picks the next room by the coordinated rule alone
+    /// (driving itself, this teacher is then WS-DC).
+    intent_off_track_only: bool,
 }
 
 /// How a robot's next room is chosen.
@@ -179,6 +183,7 @@ impl WsPlanner {
             rule: GoalRule::Chain,
             heading: Vec::new(),
             follow_intent: false,
+            intent_off_track_only: false,
         }
     }
 
@@ -195,7 +200,7 @@ impl WsPlanner {
     }
 
     /// The room robot `r` at `p` goes to next under the coordinated rule.
-    fn stalest_room(&self, r: usize, p: (f64, f64)) -> Option<usize> {
+    fn stalest_room(&self, r: usize, p: (f64, f64), ahead: bool) -> Option<usize> {
         let GoalRule::Stalest { last, weight, step } = &self.rule else {
             return None;
         };
@@ -216,7 +221,7 @@ impl WsPlanner {
             }
             let idle = f64::from(step.saturating_sub(last[k]));
             let mut score = (idle + travel) * w / (travel + 10.0);
-            if self.follow_intent {
+            if ahead {
                 // Rooms ahead: × (1 + cos Δ)/2 (floor 0.05), Δ the turn onto the route.
                 if let (Some(path), Some(h)) = (
                     self.ws.fields[k * per].descend(&self.ws.map.grid, p),
@@ -252,6 +257,13 @@ impl WsPlanner {
         self
     }
 
+    /// [`Self::following_intent`], the rooms-ahead preference only for a robot off its track.
+    pub fn following_intent_off_track(mut self) -> WsPlanner {
+        self.follow_intent = true;
+        self.intent_off_track_only = true;
+        self
+    }
+
     /// Routes robot `r` from `p` to its current goal again (a new goal if that fails).
     fn reroute(&mut self, r: usize, p: (f64, f64)) {
         let per = self.ws.per_room.max(1);
@@ -267,16 +279,19 @@ impl WsPlanner {
                 let follow = Follower::new(&track, p);
                 self.legs[r] = Some(Leg { track, follow });
             }
-            None => self.next_leg(r, p),
+            None => self.next_leg(r, p, true),
         }
     }
 
-    fn next_leg(&mut self, r: usize, p: (f64, f64)) {
+    /// A new goal for robot `r` at `p`; `off_track`: the robot left its track (it did not
+    /// reach its goal).
+    fn next_leg(&mut self, r: usize, p: (f64, f64), off_track: bool) {
+        let ahead = self.follow_intent && (off_track || !self.intent_off_track_only);
         let ws = self.ws.clone();
         let per = self.ws.per_room.max(1);
         for _ in 0..8 {
             let (room, goal) = self.at[r];
-            let stalest = self.stalest_room(r, p);
+            let stalest = self.stalest_room(r, p, ahead);
             let rng = &mut self.rngs[r];
             let next_room = stalest.unwrap_or_else(|| ws.chain.next(room, rng));
             let mut k = (rng.next_u64() % per as u64) as usize;
@@ -326,7 +341,7 @@ impl Planner for WsPlanner {
         self.legs = (0..n).map(|_| None).collect();
         self.heading = ctx.robots.iter().map(|s| s.theta).collect();
         for (r, s) in ctx.robots.iter().enumerate() {
-            self.next_leg(r, (s.x, s.y));
+            self.next_leg(r, (s.x, s.y), false);
         }
     }
 
@@ -350,7 +365,7 @@ impl Planner for WsPlanner {
                 None => true,
             };
             if finished {
-                self.next_leg(r, p);
+                self.next_leg(r, p, false);
             } else if let (Some(d), Some(l)) = (self.replan_off_track, &self.legs[r]) {
                 let i = l.follow.index.min(l.track.len().saturating_sub(1));
                 let near = l
@@ -361,7 +376,7 @@ impl Planner for WsPlanner {
                     || super::nav::dist(p, l.track.points[l.track.nearest(p)]) <= d;
                 if !near {
                     if self.follow_intent {
-                        self.next_leg(r, p);
+                        self.next_leg(r, p, true);
                     } else {
                         self.reroute(r, p);
                     }
@@ -462,7 +477,7 @@ mod tests {
 
     /// The intent-following teacher picks goals ahead of the robot: over many starts, the
     /// route to the first goal leaves within ±90° of the robot's heading far more often than
-    /// the coordinated rule alone does.
+    /// the coordinated rule alone does; its off-track-only variant does not at a start.
     #[test]
     fn intent_following_prefers_rooms_ahead() {
         use crate::world::World;
@@ -496,5 +511,13 @@ mod tests {
             intent >= 60 && intent > plain + 15,
             "ahead: intent {intent}/100, plain {plain}/100"
         );
+        // The off-track-only variant (`wsdco`) picks a robot's first goal (no track left yet)
+        // by the coordinated rule alone: the very same rooms as plain.
+        let off_track_only = ahead(
+            WsPlanner::replanning(ws.clone(), 1.5)
+                .coordinated()
+                .following_intent_off_track(),
+        );
+        assert_eq!(off_track_only, plain);
     }
 }

@@ -68,6 +68,19 @@ impl WsdPlanner {
         }
     }
 
+    /// [`Self::intent_teacher`] whose rooms-ahead preference applies only to a robot found off
+    /// its track ([`WsPlanner::following_intent_off_track`]): driving itself it is WS-DC.
+    pub fn intent_off_track_teacher(site: Arc<WsSite>) -> WsdPlanner {
+        WsdPlanner {
+            map: site.map.clone(),
+            ws: WsPlanner::replanning(site, REPLAN)
+                .coordinated()
+                .following_intent_off_track(),
+            kin: None,
+            buf: vec![],
+        }
+    }
+
     /// WS-DC as a teacher (re-routes robots off their track).
     pub fn coordinated_teacher(site: Arc<WsSite>) -> WsdPlanner {
         WsdPlanner {

@@ -87,14 +87,17 @@ enum Cmd {
     },
     /// Fold a temperature into a checkpoint's actor (both heads divided by T: same greedy
     /// actions, sampled policy = the old one at temperature T), e.g. before PPO fine-tuning of
-    /// an imitation policy. Writes OUT/checkpoint.bin and OUT/config.toml (name = OUT's).
+    /// an imitation policy, and optionally a faster-speed prior into the speed head's bias. Writes OUT/checkpoint.bin and OUT/config.toml (name = OUT's).
     Temper {
         /// Run folder to read.
         #[arg(long)]
         run: PathBuf,
         /// The temperature T (> 0).
-        #[arg(long)]
+        #[arg(long, default_value_t = 1.0)]
         t: f32,
+        /// Then add B × k to the bias of speed logit k (a faster-speed prior; 0 = none).
+        #[arg(long, default_value_t = 0.0)]
+        speed_prior: f32,
         /// Output run folder.
         #[arg(long)]
         out: PathBuf,
@@ -195,9 +198,16 @@ fn run(cli: Cli) -> Result<(), String> {
             );
             Ok(())
         }
-        Cmd::Temper { run, t, out, set } => {
+        Cmd::Temper {
+            run,
+            t,
+            speed_prior,
+            out,
+            set,
+        } => {
             let st = checkpoint::load(&run.join(checkpoint::FILE))?;
-            let mut st = cisense_weights::checkpoint::temper(&st, t)?;
+            let st = cisense_weights::checkpoint::temper(&st, t)?;
+            let mut st = cisense_weights::checkpoint::speed_prior(&st, speed_prior)?;
             st.config = apply_set(st.config, &set, false)?;
             if let Some(n) = out.file_name().and_then(|n| n.to_str()) {
                 st.config.name = n.to_string();
@@ -212,7 +222,7 @@ fn run(cli: Cli) -> Result<(), String> {
             checkpoint::write_atomic(&out.join("config.toml"), st.config.to_toml().as_bytes())
                 .map_err(|e| e.to_string())?;
             println!(
-                "wrote {} (update {}, heads / {t})",
+                "wrote {} (update {}, heads / {t}, speed prior {speed_prior})",
                 out.join(checkpoint::FILE).display(),
                 st.update
             );
