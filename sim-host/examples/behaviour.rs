@@ -125,7 +125,7 @@ fn main() {
         "marl" => Method::Marl,
         "random" => Method::Random,
         "wsd" => Method::Wsd,
-        "ws-rounded" | "wsc" | "wsdc" | "wsdci" | "wsdco" | "marl-sampled" => Method::Ws,
+        "ws-rounded" | "wsc" | "wsdc" | "wsdci" | "wsdco" | "wsdcn" | "marl-sampled" => Method::Ws,
         m if m.starts_with("marl-t") => Method::Ws,
         m => panic!("unknown method {m}"),
     };
@@ -157,6 +157,7 @@ fn main() {
             Some("wsc") => Box::new(WsPlanner::new(ws_site()).coordinated()),
             Some("wsdc") => Box::new(WsdPlanner::coordinated_teacher(ws_site())),
             Some("wsdci") => Box::new(WsdPlanner::intent_teacher(ws_site())),
+            Some("wsdcn") => Box::new(WsdPlanner::intent_off_track_nearest_teacher(ws_site())),
             Some("wsdco") => Box::new(WsdPlanner::intent_off_track_teacher(ws_site())),
             Some("marl-sampled") => Box::new(MarlPlanner::new(
                 MarlModel::load(Path::new(&blob)).expect("blob"),

@@ -5,7 +5,9 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 /// Planners `bc_planner` may name.
-pub const TEACHERS: &[&str] = &["ws", "wsd", "wsdc", "wsdci", "wsdco", "random", "still"];
+pub const TEACHERS: &[&str] = &[
+    "ws", "wsd", "wsdc", "wsdci", "wsdco", "wsdcn", "random", "still",
+];
 
 /// Everything a training run depends on. Two runs with the same config (and code) produce the
 /// same log and the same weights, bit for bit, whatever the thread count of the rollout pool.
@@ -82,7 +84,9 @@ pub struct TrainConfig {
     /// track gets a new goal, preferring rooms ahead of its heading — labels that agree with
     /// where the student is going instead of pulling it back to the teacher's old goal) or
     /// `wsdco` (`wsdci` preferring rooms ahead only for a robot off its track; at a reached
-    /// goal the coordinated rule alone picks the next room, so driving itself it is WS-DC).
+    /// goal the coordinated rule alone picks the next room, so driving itself it is WS-DC) or
+    /// `wsdcn` (`wsdco` going to each room's goal point nearest by route instead of a random
+    /// one: the goal is a function of where the robot is, which the student can learn).
     pub bc_planner: String,
     /// DAgger during the BC warm start: at update `u` each robot's executed action is the
     /// teacher's with probability β = max(0, 1 − u / bc_beta_updates), the student's sampled
@@ -190,7 +194,7 @@ impl TrainConfig {
         let teaches = self.bc_updates > 0 || self.bc_aux_coef > 0.0;
         chk(
             !teaches || TEACHERS.contains(&self.bc_planner.as_str()),
-            "bc_planner must be one of ws, wsd, wsdc, wsdci, wsdco, random, still",
+            "bc_planner must be one of ws, wsd, wsdc, wsdci, wsdco, wsdcn, random, still",
         )?;
         chk(
             self.bc_aux_coef.is_finite() && self.bc_aux_coef >= 0.0,

@@ -210,6 +210,11 @@ fn expert(cfg: &TrainConfig, site: &Arc<Site>) -> Option<Box<dyn Planner>> {
                 cisense_sim_host::planners::ws::WsSite::new(site),
             )),
         )),
+        "wsdcn" => Some(Box::new(
+            cisense_sim_host::planners::wsd::WsdPlanner::intent_off_track_nearest_teacher(
+                Arc::new(cisense_sim_host::planners::ws::WsSite::new(site)),
+            ),
+        )),
         "wsdco" => Some(Box::new(
             cisense_sim_host::planners::wsd::WsdPlanner::intent_off_track_teacher(Arc::new(
                 cisense_sim_host::planners::ws::WsSite::new(site),

@@ -131,6 +131,9 @@ pub struct WsPlanner {
     /// track; a robot that reached its goal picks the next room by the coordinated rule alone
     /// (driving itself, this teacher is then WS-DC).
     intent_off_track_only: bool,
+    /// In the next room, go to the goal point nearest by route (not a random one): the
+    /// teacher's goal becomes a function of where the robot is, which its student can learn.
+    nearest_goal: bool,
 }
 
 /// How a robot's next room is chosen.
@@ -184,6 +187,7 @@ impl WsPlanner {
             heading: Vec::new(),
             follow_intent: false,
             intent_off_track_only: false,
+            nearest_goal: false,
         }
     }
 
@@ -264,6 +268,12 @@ impl WsPlanner {
         self
     }
 
+    /// Goal points chosen nearest by route instead of at random (see the field).
+    pub fn nearest_goal_point(mut self) -> WsPlanner {
+        self.nearest_goal = true;
+        self
+    }
+
     /// Routes robot `r` from `p` to its current goal again (a new goal if that fails).
     fn reroute(&mut self, r: usize, p: (f64, f64)) {
         let per = self.ws.per_room.max(1);
@@ -297,6 +307,22 @@ impl WsPlanner {
             let mut k = (rng.next_u64() % per as u64) as usize;
             if next_room == room && per > 1 && k == goal {
                 k = (k + 1 + (rng.next_u64() % (per as u64 - 1)) as usize) % per;
+            }
+            if self.nearest_goal {
+                let travel = |j: usize| {
+                    let t = ws.fields[next_room * per + j].at_point(&ws.map.grid, p);
+                    if next_room == room && j == goal {
+                        f32::INFINITY
+                    } else {
+                        t
+                    }
+                };
+                if let Some(j) = (0..per)
+                    .filter(|&j| travel(j).is_finite())
+                    .min_by(|&a, &b| travel(a).total_cmp(&travel(b)))
+                {
+                    k = j;
+                }
             }
             self.at[r] = (next_room, k);
             let field = &ws.fields[next_room * per + k];
@@ -519,5 +545,30 @@ mod tests {
                 .following_intent_off_track(),
         );
         assert_eq!(off_track_only, plain);
+    }
+
+    /// With `nearest_goal_point`, a robot's goal is the point of its room nearest by route.
+    #[test]
+    fn nearest_goal_point_is_nearest_by_route() {
+        use crate::world::World;
+        let sc = Scenario::default();
+        let site = Site::generate(&sc).unwrap();
+        let ws = Arc::new(WsSite::new(&site));
+        let per = ws.per_room;
+        assert!(per > 1, "needs several goal points per room");
+        let mut p = WsPlanner::replanning(ws.clone(), 1.5)
+            .coordinated()
+            .following_intent_off_track()
+            .nearest_goal_point();
+        for seed in 0..10 {
+            let world = World::new(&sc, site.clone(), seed, vec![]).unwrap();
+            p.reset(&world.episode_context());
+            for (r, s) in world.robots().iter().enumerate() {
+                let (room, k) = p.at[r];
+                let t = |j: usize| ws.fields[room * per + j].at_point(&site.map.grid, (s.x, s.y));
+                let best = (0..per).map(t).fold(f32::INFINITY, f32::min);
+                assert_eq!(t(k), best, "seed {seed} robot {r}: goal {k} of room {room}");
+            }
+        }
     }
 }

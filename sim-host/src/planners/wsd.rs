@@ -81,6 +81,19 @@ impl WsdPlanner {
         }
     }
 
+    /// [`Self::intent_off_track_teacher`] going to the nearest goal point of each room.
+    pub fn intent_off_track_nearest_teacher(site: Arc<WsSite>) -> WsdPlanner {
+        WsdPlanner {
+            map: site.map.clone(),
+            ws: WsPlanner::replanning(site, REPLAN)
+                .coordinated()
+                .following_intent_off_track()
+                .nearest_goal_point(),
+            kin: None,
+            buf: vec![],
+        }
+    }
+
     /// WS-DC as a teacher (re-routes robots off their track).
     pub fn coordinated_teacher(site: Arc<WsSite>) -> WsdPlanner {
         WsdPlanner {
