@@ -202,19 +202,7 @@ pub fn temper(st: &TrainState, t: f32) -> Result<TrainState, String> {
     }
     let mut out = st.clone();
     for name in HEAD_TENSORS {
-        let spec = out
-            .actor
-            .specs
-            .iter()
-            .find(|s| s.name == name)
-            .cloned()
-            .ok_or_else(|| format!("the actor has no `{name}`"))?;
-        let slice = out
-            .actor
-            .data
-            .get_mut(spec.offset..spec.offset + spec.len())
-            .ok_or_else(|| format!("`{name}` lies outside the actor's data"))?;
-        for v in slice {
+        for v in out.actor.get_mut_checked(name)? {
             *v /= t;
         }
     }
@@ -232,19 +220,8 @@ pub fn speed_prior(st: &TrainState, b: f32) -> Result<TrainState, String> {
         return Err(format!("speed prior must be finite, got {b}"));
     }
     let mut out = st.clone();
-    let spec = out
-        .actor
-        .specs
-        .iter()
-        .find(|s| s.name == "head_speed.b")
-        .cloned()
-        .ok_or("the actor has no `head_speed.b`")?;
-    let slice = out
-        .actor
-        .data
-        .get_mut(spec.offset..spec.offset + spec.len())
-        .ok_or("`head_speed.b` lies outside the actor's data")?;
-    for (k, v) in slice.iter_mut().enumerate() {
+    let bias = out.actor.get_mut_checked("head_speed.b")?;
+    for (k, v) in bias.iter_mut().enumerate() {
         *v += b * k as f32;
     }
     Ok(out)

@@ -157,6 +157,20 @@ impl ParamStore {
         s
     }
 
+    /// A tensor's values by name, mutable; an unknown name or a spec outside the data is an
+    /// error (stores read from checkpoints are not trusted).
+    pub fn get_mut_checked(&mut self, name: &str) -> Result<&mut [f32], String> {
+        let s = self
+            .specs
+            .iter()
+            .find(|s| s.name == name)
+            .ok_or_else(|| format!("no parameter `{name}`"))?;
+        let range = s.offset..s.offset + s.len();
+        self.data
+            .get_mut(range)
+            .ok_or_else(|| format!("`{name}` lies outside the store's data"))
+    }
+
     /// A tensor's values by name.
     pub fn get(&self, name: &str) -> &[f32] {
         let s = self.spec(name);
