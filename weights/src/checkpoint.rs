@@ -9,6 +9,7 @@
 use crate::config::TrainConfig;
 use crate::gae::ValueNorm;
 use crate::params::{Adam, ParamSpec, ParamStore};
+use cisense_sim_host::scenario::rng::substream;
 use serde::{Deserialize, Serialize};
 use std::io::Write;
 use std::path::Path;
@@ -225,6 +226,16 @@ pub fn speed_prior(st: &TrainState, b: f32) -> Result<TrainState, String> {
         *v += b * k as f32;
     }
     Ok(out)
+}
+
+/// Gives the critic's store the auxiliary memory read-out if it lacks one (a run that turns on
+/// `aux_memory_coef` from a checkpoint trained without it), growing the critic's Adam state with
+/// zeros; seeded from the run's seed, so a resumed run adds the same values. No-op when present.
+pub fn ensure_memory_head(st: &mut TrainState) {
+    let mut rng = substream(st.config.seed, "train.init.memory", 0);
+    let added = st.critic.add_memory_head(&mut rng);
+    st.adam_critic.m.extend(std::iter::repeat_n(0.0, added));
+    st.adam_critic.v.extend(std::iter::repeat_n(0.0, added));
 }
 
 /// Writes a checkpoint atomically.

@@ -102,6 +102,14 @@ pub struct TrainConfig {
     /// After the warm start, this many MAPPO updates step only the critic (value pre-training
     /// on the student's own rollouts, so the first policy steps use a fitted baseline).
     pub actor_freeze_updates: u64,
+    /// Auxiliary memory target (training only; nothing of it is exported): a linear read-out
+    /// of every robot's `h_int` is regressed (MSE over the map's zone bins, times this
+    /// coefficient) onto two ground-truth maps per step — each bin's time since any robot
+    /// stood in it, and the staleness of the team belief about the humans truly in it (see
+    /// `rollout::memory_target`). It asks the recurrent state to carry *where the team has not
+    /// looked lately*, the thing an imitating student otherwise has no signal to remember.
+    /// 0 = off.
+    pub aux_memory_coef: f32,
     /// Validation episodes (fixed seeds, greedy float policy) per evaluation.
     pub val_episodes: usize,
     /// Evaluate on the validation set every this many updates (and at the last).
@@ -149,6 +157,7 @@ impl Default for TrainConfig {
             bc_aux_coef: 0.0,
             bc_aux_updates: 0,
             actor_freeze_updates: 0,
+            aux_memory_coef: 0.0,
             val_episodes: 4,
             val_every: 5,
             checkpoint_secs: 300,
@@ -199,6 +208,10 @@ impl TrainConfig {
         chk(
             self.bc_aux_coef.is_finite() && self.bc_aux_coef >= 0.0,
             "bc_aux_coef must be ≥ 0",
+        )?;
+        chk(
+            self.aux_memory_coef.is_finite() && self.aux_memory_coef >= 0.0,
+            "aux_memory_coef must be ≥ 0",
         )?;
         Ok(())
     }

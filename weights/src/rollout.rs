@@ -9,7 +9,8 @@
 use crate::params::CRITIC_HUM_IN;
 use cisense_runtime::action::Action;
 use cisense_runtime::belief::Task;
-use cisense_runtime::config::MAX_HUMANS;
+use cisense_runtime::belief::NEVER;
+use cisense_runtime::config::{MAX_HUMANS, MAX_ZONES};
 use cisense_runtime::policy::arch::{D, EGO_IN, HUM_IN, N_SPEEDS, N_TURNS};
 use cisense_runtime::policy::features::{dequantised, ego_features, human_features, Norm};
 use cisense_runtime::policy::float::{FloatLogits, FloatMessage, FloatPolicy, FloatWeights};
@@ -95,6 +96,57 @@ pub fn critic_humans(out: &StepOutput, belief: &TeamBelief, n: &Norm, dst: &mut 
     }
 }
 
+/// Width of the auxiliary memory target (see [`memory_target`]): two maps over the zone bins.
+pub const MEMORY_TARGETS: usize = 2 * MAX_ZONES;
+/// Steps at which a bin's idle time saturates in the memory target (0.4 of an episode).
+pub const IDLE_SATURATION: f32 = 200.0;
+/// Stale humans per bin at which the second map saturates.
+pub const STALE_SATURATION: f32 = 4.0;
+
+/// The auxiliary memory target of one step (training only, ground truth): for each zone bin
+/// `b < bins`, `dst[b]` = steps since any robot stood in `b` / [`IDLE_SATURATION`], and
+/// `dst[MAX_ZONES + b]` = Σ over the humans truly in `b` of their belief staleness (steps since
+/// last seen / [`IDLE_SATURATION`], each ≤ 1; never seen = 1) / [`STALE_SATURATION`]; all
+/// clamped to [0, 1], bins past `bins` 0. The first map is what the WS teachers plan on, the
+/// second where the tracking error actually sits.
+pub fn memory_target(
+    out: &StepOutput,
+    belief: &TeamBelief,
+    visited: &[u32; MAX_ZONES],
+    dst: &mut [f32],
+) {
+    dst.fill(0.0);
+    let zones = belief.zone_map();
+    let bins = zones.bins().min(MAX_ZONES);
+    let step = out.step;
+    for (b, v) in visited.iter().enumerate().take(bins) {
+        dst[b] = (step.saturating_sub(*v) as f32 / IDLE_SATURATION).min(1.0);
+    }
+    let last = belief.last_seen();
+    for (j, h) in out.truth.humans.iter().enumerate() {
+        let b = zones.bin_of(h.x as f32, h.y as f32);
+        let stale = match last.get(j) {
+            Some(&l) if l != NEVER => (step.saturating_sub(l) as f32 / IDLE_SATURATION).min(1.0),
+            _ => 1.0,
+        };
+        if b < bins {
+            dst[MAX_ZONES + b] += stale / STALE_SATURATION;
+        }
+    }
+    for v in &mut dst[MAX_ZONES..MAX_ZONES + bins] {
+        *v = v.min(1.0);
+    }
+}
+
+/// Marks every robot's current bin as visited at `out.step`.
+pub fn mark_visited(out: &StepOutput, belief: &TeamBelief, visited: &mut [u32; MAX_ZONES]) {
+    for f in &out.frames {
+        if let Some(v) = visited.get_mut(belief.zone_map().bin_of(f.x, f.y)) {
+            *v = out.step;
+        }
+    }
+}
+
 /// Where a world's actions come from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ActMode {
@@ -131,6 +183,11 @@ pub struct EnvBuf {
     pub h_int: Vec<f32>,
     /// Critic human features `[T + 1, M, CRITIC_HUM_IN]`.
     pub chum: Vec<f32>,
+    /// Auxiliary memory target `[T, MEMORY_TARGETS]` (one per team-step; see
+    /// [`memory_target`]).
+    pub memory: Vec<f32>,
+    /// Live zone bins of the map (the memory target's mask).
+    pub bins: usize,
     /// Team reward `[T]` (scaled).
     pub reward: Vec<f32>,
     /// Episode ended after step t `[T]`.
@@ -164,6 +221,8 @@ impl EnvBuf {
             logits: vec![0.0; t * n * (N_SPEEDS + N_TURNS)],
             h_int: vec![0.0; (t + 1) * n * D],
             chum: vec![0.0; (t + 1) * m * CRITIC_HUM_IN],
+            memory: vec![0.0; t * MEMORY_TARGETS],
+            bins: 0,
             reward: vec![0.0; t],
             done: vec![false; t],
             h0_ego: vec![0.0; t / l * n * D],
@@ -192,6 +251,8 @@ pub struct Env {
     pub ep_reward: f32,
     /// The expert (behaviour cloning), if any.
     pub expert: Option<Box<dyn Planner>>,
+    /// Step at which some robot last stood in each zone bin (the memory target's first map).
+    pub visited: [u32; MAX_ZONES],
     dets: Vec<Detection>,
 }
 
@@ -225,6 +286,7 @@ impl Env {
             episode,
             ep_reward: 0.0,
             expert,
+            visited: [0; MAX_ZONES],
             dets: Vec::new(),
         };
         env.start_episode();
@@ -238,6 +300,7 @@ impl Env {
             .iter_mut()
             .for_each(|s| *s = ([0.0; D], [0.0; D]));
         self.ep_reward = 0.0;
+        self.visited = [0; MAX_ZONES];
         if let Some(p) = self.expert.as_mut() {
             p.reset(&self.world.episode_context());
         }
@@ -426,6 +489,14 @@ pub fn rollout_env<T: AsRef<[f32]>>(
             &norm,
             &mut buf.chum[t * m * CRITIC_HUM_IN..(t + 1) * m * CRITIC_HUM_IN],
         );
+        mark_visited(out, &env.belief, &mut env.visited);
+        memory_target(
+            out,
+            &env.belief,
+            &env.visited,
+            &mut buf.memory[t * MEMORY_TARGETS..(t + 1) * MEMORY_TARGETS],
+        );
+        buf.bins = env.belief.zone_map().bins().min(MAX_ZONES);
         let (state, logits) = team_forward(cx.fw, &env.state, &out.frames);
         let teach = cx.mode == ActMode::Expert || cx.labels || cx.teacher_beta > 0.0;
         if teach {

@@ -18,10 +18,10 @@ use crate::model::{self, ActorBatch, CriticBatch, Net};
 use crate::params::{clip_grad_norm, Adam, ParamStore, CRITIC_HUM_IN};
 use crate::planner::FloatPlanner;
 use crate::rollout::{
-    norm_of, rollout_env, train_seed, val_seed, ActMode, Env, EnvBuf, RolloutCtx,
+    norm_of, rollout_env, train_seed, val_seed, ActMode, Env, EnvBuf, RolloutCtx, MEMORY_TARGETS,
 };
 use burn::tensor::{Device, Tensor};
-use cisense_runtime::config::MAX_HUMANS;
+use cisense_runtime::config::{MAX_HUMANS, MAX_ZONES};
 use cisense_runtime::policy::arch::{D, EGO_IN, HUM_IN, N_SPEEDS, N_TURNS};
 use cisense_runtime::policy::features::Norm;
 use cisense_runtime::policy::float::FloatWeights;
@@ -58,6 +58,7 @@ pub const LOG_COLUMNS: &[&str] = &[
     "losses/clipfrac",
     "losses/grad_norm_actor",
     "losses/grad_norm_critic",
+    "losses/aux_memory",
     "perf/rollout_samples_per_s",
     "perf/update_samples_per_s",
     "perf/samples_per_s",
@@ -261,6 +262,10 @@ impl Trainer {
                 }
             }
         };
+        let mut st = st;
+        if cfg.aux_memory_coef > 0.0 {
+            checkpoint::ensure_memory_head(&mut st);
+        }
         let horizon = scenario.episode.horizon as u64;
         let per_env = st.update * cfg.rollout_steps as u64;
         if per_env % horizon != 0 {
@@ -477,7 +482,7 @@ impl Trainer {
             .flat_map(|e| (0..chunks_per_env).map(move |c| (e, c)))
             .collect();
         let mut rng = substream(cfg.seed, "train.shuffle", self.st.update);
-        let mut sums = [0.0f64; 9];
+        let mut sums = [0.0f64; 10];
         let mut count = 0.0f64;
         for _epoch in 0..cfg.epochs {
             // Fisher–Yates.
@@ -510,6 +515,7 @@ impl Trainer {
             "losses/clipfrac",
             "losses/grad_norm_actor",
             "losses/grad_norm_critic",
+            "losses/aux_memory",
         ];
         for (k, v) in keys.iter().zip(sums) {
             mx.set(k, v / count);
@@ -520,6 +526,9 @@ impl Trainer {
             mx.set("losses/clipfrac", f64::NAN);
         } else if aux_now <= 0.0 {
             mx.set("losses/bc_loss", f64::NAN);
+        }
+        if cfg.aux_memory_coef <= 0.0 {
+            mx.set("losses/aux_memory", f64::NAN);
         }
         let samples = (e_len * t_len) as f64;
         mx.set("perf/rollout_samples_per_s", samples / rollout_s);
@@ -548,7 +557,7 @@ impl Trainer {
         adv_mean: f32,
         adv_std: f32,
         vraw: &[Vec<f32>],
-    ) -> Result<[f64; 9], String> {
+    ) -> Result<[f64; 10], String> {
         let cfg = self.st.config.clone();
         let (n, m, l) = (cfg.robots, self.scenario.humans.count, cfg.chunk_len);
         let b_len = sel.len();
@@ -569,6 +578,9 @@ impl Trainer {
         let mut old_logp = Vec::with_capacity(rows);
         let mut adv = Vec::with_capacity(rows);
         let mut vold = Vec::with_capacity(l * b_len);
+        let use_memory = cfg.aux_memory_coef > 0.0;
+        let mut mem = Vec::with_capacity(if use_memory { rows * MEMORY_TARGETS } else { 0 });
+        let mut mem_mask = Vec::with_capacity(mem.capacity());
         let mut ret = Vec::with_capacity(l * b_len);
         for tau in 0..l {
             for &(e, c) in sel {
@@ -580,6 +592,17 @@ impl Trainer {
                     act_t.push(b.act_turn[row]);
                     lab_s.push(b.label_speed[row]);
                     lab_t.push(b.label_turn[row]);
+                    if use_memory {
+                        let src = &b.memory[t * MEMORY_TARGETS..(t + 1) * MEMORY_TARGETS];
+                        mem.extend_from_slice(src);
+                        mem_mask.extend((0..MEMORY_TARGETS).map(|k| {
+                            if k % MAX_ZONES < b.bins {
+                                1.0f32
+                            } else {
+                                0.0
+                            }
+                        }));
+                    }
                     old_logp.push(b.logp[row]);
                     let a = b.adv[t];
                     adv.push(if cfg.adv_norm {
@@ -655,6 +678,19 @@ impl Trainer {
                 (loss, p, f64::NAN)
             }
         };
+        // Auxiliary memory target: a linear read-out of h_int (critic store, never exported)
+        // regressed onto the ground-truth staleness maps, masked to the map's bins.
+        let (loss, memloss) = if use_memory {
+            let pred = cnet.lin(ParamStore::MEMORY_HEAD, out.h_int.clone());
+            let tgt = model::tensor(mem, [rows, MEMORY_TARGETS], &dev);
+            let live: f32 = mem_mask.iter().sum();
+            let mask = model::tensor(mem_mask, [rows, MEMORY_TARGETS], &dev);
+            let ml = ((pred - tgt).powi_scalar(2) * mask).sum() / live.max(1.0);
+            let v = scalar(&ml);
+            (loss + ml * cfg.aux_memory_coef, v)
+        } else {
+            (loss, f64::NAN)
+        };
         let lr_host = model::to_vec(logratio.detach());
         let (mut kl, mut cf) = (0.0f64, 0.0f64);
         for x in &lr_host {
@@ -701,6 +737,7 @@ impl Trainer {
             metrics_pre[6],
             f64::from(na),
             f64::from(nc),
+            memloss,
         ])
     }
 }
@@ -778,21 +815,32 @@ fn csv_row(m: &Metrics) -> String {
 }
 
 /// Keeps the header and the rows with `update ≤ upto` (a resumed run rewrites what came after
-/// its checkpoint, so the curve continues exactly).
+/// its checkpoint, so the curve continues exactly). A log written before a column was added is
+/// rewritten under the current header, its values moved by column name (new columns empty).
 fn truncate_log(path: &Path, upto: u64) -> std::io::Result<()> {
     let Ok(text) = std::fs::read_to_string(path) else {
         return Ok(());
     };
-    let mut out = String::new();
-    for (i, line) in text.lines().enumerate() {
-        let keep = i == 0
-            || line
-                .split(',')
-                .next()
-                .and_then(|u| u.parse::<u64>().ok())
-                .is_some_and(|u| u <= upto);
+    let mut lines = text.lines();
+    let old: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
+    let map: Vec<Option<usize>> = LOG_COLUMNS
+        .iter()
+        .map(|c| old.iter().position(|o| o == c))
+        .collect();
+    let mut out = format!("{}\n", LOG_COLUMNS.join(","));
+    for line in lines {
+        let keep = line
+            .split(',')
+            .next()
+            .and_then(|u| u.parse::<u64>().ok())
+            .is_some_and(|u| u <= upto);
         if keep {
-            out.push_str(line);
+            let f: Vec<&str> = line.split(',').collect();
+            let row: Vec<&str> = map
+                .iter()
+                .map(|m| m.and_then(|i| f.get(i).copied()).unwrap_or(""))
+                .collect();
+            out.push_str(&row.join(","));
             out.push('\n');
         }
     }

@@ -491,3 +491,194 @@ fn actor_freeze_steps_only_the_critic() {
         "unfrozen, the same update moves the actor"
     );
 }
+
+/// The auxiliary memory target against its definition on a real world: bins where a robot
+/// stands read 0 idle, unvisited bins `step / IDLE_SATURATION`, bins past the map's 0; the
+/// staleness map counts the humans truly in each bin (never seen = stale 1; just seen = 0).
+#[test]
+fn memory_target_reads_idle_time_and_belief_staleness() {
+    use cisense_runtime::config::MAX_ZONES;
+    use cisense_runtime::TeamBelief;
+    use cisense_sim_host::planners::Command;
+    use cisense_sim_host::world::World;
+    use cisense_weights::rollout::{
+        mark_visited, memory_target, truth_detections, IDLE_SATURATION, MEMORY_TARGETS,
+        STALE_SATURATION,
+    };
+    let sc = tiny();
+    let site = Site::generate(&sc).unwrap();
+    let mut world = World::new(&sc, site.clone(), train_seed(3, 0, 0, 1), vec![]).unwrap();
+    let mut belief = TeamBelief::new(
+        sc.belief_config(),
+        site.zone_map.clone(),
+        &world.initial_belief(),
+    )
+    .unwrap();
+    let bins = belief.zone_map().bins();
+    assert!(bins < MAX_ZONES);
+    let mut visited = [0u32; MAX_ZONES];
+    for _ in 0..40 {
+        world.step(&vec![Command::STILL; sc.robots.count]);
+    }
+    let out = world.observe();
+    assert_eq!(out.step, 40);
+    mark_visited(out, &belief, &mut visited);
+    let mut m = [0.0f32; MEMORY_TARGETS];
+    memory_target(out, &belief, &visited, &mut m);
+    let here: Vec<usize> = out
+        .frames
+        .iter()
+        .map(|f| belief.zone_map().bin_of(f.x, f.y))
+        .collect();
+    for b in 0..MAX_ZONES {
+        let want = if b >= bins {
+            0.0
+        } else if here.contains(&b) {
+            0.0
+        } else {
+            40.0 / IDLE_SATURATION
+        };
+        assert_eq!(m[b], want, "idle of bin {b}");
+    }
+    // Nobody was ever seen (no update yet): each human counts 1 / STALE_SATURATION in its bin.
+    let mut count = [0.0f32; MAX_ZONES];
+    for h in &out.truth.humans {
+        count[belief.zone_map().bin_of(h.x as f32, h.y as f32)] += 1.0;
+    }
+    for b in 0..MAX_ZONES {
+        let want = if b < bins {
+            (count[b] / STALE_SATURATION).min(1.0)
+        } else {
+            0.0
+        };
+        assert!((m[MAX_ZONES + b] - want).abs() < 1e-6, "stale of bin {b}");
+    }
+    assert!(count.iter().sum::<f32>() > 0.0);
+    // Everyone seen now: the staleness map empties.
+    let all: Vec<cisense_runtime::Detection> = out
+        .truth
+        .humans
+        .iter()
+        .enumerate()
+        .map(|(j, h)| cisense_runtime::Detection {
+            id: j as u16,
+            x: h.x as f32,
+            y: h.y as f32,
+            heading: h.heading as f32,
+            speed: h.speed as f32,
+        })
+        .collect();
+    belief.update(out.step, &all).unwrap();
+    memory_target(out, &belief, &visited, &mut m);
+    assert!(m[MAX_ZONES..].iter().all(|v| *v == 0.0));
+    // The trainer's own helper sees the same humans (sanity of the id mapping).
+    let mut dets = vec![];
+    truth_detections(out, &mut dets);
+    assert!(dets.len() <= all.len());
+}
+
+/// Turning the memory target on from a checkpoint trained without it: the read-out is added to
+/// the critic's store (Adam state grown to match; the actor and its export untouched), its loss
+/// is logged and falls, the run resumes exactly, and a log written before the column existed is
+/// carried over by column name.
+#[test]
+fn memory_target_run_resumes_exactly() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (cfg, _) = tiny_config(tmp.path());
+    let per = (cfg.num_envs * cfg.rollout_steps) as u64;
+    let base = TrainConfig {
+        total_steps: 2 * per,
+        epochs: 1,
+        bc_updates: 100,
+        bc_planner: "wsd".into(),
+        ..cfg
+    };
+    let on = TrainConfig {
+        total_steps: 6 * per,
+        aux_memory_coef: 2.0,
+        ..base.clone()
+    };
+    let opts = LegOptions {
+        no_validation: true,
+        ..LegOptions::default()
+    };
+    let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
+    let a0 = train(base.clone(), &a, Path::new("."), false, &opts).unwrap();
+    let critic_len = a0.st.critic.len();
+    assert!(!a0.st.critic.has_memory_head());
+    for d in [&b] {
+        std::fs::create_dir_all(d).unwrap();
+        for f in [checkpoint::FILE, "log.csv", "config.toml"] {
+            std::fs::copy(a.join(f), d.join(f)).unwrap();
+        }
+    }
+    // b's log as an older trainer wrote it: without the memory column.
+    let col = LOG_COLUMNS
+        .iter()
+        .position(|c| *c == "losses/aux_memory")
+        .unwrap();
+    let old: String = std::fs::read_to_string(b.join("log.csv"))
+        .unwrap()
+        .lines()
+        .map(|l| {
+            let mut f: Vec<&str> = l.split(',').collect();
+            f.remove(col);
+            f.join(",") + "\n"
+        })
+        .collect();
+    std::fs::write(b.join("log.csv"), old).unwrap();
+    let ta = train(on.clone(), &a, Path::new("."), true, &opts).unwrap();
+    assert!(ta.st.critic.has_memory_head());
+    let added = ta.st.critic.len() - critic_len;
+    assert_eq!(added, cisense_weights::rollout::MEMORY_TARGETS * 65);
+    assert_eq!(ta.st.adam_critic.m.len(), ta.st.critic.len());
+    assert_eq!(
+        ta.st.actor.len(),
+        a0.st.actor.len(),
+        "nothing of it in the actor"
+    );
+    let _ = ta.st.actor.to_float_weights(norm_of(&ta.scenario));
+    // b: the same in two legs.
+    let first = LegOptions {
+        max_updates: Some(2),
+        ..opts.clone()
+    };
+    train(on.clone(), &b, Path::new("."), true, &first).unwrap();
+    let tb = train(on, &b, Path::new("."), true, &opts).unwrap();
+    assert_eq!((ta.st.update, tb.st.update), (6, 6));
+    assert!(ta.st.actor.data == tb.st.actor.data, "actor differs");
+    assert!(ta.st.critic.data == tb.st.critic.data, "critic differs");
+    let la = std::fs::read_to_string(a.join("log.csv")).unwrap();
+    let lb = std::fs::read_to_string(b.join("log.csv")).unwrap();
+    let rows = |t: &str| -> Vec<Vec<String>> {
+        t.lines()
+            .map(|l| {
+                l.split(',')
+                    .zip(LOG_COLUMNS)
+                    .filter(|(_, c)| !is_timing_column(c))
+                    .map(|(v, _)| v.to_string())
+                    .collect()
+            })
+            .collect()
+    };
+    assert_eq!(lb.lines().next().unwrap(), LOG_COLUMNS.join(","));
+    assert_eq!(
+        rows(&la),
+        rows(&lb),
+        "logs differ (carried-over rows included)"
+    );
+    let mem: Vec<f64> = la
+        .lines()
+        .skip(1)
+        .map(|l| {
+            l.split(',')
+                .nth(col)
+                .unwrap_or("")
+                .parse()
+                .unwrap_or(f64::NAN)
+        })
+        .collect();
+    assert!(mem[..2].iter().all(|v| v.is_nan()), "off before: {mem:?}");
+    assert!(mem[2..].iter().all(|v| v.is_finite()), "on after: {mem:?}");
+    assert!(mem[5] < mem[2], "the read-out learns: {mem:?}");
+}
