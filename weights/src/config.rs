@@ -110,6 +110,14 @@ pub struct TrainConfig {
     /// looked lately*, the thing an imitating student otherwise has no signal to remember.
     /// 0 = off.
     pub aux_memory_coef: f32,
+    /// DAgger data aggregation: a behaviour-cloning update trains on its own rollout and those
+    /// of the previous updates of its block (blocks of `bc_window` updates; the window empties
+    /// at each block start, and checkpoints are written only between blocks, so a resumed run
+    /// is still exact). Each update keeps `epochs × minibatches` gradient steps of the usual
+    /// minibatch size, drawn from the whole window, so the cost per update does not grow; the
+    /// policy is fitted to states of several recent students instead of the latest one only.
+    /// 1 = no aggregation (plain DAgger); MAPPO updates always use their own rollout.
+    pub bc_window: usize,
     /// Validation episodes (fixed seeds, greedy float policy) per evaluation.
     pub val_episodes: usize,
     /// Evaluate on the validation set every this many updates (and at the last).
@@ -158,6 +166,7 @@ impl Default for TrainConfig {
             bc_aux_updates: 0,
             actor_freeze_updates: 0,
             aux_memory_coef: 0.0,
+            bc_window: 1,
             val_episodes: 4,
             val_every: 5,
             checkpoint_secs: 300,
@@ -208,6 +217,10 @@ impl TrainConfig {
         chk(
             self.bc_aux_coef.is_finite() && self.bc_aux_coef >= 0.0,
             "bc_aux_coef must be ≥ 0",
+        )?;
+        chk(
+            self.bc_window >= 1 && self.bc_window <= 64,
+            "bc_window must be in 1..=64",
         )?;
         chk(
             self.aux_memory_coef.is_finite() && self.aux_memory_coef >= 0.0,

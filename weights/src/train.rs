@@ -27,7 +27,7 @@ use cisense_runtime::policy::features::Norm;
 use cisense_runtime::policy::float::FloatWeights;
 use cisense_sim_host::episode::{run_episode, EpisodeOptions};
 use cisense_sim_host::planners::Planner;
-use cisense_sim_host::scenario::rng::substream;
+use cisense_sim_host::scenario::rng::{substream, Rng};
 use cisense_sim_host::scenario::Scenario;
 use cisense_sim_host::world::{Site, World};
 use rand_core::RngCore;
@@ -188,7 +188,12 @@ pub struct Trainer {
     /// Feature normalisation.
     pub norm: Norm,
     envs: Vec<Env>,
+    /// `bc_window` slots of `num_envs` buffers (slot-major); MAPPO uses slot 0 only.
     bufs: Vec<EnvBuf>,
+    /// The critic's raw values of each buffer (same layout as `bufs`).
+    vraw: Vec<Vec<f32>>,
+    /// Slots of the current DAgger block already filled (0 at a block start).
+    filled: usize,
     device: Device,
     pool: rayon::ThreadPool,
 }
@@ -294,7 +299,8 @@ impl Trainer {
             )?);
         }
         let m = scenario.humans.count;
-        let bufs = (0..cfg.num_envs)
+        let slots = cfg.num_envs * cfg.bc_window.max(1);
+        let bufs = (0..slots)
             .map(|_| EnvBuf::new(cfg.rollout_steps, cfg.robots, m, cfg.chunk_len))
             .collect();
         Ok(Trainer {
@@ -305,6 +311,8 @@ impl Trainer {
             norm,
             envs,
             bufs,
+            vraw: vec![Vec::new(); slots],
+            filled: 0,
             device: Device::flex().autodiff(),
             pool,
         })
@@ -322,10 +330,11 @@ impl Trainer {
         c.total_steps.div_ceil(per.max(1))
     }
 
-    /// Whether the worlds are all at an episode start (a checkpoint may be written).
+    /// Whether the worlds are all at an episode start and no DAgger block is half full (a
+    /// checkpoint may be written).
     pub fn at_boundary(&self) -> bool {
         let per_env = self.st.update * self.cfg().rollout_steps as u64;
-        per_env % u64::from(self.scenario.episode.horizon) == 0
+        per_env % u64::from(self.scenario.episode.horizon) == 0 && self.filled == 0
     }
 
     /// The actor as runtime float weights.
@@ -404,8 +413,15 @@ impl Trainer {
             teacher_beta: if bc { self.dagger_beta() } else { 0.0 },
             labels: bc || self.aux_coef() > 0.0,
         };
+        // DAgger aggregation: this update's rollout goes to slot `filled` of the block and the
+        // update trains on slots 0..=filled; MAPPO always uses slot 0 alone.
+        if !bc {
+            self.filled = 0;
+        }
+        let slot = self.filled;
+        let window = slot + 1;
         let envs = &mut self.envs;
-        let bufs = &mut self.bufs;
+        let bufs = &mut self.bufs[slot * e_len..window * e_len];
         let res: Vec<Result<(), String>> = self.pool.install(|| {
             envs.par_iter_mut()
                 .zip(bufs.par_iter_mut())
@@ -416,7 +432,11 @@ impl Trainer {
             r?;
         }
         let rollout_s = t0.elapsed().as_secs_f64();
-        let finished: Vec<f32> = self.bufs.iter().flat_map(|b| b.finished.clone()).collect();
+        let cur = slot * e_len..window * e_len;
+        let finished: Vec<f32> = self.bufs[cur.clone()]
+            .iter()
+            .flat_map(|b| b.finished.clone())
+            .collect();
         mx.set("charts/episodes", finished.len() as f64);
         mx.set(
             "charts/episode_reward",
@@ -431,7 +451,7 @@ impl Trainer {
         let cdev = Device::flex();
         let cnet = Net::new(&self.st.critic, &cdev, false);
         let mut vraw: Vec<Vec<f32>> = Vec::with_capacity(e_len);
-        for b in &self.bufs {
+        for b in &self.bufs[cur.clone()] {
             let cb = CriticBatch {
                 samples: t_len + 1,
                 agents: n,
@@ -442,7 +462,7 @@ impl Trainer {
             vraw.push(model::to_vec(model::critic_forward(&cnet, &cb)));
         }
         // ---- GAE ---------------------------------------------------------------------------
-        for (b, vr) in self.bufs.iter_mut().zip(&vraw) {
+        for (b, vr) in self.bufs[cur.clone()].iter_mut().zip(&vraw) {
             for (v, r) in b.values.iter_mut().zip(vr) {
                 *v = if cfg.value_norm {
                     self.st.value_norm.denormalize(*r)
@@ -460,13 +480,15 @@ impl Trainer {
                 &mut b.ret,
             );
         }
-        let all_ret: Vec<f32> = self.bufs.iter().flat_map(|b| b.ret.clone()).collect();
+        let all_ret: Vec<f32> = self.bufs[cur.clone()]
+            .iter()
+            .flat_map(|b| b.ret.clone())
+            .collect();
         if cfg.value_norm {
             self.st.value_norm.update(&all_ret);
         }
         let (adv_mean, adv_std) = {
-            let a: Vec<f64> = self
-                .bufs
+            let a: Vec<f64> = self.bufs[cur.clone()]
                 .iter()
                 .flat_map(|b| b.adv.iter().map(|v| f64::from(*v)))
                 .collect();
@@ -477,33 +499,61 @@ impl Trainer {
         let values_s = t1.elapsed().as_secs_f64();
         // ---- UPDATE ------------------------------------------------------------------------
         let t2 = Instant::now();
+        for (dst, v) in self.vraw[cur].iter_mut().zip(vraw) {
+            *dst = v;
+        }
+        let vraw = std::mem::take(&mut self.vraw);
         let chunks_per_env = t_len / l;
-        let mut chunks: Vec<(usize, usize)> = (0..e_len)
+        let mut chunks: Vec<(usize, usize)> = (0..window * e_len)
             .flat_map(|e| (0..chunks_per_env).map(move |c| (e, c)))
             .collect();
         let mut rng = substream(cfg.seed, "train.shuffle", self.st.update);
-        let mut sums = [0.0f64; 10];
-        let mut count = 0.0f64;
-        for _epoch in 0..cfg.epochs {
+        let shuffle = |chunks: &mut Vec<(usize, usize)>, rng: &mut Rng| {
             // Fisher–Yates.
             for i in (1..chunks.len()).rev() {
                 let j = (rng.next_u64() % (i as u64 + 1)) as usize;
                 chunks.swap(i, j);
             }
-            let per = chunks.len() / cfg.minibatches;
-            for mb in 0..cfg.minibatches {
-                let sel = &chunks[mb * per..if mb + 1 == cfg.minibatches {
-                    chunks.len()
-                } else {
-                    (mb + 1) * per
-                }];
-                let s = self.minibatch_step(sel, bc, adv_mean, adv_std, &vraw)?;
-                for (a, b) in sums.iter_mut().zip(s) {
-                    *a += b;
+        };
+        let mut sums = [0.0f64; 10];
+        let mut count = 0.0f64;
+        let mut step = |tr: &mut Self, sel: &[(usize, usize)]| -> Result<(), String> {
+            let s = tr.minibatch_step(sel, bc, adv_mean, adv_std, &vraw)?;
+            for (a, b) in sums.iter_mut().zip(s) {
+                *a += b;
+            }
+            count += 1.0;
+            Ok(())
+        };
+        if window == 1 {
+            for _epoch in 0..cfg.epochs {
+                shuffle(&mut chunks, &mut rng);
+                let per = chunks.len() / cfg.minibatches;
+                for mb in 0..cfg.minibatches {
+                    let sel = &chunks[mb * per..if mb + 1 == cfg.minibatches {
+                        chunks.len()
+                    } else {
+                        (mb + 1) * per
+                    }];
+                    step(self, sel)?;
                 }
-                count += 1.0;
+            }
+        } else {
+            // The same number and size of minibatches as one rollout's, drawn from the whole
+            // window without replacement (reshuffled when it runs out).
+            let per = (e_len * chunks_per_env / cfg.minibatches).max(1);
+            let mut pos = chunks.len();
+            for _ in 0..cfg.epochs * cfg.minibatches {
+                if pos + per > chunks.len() {
+                    shuffle(&mut chunks, &mut rng);
+                    pos = 0;
+                }
+                step(self, &chunks[pos..pos + per])?;
+                pos += per;
             }
         }
+        self.vraw = vraw;
+        self.filled = if bc { window % cfg.bc_window.max(1) } else { 0 };
         let update_s = t2.elapsed().as_secs_f64();
         let keys = [
             "losses/policy_loss",

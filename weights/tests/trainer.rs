@@ -682,3 +682,54 @@ fn memory_target_run_resumes_exactly() {
     assert!(mem[2..].iter().all(|v| v.is_finite()), "on after: {mem:?}");
     assert!(mem[5] < mem[2], "the read-out learns: {mem:?}");
 }
+
+/// DAgger data aggregation (`bc_window`): a leg asked to stop inside a block runs on to the
+/// block's end (checkpoints only between blocks), the resumed run equals the straight one bit
+/// for bit, and training on the window differs from training on the latest rollout alone.
+#[test]
+fn dagger_window_resumes_exactly_at_block_ends() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (cfg, _) = tiny_config(tmp.path());
+    let per = (cfg.num_envs * cfg.rollout_steps) as u64;
+    let cfg = TrainConfig {
+        total_steps: 4 * per,
+        epochs: 1,
+        bc_updates: 100,
+        bc_planner: "wsd".into(),
+        bc_window: 2,
+        ..cfg
+    };
+    let opts = LegOptions {
+        no_validation: true,
+        ..LegOptions::default()
+    };
+    let (a, b, c) = (
+        tmp.path().join("a"),
+        tmp.path().join("b"),
+        tmp.path().join("c"),
+    );
+    let ta = train(cfg.clone(), &a, Path::new("."), false, &opts).unwrap();
+    let first = LegOptions {
+        max_updates: Some(1),
+        ..opts.clone()
+    };
+    let tb1 = train(cfg.clone(), &b, Path::new("."), false, &first).unwrap();
+    assert_eq!(tb1.st.update, 2, "a leg ends at a block end");
+    assert_eq!(
+        checkpoint::load(&b.join(checkpoint::FILE)).unwrap().update,
+        2
+    );
+    let tb = train(cfg.clone(), &b, Path::new("."), true, &opts).unwrap();
+    assert_eq!((ta.st.update, tb.st.update), (4, 4));
+    assert!(ta.st.actor.data == tb.st.actor.data, "actor differs");
+    assert!(ta.st.critic.data == tb.st.critic.data, "critic differs");
+    let plain = TrainConfig {
+        bc_window: 1,
+        ..cfg
+    };
+    let tc = train(plain, &c, Path::new("."), false, &opts).unwrap();
+    assert!(
+        tc.st.actor.data != ta.st.actor.data,
+        "the window changes the fit"
+    );
+}
