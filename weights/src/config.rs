@@ -9,6 +9,21 @@ pub const TEACHERS: &[&str] = &[
     "ws", "wsd", "wsdc", "wsdci", "wsdco", "wsdcn", "random", "still",
 ];
 
+/// What the team is rewarded with each step.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RewardKind {
+    /// The paper's active-improvement reward of `task` (the runtime `TeamBelief`'s
+    /// `StepReward`: how much the belief's task measure changed this step).
+    #[default]
+    Improvement,
+    /// Minus this step's `task` error of the belief against ground truth (the runtime's
+    /// `metrics::GroundTruth::errors`, exactly what the evaluation averages): a lever, not the
+    /// paper's reward — it rewards the metric itself where active improvement also pays for
+    /// watching people who are in view already.
+    Error,
+}
+
 /// Everything a training run depends on. Two runs with the same config (and code) produce the
 /// same log and the same weights, bit for bit, whatever the thread count of the rollout pool.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -31,6 +46,8 @@ pub struct TrainConfig {
     pub horizon: u32,
     /// The task whose active-improvement reward is optimised.
     pub task: Task,
+    /// Which reward (`improvement`, the paper's, or `error`, minus the task's error).
+    pub reward: RewardKind,
     /// Multiplier on the reward before GAE (the value normaliser makes this mostly cosmetic).
     pub reward_scale: f32,
     /// Parallel worlds stepped per rollout (rayon).
@@ -138,6 +155,7 @@ impl Default for TrainConfig {
             humans: 0,
             horizon: 0,
             task: Task::Tracking,
+            reward: RewardKind::Improvement,
             reward_scale: 1.0,
             num_envs: 8,
             rollout_steps: 500,

@@ -6,11 +6,13 @@
 //! Seeds: the evaluation suites use seeds ≥ 10⁹ (`cisense_sim_host::eval`, `EVAL_SEED_MIN`);
 //! training episodes use [`train_seed`] in [10⁸, 10⁹), validation [`val_seed`] 5·10⁷ + i, so
 //! the three sets are disjoint.
+use crate::config::RewardKind;
 use crate::params::CRITIC_HUM_IN;
 use cisense_runtime::action::Action;
 use cisense_runtime::belief::Task;
 use cisense_runtime::belief::NEVER;
 use cisense_runtime::config::{MAX_HUMANS, MAX_ZONES};
+use cisense_runtime::metrics::{GroundTruth, StepErrors};
 use cisense_runtime::policy::arch::{D, EGO_IN, HUM_IN, N_SPEEDS, N_TURNS};
 use cisense_runtime::policy::features::{dequantised, ego_features, human_features, Norm};
 use cisense_runtime::policy::float::{FloatLogits, FloatMessage, FloatPolicy, FloatWeights};
@@ -251,14 +253,25 @@ pub struct Env {
     pub ep_reward: f32,
     /// The expert (behaviour cloning), if any.
     pub expert: Option<Box<dyn Planner>>,
+    /// Ground truth of the task measures (the `error` reward).
+    pub truth: GroundTruth,
     /// Step at which some robot last stood in each zone bin (the memory target's first map).
     pub visited: [u32; MAX_ZONES],
     dets: Vec<Detection>,
 }
 
-/// Per-task reward of a step.
+/// Per-task active-improvement reward of a step.
 fn task_reward(r: &cisense_runtime::StepReward, task: Task) -> f32 {
     r.get(task)
+}
+
+/// Minus a step's error on `task` (metres for tracking, counts otherwise).
+pub fn error_reward(e: &StepErrors, task: Task) -> f32 {
+    -(match task {
+        Task::Tracking => e.tracking as f32,
+        Task::Occupancy => e.occupancy as f32,
+        Task::Flow => e.flow as f32,
+    })
 }
 
 impl Env {
@@ -278,10 +291,13 @@ impl Env {
             &world.initial_belief(),
         )
         .map_err(|e| e.to_string())?;
+        let truth = GroundTruth::new(site.zone_map.clone(), &world.observe().truth.positions)
+            .map_err(|e| e.to_string())?;
         let mut env = Env {
             index,
             world,
             belief,
+            truth,
             state: vec![([0.0; D], [0.0; D]); scenario.robots.count],
             episode,
             ep_reward: 0.0,
@@ -316,6 +332,8 @@ impl Env {
             &self.world.initial_belief(),
         )
         .map_err(|e| e.to_string())?;
+        self.truth = GroundTruth::new(site.zone_map.clone(), &self.world.observe().truth.positions)
+            .map_err(|e| e.to_string())?;
         self.episode += 1;
         self.start_episode();
         Ok(())
@@ -430,6 +448,8 @@ pub struct RolloutCtx<'a, T> {
     pub chunk: usize,
     /// Rewarded task.
     pub task: Task,
+    /// Which reward.
+    pub reward: RewardKind,
     /// Reward multiplier.
     pub reward_scale: f32,
     /// Acting mode.
@@ -549,7 +569,13 @@ pub fn rollout_env<T: AsRef<[f32]>>(
             .belief
             .update(out.step, &env.dets)
             .map_err(|e| e.to_string())?;
-        let r = task_reward(&r, cx.task);
+        env.truth
+            .update(out.step, &out.truth.positions)
+            .map_err(|e| e.to_string())?;
+        let r = match cx.reward {
+            RewardKind::Improvement => task_reward(&r, cx.task),
+            RewardKind::Error => error_reward(&env.truth.errors(&env.belief), cx.task),
+        };
         env.ep_reward += r;
         buf.reward[t] = r * cx.reward_scale;
         let done = out.step >= horizon;

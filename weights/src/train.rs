@@ -404,6 +404,7 @@ impl Trainer {
             steps: t_len,
             chunk: l,
             task: cfg.task,
+            reward: cfg.reward,
             reward_scale: cfg.reward_scale,
             mode: if bc && cfg.bc_beta_updates == 0 {
                 ActMode::Expert

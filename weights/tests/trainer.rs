@@ -8,7 +8,7 @@ use cisense_sim_host::planners::RandomPlanner;
 use cisense_sim_host::scenario::rng::substream;
 use cisense_sim_host::scenario::Scenario;
 use cisense_sim_host::world::Site;
-use cisense_weights::config::TrainConfig;
+use cisense_weights::config::{RewardKind, TrainConfig};
 use cisense_weights::export::export_blob;
 use cisense_weights::model::{actor_forward, to_vec, Net};
 use cisense_weights::params::ParamStore;
@@ -93,6 +93,7 @@ fn export_matches_the_runtime_float_and_quantised_paths() {
         steps: t,
         chunk: l,
         task: cisense_runtime::belief::Task::Tracking,
+        reward: RewardKind::Improvement,
         reward_scale: 1.0,
         mode: ActMode::Sample,
         teacher_beta: 0.0,
@@ -260,6 +261,7 @@ fn dagger_labels_the_students_states() {
             steps: t,
             chunk: l,
             task: cisense_runtime::belief::Task::Tracking,
+            reward: RewardKind::Improvement,
             reward_scale: 1.0,
             mode: ActMode::Sample,
             teacher_beta: beta,
@@ -413,6 +415,7 @@ fn temper_divides_the_logits_and_keeps_the_greedy_policy() {
             steps,
             chunk: 25,
             task: cisense_runtime::belief::Task::Tracking,
+            reward: RewardKind::Improvement,
             reward_scale: 1.0,
             mode: ActMode::Greedy,
             teacher_beta: 0.0,
@@ -732,4 +735,47 @@ fn dagger_window_resumes_exactly_at_block_ends() {
         tc.st.actor.data != ta.st.actor.data,
         "the window changes the fit"
     );
+}
+
+/// The `error` reward is minus the step's tracking error of the (ground-truth-fed) team belief
+/// against the true positions after the step, the evaluation metric's own definition; the
+/// trajectory does not depend on which reward is recorded.
+#[test]
+fn error_reward_is_minus_the_step_error() {
+    let sc = tiny();
+    let site = Site::generate(&sc).unwrap();
+    let fw = test_actor(9).to_float_weights(norm_of(&sc));
+    let n = sc.robots.count;
+    let run = |reward: RewardKind, steps: usize| {
+        let mut env = Env::new(0, &sc, &site, train_seed(2, 0, 0, 1), 0, None).unwrap();
+        let mut buf = EnvBuf::new(steps, n, sc.humans.count, steps);
+        let cx = RolloutCtx {
+            fw: &fw,
+            scenario: &sc,
+            seed: 2,
+            envs: 1,
+            update: 0,
+            steps,
+            chunk: steps,
+            task: cisense_runtime::belief::Task::Tracking,
+            reward,
+            reward_scale: 1.0,
+            mode: ActMode::Greedy,
+            teacher_beta: 0.0,
+            labels: false,
+        };
+        rollout_env(&cx, &mut env, &mut buf).unwrap();
+        (env, buf)
+    };
+    for steps in [1usize, 7, 40] {
+        let (env, buf) = run(RewardKind::Error, steps);
+        let truth = &env.world.observe().truth.positions;
+        let want = -cisense_runtime::metrics::tracking_error(env.belief.positions(), truth) as f32;
+        assert!((buf.reward[steps - 1] - want).abs() < 1e-6, "step {steps}");
+        assert!(buf.reward.iter().all(|r| r.is_finite() && *r <= 0.0));
+        let (_, imp) = run(RewardKind::Improvement, steps);
+        assert_eq!(imp.act_speed, buf.act_speed);
+        assert_eq!(imp.act_turn, buf.act_turn);
+        assert!(imp.reward.iter().all(|r| *r >= 0.0));
+    }
 }

@@ -208,7 +208,15 @@ fn run(cli: Cli) -> Result<(), String> {
             let st = checkpoint::load(&run.join(checkpoint::FILE))?;
             let st = cisense_weights::checkpoint::temper(&st, t)?;
             let mut st = cisense_weights::checkpoint::speed_prior(&st, speed_prior)?;
+            let before = st.config.clone();
             st.config = apply_set(st.config, &set, false)?;
+            let (a, b) = (&before, &st.config);
+            if a.reward != b.reward || a.task != b.task || a.reward_scale != b.reward_scale {
+                // The returns are a different quantity now: the running statistics of the old
+                // ones would mis-scale the value targets for thousands of updates.
+                st.value_norm = cisense_weights::gae::ValueNorm::default();
+                println!("reward changed: value normaliser reset");
+            }
             if let Some(n) = out.file_name().and_then(|n| n.to_str()) {
                 st.config.name = n.to_string();
             }
