@@ -135,6 +135,10 @@ pub struct TrainConfig {
     /// policy is fitted to states of several recent students instead of the latest one only.
     /// 1 = no aggregation (plain DAgger); MAPPO updates always use their own rollout.
     pub bc_window: usize,
+    /// DAgger: the student drives its rollouts with its greedy action (what `cisense eval` and
+    /// a robot execute) instead of a sample at temperature 1, so the states it is labelled in
+    /// are the ones it visits when deployed. false = sample (the earlier runs).
+    pub bc_greedy_student: bool,
     /// Validation episodes (fixed seeds, greedy float policy) per evaluation.
     pub val_episodes: usize,
     /// Evaluate on the validation set every this many updates (and at the last).
@@ -185,6 +189,7 @@ impl Default for TrainConfig {
             actor_freeze_updates: 0,
             aux_memory_coef: 0.0,
             bc_window: 1,
+            bc_greedy_student: false,
             val_episodes: 4,
             val_every: 5,
             checkpoint_secs: 300,

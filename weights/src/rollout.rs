@@ -154,7 +154,8 @@ pub fn mark_visited(out: &StepOutput, belief: &TeamBelief, visited: &mut [u32; M
 pub enum ActMode {
     /// Sample from the policy (training).
     Sample,
-    /// The policy's greedy action.
+    /// The policy's greedy action (the deployed one); with a DAgger β the teacher's action on
+    /// a β coin.
     Greedy,
     /// The expert planner's action, discretised (behaviour cloning).
     Expert,
@@ -530,21 +531,29 @@ pub fn rollout_env<T: AsRef<[f32]>>(
             let label = discretise(&expert_cmd[i], cx.scenario);
             buf.label_speed[row] = label.speed_index();
             buf.label_turn[row] = label.turn_index();
+            // DAgger's coin (β): the teacher's action instead of the student's.
+            let coin = |rng: &mut Rng| {
+                cx.teacher_beta > 0.0
+                    && ((rng.next_u64() >> 40) as f32 / (1u64 << 24) as f32) < cx.teacher_beta
+            };
+            let teacher = (label.speed_index(), label.turn_index());
             let (s, t_, lp) = match cx.mode {
                 ActMode::Sample => {
                     let (s, a) = sample(&l.speed, &mut rng);
                     let (t_, b) = sample(&l.turn, &mut rng);
-                    let coin = cx.teacher_beta > 0.0
-                        && ((rng.next_u64() >> 40) as f32 / (1u64 << 24) as f32) < cx.teacher_beta;
-                    if coin {
-                        let (s, t_) = (label.speed_index(), label.turn_index());
+                    if coin(&mut rng) {
+                        let (s, t_) = teacher;
                         (s, t_, logp_of(&l.speed, s) + logp_of(&l.turn, t_))
                     } else {
                         (s, t_, a + b)
                     }
                 }
                 ActMode::Greedy => {
-                    let (s, t_) = (argmax(&l.speed), argmax(&l.turn));
+                    let (s, t_) = if coin(&mut rng) {
+                        teacher
+                    } else {
+                        (argmax(&l.speed), argmax(&l.turn))
+                    };
                     (s, t_, logp_of(&l.speed, s) + logp_of(&l.turn, t_))
                 }
                 ActMode::Expert => {

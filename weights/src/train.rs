@@ -408,6 +408,8 @@ impl Trainer {
             reward_scale: cfg.reward_scale,
             mode: if bc && cfg.bc_beta_updates == 0 {
                 ActMode::Expert
+            } else if bc && cfg.bc_greedy_student {
+                ActMode::Greedy
             } else {
                 ActMode::Sample
             },

@@ -779,3 +779,60 @@ fn error_reward_is_minus_the_step_error() {
         assert!(imp.reward.iter().all(|r| *r >= 0.0));
     }
 }
+
+/// A greedy DAgger student (`bc_greedy_student`) executes its argmax actions (the deployed
+/// ones) and still records the teacher's labels; with β = 1 the teacher drives.
+#[test]
+fn greedy_student_drives_with_its_argmax() {
+    let sc = tiny();
+    let site = Site::generate(&sc).unwrap();
+    let fw = test_actor(5).to_float_weights(norm_of(&sc));
+    let (t, n) = (60usize, 2usize);
+    let run = |beta: f32| {
+        let teacher = cisense_sim_host::planners::wsd::WsdPlanner::teacher(std::sync::Arc::new(
+            cisense_sim_host::planners::ws::WsSite::new(&site),
+        ));
+        let mut env = Env::new(
+            0,
+            &sc,
+            &site,
+            train_seed(1, 0, 0, 1),
+            0,
+            Some(Box::new(teacher)),
+        )
+        .unwrap();
+        let mut buf = EnvBuf::new(t, n, sc.humans.count, t);
+        let cx = RolloutCtx {
+            fw: &fw,
+            scenario: &sc,
+            seed: 1,
+            envs: 1,
+            update: 0,
+            steps: t,
+            chunk: t,
+            task: cisense_runtime::belief::Task::Tracking,
+            reward: RewardKind::Improvement,
+            reward_scale: 1.0,
+            mode: ActMode::Greedy,
+            teacher_beta: beta,
+            labels: true,
+        };
+        rollout_env(&cx, &mut env, &mut buf).unwrap();
+        buf
+    };
+    let arg = |v: &[f32]| cisense_runtime::policy::float::argmax_f32(v);
+    let b = run(0.0);
+    let k = N_SPEEDS + N_TURNS;
+    for r in 0..t * n {
+        let l = &b.logits[r * k..(r + 1) * k];
+        assert_eq!(b.act_speed[r], arg(&l[..N_SPEEDS]), "row {r}");
+        assert_eq!(b.act_turn[r], arg(&l[N_SPEEDS..]), "row {r}");
+    }
+    let differs = (0..t * n)
+        .filter(|&r| b.act_speed[r] != b.label_speed[r])
+        .count();
+    assert!(differs > 0, "labels are the teacher's, not the student's");
+    let d = run(1.0);
+    assert_eq!(d.act_speed, d.label_speed);
+    assert_eq!(d.act_turn, d.label_turn);
+}
