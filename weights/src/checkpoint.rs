@@ -228,6 +228,23 @@ pub fn speed_prior(st: &TrainState, b: f32) -> Result<TrainState, String> {
     Ok(out)
 }
 
+/// A prior toward driving straight folded into the actor: `c` added to the bias of the
+/// middle turn logit (no turn; turn rates in increasing order, symmetric). Like
+/// [`speed_prior`], a logit adjustment chosen on selection scenarios only: where the
+/// imitation student is torn between turning and not, greedy then keeps its course.
+pub fn turn_prior(st: &TrainState, c: f32) -> Result<TrainState, String> {
+    if !c.is_finite() {
+        return Err(format!("turn prior must be finite, got {c}"));
+    }
+    let mut out = st.clone();
+    let bias = out.actor.get_mut_checked("head_turn.b")?;
+    let mid = bias.len() / 2;
+    if let Some(v) = bias.get_mut(mid) {
+        *v += c;
+    }
+    Ok(out)
+}
+
 /// Gives the critic's store the auxiliary memory read-out if it lacks one (a run that turns on
 /// `aux_memory_coef` from a checkpoint trained without it), growing the critic's Adam state with
 /// zeros; seeded from the run's seed, so a resumed run adds the same values. No-op when present.

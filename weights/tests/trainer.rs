@@ -459,6 +459,14 @@ fn temper_divides_the_logits_and_keeps_the_greedy_policy() {
         assert_eq!(*y, want, "scalar {i}");
     }
     assert!(checkpoint::speed_prior(&st, f32::INFINITY).is_err());
+    // The turn prior moves only the no-turn logit's bias (the middle one), by c.
+    let straight = checkpoint::turn_prior(&st, 1.25).unwrap();
+    let spec = st.actor.spec("head_turn.b").clone();
+    for (i, (x, y)) in st.actor.data.iter().zip(&straight.actor.data).enumerate() {
+        let want = if i == spec.offset + 1 { x + 1.25 } else { *x };
+        assert_eq!(*y, want, "scalar {i}");
+    }
+    assert!(checkpoint::turn_prior(&st, f32::NAN).is_err());
 }
 
 /// The critic-only updates after the warm start leave the actor untouched (and without them

@@ -87,7 +87,7 @@ enum Cmd {
     },
     /// Fold a temperature into a checkpoint's actor (both heads divided by T: same greedy
     /// actions, sampled policy = the old one at temperature T), e.g. before PPO fine-tuning of
-    /// an imitation policy, and optionally a faster-speed prior into the speed head's bias. Writes OUT/checkpoint.bin and OUT/config.toml (name = OUT's).
+    /// an imitation policy, and optionally a faster-speed prior into the speed head's bias and a keep-straight prior into the turn head's. Writes OUT/checkpoint.bin and OUT/config.toml (name = OUT's).
     Temper {
         /// Run folder to read.
         #[arg(long)]
@@ -98,6 +98,9 @@ enum Cmd {
         /// Then add B × k to the bias of speed logit k (a faster-speed prior; 0 = none).
         #[arg(long, default_value_t = 0.0)]
         speed_prior: f32,
+        /// Then add C to the bias of the no-turn logit (a keep-straight prior; 0 = none).
+        #[arg(long, default_value_t = 0.0)]
+        turn_prior: f32,
         /// Output run folder.
         #[arg(long)]
         out: PathBuf,
@@ -202,12 +205,14 @@ fn run(cli: Cli) -> Result<(), String> {
             run,
             t,
             speed_prior,
+            turn_prior,
             out,
             set,
         } => {
             let st = checkpoint::load(&run.join(checkpoint::FILE))?;
             let st = cisense_weights::checkpoint::temper(&st, t)?;
-            let mut st = cisense_weights::checkpoint::speed_prior(&st, speed_prior)?;
+            let st = cisense_weights::checkpoint::speed_prior(&st, speed_prior)?;
+            let mut st = cisense_weights::checkpoint::turn_prior(&st, turn_prior)?;
             let before = st.config.clone();
             st.config = apply_set(st.config, &set, false)?;
             let (a, b) = (&before, &st.config);
@@ -230,7 +235,7 @@ fn run(cli: Cli) -> Result<(), String> {
             checkpoint::write_atomic(&out.join("config.toml"), st.config.to_toml().as_bytes())
                 .map_err(|e| e.to_string())?;
             println!(
-                "wrote {} (update {}, heads / {t}, speed prior {speed_prior})",
+                "wrote {} (update {}, heads / {t}, speed prior {speed_prior}, turn prior {turn_prior})",
                 out.join(checkpoint::FILE).display(),
                 st.update
             );
