@@ -36,11 +36,18 @@ fn shipped_blob_is_the_export_of_the_committed_run() {
 #[test]
 fn shipped_run_is_update_150_with_the_priors() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
-    let src = checkpoint::load(&root.join("weights/runs/marl-n5-wsdci").join(checkpoint::FILE))
-        .expect("source checkpoint");
-    let shipped =
-        checkpoint::load(&root.join("weights/runs/marl-n5-wsdci-prior").join(checkpoint::FILE))
-            .expect("shipped checkpoint");
+    let src = checkpoint::load(
+        &root
+            .join("weights/runs/marl-n5-wsdci")
+            .join(checkpoint::FILE),
+    )
+    .expect("source checkpoint");
+    let shipped = checkpoint::load(
+        &root
+            .join("weights/runs/marl-n5-wsdci-prior")
+            .join(checkpoint::FILE),
+    )
+    .expect("shipped checkpoint");
     assert_eq!(src.update, 150);
     let want = checkpoint::speed_prior(&src, 0.6).unwrap();
     let want = checkpoint::turn_prior(&want, 1.2).unwrap();
