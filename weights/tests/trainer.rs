@@ -60,6 +60,33 @@ fn tiny_config(dir: &Path) -> (TrainConfig, std::path::PathBuf) {
     (cfg, sc)
 }
 
+/// A one-world rollout context on the tracking task (seed, steps, chunk and mode given; no
+/// DAgger coin, no labels, the paper's reward) — tests override fields with `..`.
+fn one_world<'a>(
+    fw: &'a cisense_runtime::policy::float::FloatWeights<Vec<f32>>,
+    sc: &'a Scenario,
+    seed: u64,
+    steps: usize,
+    chunk: usize,
+    mode: ActMode,
+) -> RolloutCtx<'a, Vec<f32>> {
+    RolloutCtx {
+        fw,
+        scenario: sc,
+        seed,
+        envs: 1,
+        update: 0,
+        steps,
+        chunk,
+        task: cisense_runtime::belief::Task::Tracking,
+        reward: RewardKind::Improvement,
+        reward_scale: 1.0,
+        mode,
+        teacher_beta: 0.0,
+        labels: false,
+    }
+}
+
 /// Actor weights with decisive heads (the init's 0.01-gain heads make every logit ~0).
 fn test_actor(seed: u64) -> ParamStore {
     let mut rng = substream(seed, "test.actor", 0);
@@ -84,21 +111,7 @@ fn export_matches_the_runtime_float_and_quantised_paths() {
     let (t, l, n) = (100usize, 25usize, 2usize);
     let mut env = Env::new(0, &sc, &site, train_seed(1, 0, 0, 1), 0, None).unwrap();
     let mut buf = EnvBuf::new(t, n, sc.humans.count, l);
-    let cx = RolloutCtx {
-        fw: &fw,
-        scenario: &sc,
-        seed: 1,
-        envs: 1,
-        update: 0,
-        steps: t,
-        chunk: l,
-        task: cisense_runtime::belief::Task::Tracking,
-        reward: RewardKind::Improvement,
-        reward_scale: 1.0,
-        mode: ActMode::Sample,
-        teacher_beta: 0.0,
-        labels: false,
-    };
+    let cx = one_world(&fw, &sc, 1, t, l, ActMode::Sample);
     rollout_env(&cx, &mut env, &mut buf).unwrap();
     let sel: Vec<(usize, usize)> = (0..t / l).map(|c| (0, c)).collect();
     let ab = actor_batch(std::slice::from_ref(&buf), &sel, n, l);
@@ -253,19 +266,9 @@ fn dagger_labels_the_students_states() {
         let mut env = Env::new(0, &sc, &site, train_seed(1, 0, 0, 1), 0, teacher()).unwrap();
         let mut buf = EnvBuf::new(t, n, sc.humans.count, l);
         let cx = RolloutCtx {
-            fw: &fw,
-            scenario: &sc,
-            seed: 1,
-            envs: 1,
-            update: 0,
-            steps: t,
-            chunk: l,
-            task: cisense_runtime::belief::Task::Tracking,
-            reward: RewardKind::Improvement,
-            reward_scale: 1.0,
-            mode: ActMode::Sample,
             teacher_beta: beta,
             labels: true,
+            ..one_world(&fw, &sc, 1, t, l, ActMode::Sample)
         };
         rollout_env(&cx, &mut env, &mut buf).unwrap();
         buf
@@ -406,21 +409,7 @@ fn temper_divides_the_logits_and_keeps_the_greedy_policy() {
         let (steps, n) = (100usize, 2usize);
         let mut env = Env::new(0, &sc, &site, train_seed(1, 0, 0, 1), 0, None).unwrap();
         let mut buf = EnvBuf::new(steps, n, sc.humans.count, 25);
-        let cx = RolloutCtx {
-            fw: &fw,
-            scenario: &sc,
-            seed: 1,
-            envs: 1,
-            update: 0,
-            steps,
-            chunk: 25,
-            task: cisense_runtime::belief::Task::Tracking,
-            reward: RewardKind::Improvement,
-            reward_scale: 1.0,
-            mode: ActMode::Greedy,
-            teacher_beta: 0.0,
-            labels: false,
-        };
+        let cx = one_world(&fw, &sc, 1, steps, 25, ActMode::Greedy);
         rollout_env(&cx, &mut env, &mut buf).unwrap();
         (
             buf.logits.clone(),
@@ -513,8 +502,7 @@ fn memory_target_reads_idle_time_and_belief_staleness() {
     use cisense_sim_host::planners::Command;
     use cisense_sim_host::world::World;
     use cisense_weights::rollout::{
-        mark_visited, memory_target, truth_detections, IDLE_SATURATION, MEMORY_TARGETS,
-        STALE_SATURATION,
+        mark_visited, memory_target, IDLE_SATURATION, MEMORY_TARGETS, STALE_SATURATION,
     };
     let sc = tiny();
     let site = Site::generate(&sc).unwrap();
@@ -582,10 +570,6 @@ fn memory_target_reads_idle_time_and_belief_staleness() {
     belief.update(out.step, &all).unwrap();
     memory_target(out, &belief, &visited, &mut m);
     assert!(m[MAX_ZONES..].iter().all(|v| *v == 0.0));
-    // The trainer's own helper sees the same humans (sanity of the id mapping).
-    let mut dets = vec![];
-    truth_detections(out, &mut dets);
-    assert!(dets.len() <= all.len());
 }
 
 /// Turning the memory target on from a checkpoint trained without it: the read-out is added to
@@ -758,19 +742,8 @@ fn error_reward_is_minus_the_step_error() {
         let mut env = Env::new(0, &sc, &site, train_seed(2, 0, 0, 1), 0, None).unwrap();
         let mut buf = EnvBuf::new(steps, n, sc.humans.count, steps);
         let cx = RolloutCtx {
-            fw: &fw,
-            scenario: &sc,
-            seed: 2,
-            envs: 1,
-            update: 0,
-            steps,
-            chunk: steps,
-            task: cisense_runtime::belief::Task::Tracking,
             reward,
-            reward_scale: 1.0,
-            mode: ActMode::Greedy,
-            teacher_beta: 0.0,
-            labels: false,
+            ..one_world(&fw, &sc, 2, steps, steps, ActMode::Greedy)
         };
         rollout_env(&cx, &mut env, &mut buf).unwrap();
         (env, buf)
@@ -811,19 +784,9 @@ fn greedy_student_drives_with_its_argmax() {
         .unwrap();
         let mut buf = EnvBuf::new(t, n, sc.humans.count, t);
         let cx = RolloutCtx {
-            fw: &fw,
-            scenario: &sc,
-            seed: 1,
-            envs: 1,
-            update: 0,
-            steps: t,
-            chunk: t,
-            task: cisense_runtime::belief::Task::Tracking,
-            reward: RewardKind::Improvement,
-            reward_scale: 1.0,
-            mode: ActMode::Greedy,
             teacher_beta: beta,
             labels: true,
+            ..one_world(&fw, &sc, 1, t, t, ActMode::Greedy)
         };
         rollout_env(&cx, &mut env, &mut buf).unwrap();
         buf
