@@ -423,8 +423,9 @@ impl Trainer {
         }
         let slot = self.filled;
         let window = slot + 1;
+        let cur = slot * e_len..window * e_len;
         let envs = &mut self.envs;
-        let bufs = &mut self.bufs[slot * e_len..window * e_len];
+        let bufs = &mut self.bufs[cur.clone()];
         let res: Vec<Result<(), String>> = self.pool.install(|| {
             envs.par_iter_mut()
                 .zip(bufs.par_iter_mut())
@@ -435,7 +436,6 @@ impl Trainer {
             r?;
         }
         let rollout_s = t0.elapsed().as_secs_f64();
-        let cur = slot * e_len..window * e_len;
         let finished: Vec<f32> = self.bufs[cur.clone()]
             .iter()
             .flat_map(|b| b.finished.clone())
