@@ -2,7 +2,7 @@
 //! often they touch walls, how many zones each visits, how far apart they stay, how many
 //! humans the team sees. A diagnostic for training, not an experiment.
 //!
-//! `cargo run --release -p cisense-sim-host --example behaviour -- ws|ws-rounded|wsd|mcpp|pm|marl|random [episodes] [blob]`
+//! `cargo run --release -p cisense-sim-host --example behaviour -- ws|ws-rounded|wsd|mcpp|pm|marl|random [episodes] [blob] [seed-base]`
 //! (`ws-rounded`: WS with each command rounded to the nearest discrete action; `marl-t0.3`:
 //! the blob sampled at temperature 0.3; `marl-t0.01b0.3`: near-greedy with `0.3 × k` added to
 //! speed logit k, a probe of how much the policy's slowness costs.)
@@ -50,6 +50,14 @@ impl Planner for Discretised {
     }
 }
 
+/// How a head's distribution becomes an action.
+#[derive(Clone, Copy)]
+enum Rule {
+    Sample,
+    Median,
+    Mean,
+}
+
 /// The MARL policy sampled at temperature `t`: softmax(logits / t) per head (`marl-t0.3`).
 /// t → 0 is the greedy policy the product ships; t = 1 is the distribution PPO trains.
 struct Tempered {
@@ -60,6 +68,7 @@ struct Tempered {
     policies: Vec<cisense_runtime::Policy<'static>>,
     messages: Vec<cisense_runtime::Message>,
     rng: cisense_sim_host::scenario::rng::Rng,
+    rule: Rule,
 }
 
 impl Tempered {
@@ -67,6 +76,30 @@ impl Tempered {
         use rand_core::RngCore;
         let m = logits.iter().fold(f32::NEG_INFINITY, |a, b| a.max(*b));
         let e: Vec<f32> = logits.iter().map(|l| ((l - m) / self.t).exp()).collect();
+        let total: f32 = e.iter().sum();
+        match self.rule {
+            Rule::Sample => {}
+            // The ordinal median: the first action whose cumulative probability reaches 1/2.
+            Rule::Median => {
+                let mut acc = 0.0;
+                for (i, v) in e.iter().enumerate() {
+                    acc += v / total;
+                    if acc >= 0.5 {
+                        return i as u8;
+                    }
+                }
+                return (e.len() - 1) as u8;
+            }
+            // The expected action index, rounded.
+            Rule::Mean => {
+                let mean: f32 = e
+                    .iter()
+                    .enumerate()
+                    .map(|(i, v)| i as f32 * v / total)
+                    .sum();
+                return (mean.round() as u8).min((e.len() - 1) as u8);
+            }
+        }
         let u = (self.rng.next_u64() >> 40) as f32 / (1u64 << 24) as f32 * e.iter().sum::<f32>();
         let mut acc = 0.0;
         for (i, v) in e.iter().enumerate() {
@@ -126,7 +159,12 @@ fn main() {
         "random" => Method::Random,
         "wsd" => Method::Wsd,
         "ws-rounded" | "wsc" | "wsdc" | "wsdci" | "wsdco" | "wsdcn" | "marl-sampled" => Method::Ws,
-        m if m.starts_with("marl-t") => Method::Ws,
+        m if m.starts_with("marl-t")
+            || m.starts_with("marl-median")
+            || m.starts_with("marl-mean") =>
+        {
+            Method::Ws
+        }
         m => panic!("unknown method {m}"),
     };
     let episodes: u64 = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(4);
@@ -134,6 +172,11 @@ fn main() {
         .get(3)
         .cloned()
         .unwrap_or_else(|| "weights/policies/marl-n5.cisw".into());
+    // The first scenario seed: the main suite's by default, 1100000000 for the selection seeds.
+    let seed_base: u64 = args
+        .get(4)
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(1_000_000_000);
     let sc = Scenario::default();
     let site = Site::generate(&sc).expect("site");
     let n = sc.robots.count;
@@ -149,7 +192,7 @@ fn main() {
     let mut noisy_reward = 0.0;
     let mut speed_hist = [0usize; 3];
     for e in 0..episodes {
-        let mut world = World::new(&sc, site.clone(), 1_000_000_000 + e, vec![]).expect("world");
+        let mut world = World::new(&sc, site.clone(), seed_base + e, vec![]).expect("world");
         let inner = b.make_planner(method, n).expect("planner");
         let ws_site = || Arc::new(cisense_sim_host::planners::ws::WsSite::new(&site));
         let mut planner: Box<dyn Planner> = match args.get(1).map(String::as_str) {
@@ -163,7 +206,26 @@ fn main() {
                 MarlModel::load(Path::new(&blob)).expect("blob"),
                 true,
             )),
+            Some(m) if m.starts_with("marl-median") || m.starts_with("marl-mean") => {
+                Box::new(Tempered {
+                    model: MarlModel::load(Path::new(&blob)).expect("blob"),
+                    t: 1.0,
+                    bias: m
+                        .split('b')
+                        .nth(1)
+                        .map_or(0.0, |b| b.parse().expect("bias")),
+                    policies: Vec::new(),
+                    messages: Vec::new(),
+                    rng: cisense_sim_host::scenario::rng::stream(0, "planner.marl"),
+                    rule: if m.starts_with("marl-median") {
+                        Rule::Median
+                    } else {
+                        Rule::Mean
+                    },
+                })
+            }
             Some(m) if m.starts_with("marl-t") => Box::new(Tempered {
+                rule: Rule::Sample,
                 model: MarlModel::load(Path::new(&blob)).expect("blob"),
                 t: m["marl-t".len()..]
                     .split('b')

@@ -24,6 +24,20 @@ pub enum RewardKind {
     Error,
 }
 
+/// Which detections feed the training belief (the reward's, and the critic's estimates).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RewardDetections {
+    /// Exact positions of every human some robot sees (the paper: the reward is computed from
+    /// ground-truth detections during training).
+    #[default]
+    Truth,
+    /// The team's own noisy detections, the ones a robot and `cisense eval` feed the belief:
+    /// with `reward = "error"` the episode's reward sum is then minus `horizon ×` the
+    /// evaluated mean error. A lever, not the paper's setup.
+    Team,
+}
+
 /// Everything a training run depends on. Two runs with the same config (and code) produce the
 /// same log and the same weights, bit for bit, whatever the thread count of the rollout pool.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -48,6 +62,8 @@ pub struct TrainConfig {
     pub task: Task,
     /// Which reward (`improvement`, the paper's, or `error`, minus the task's error).
     pub reward: RewardKind,
+    /// Which detections feed the training belief (`truth`, the paper's, or `team`).
+    pub reward_detections: RewardDetections,
     /// Multiplier on the reward before GAE (the value normaliser makes this mostly cosmetic).
     pub reward_scale: f32,
     /// Parallel worlds stepped per rollout (rayon).
@@ -160,6 +176,7 @@ impl Default for TrainConfig {
             horizon: 0,
             task: Task::Tracking,
             reward: RewardKind::Improvement,
+            reward_detections: RewardDetections::Truth,
             reward_scale: 1.0,
             num_envs: 8,
             rollout_steps: 500,

@@ -6,7 +6,7 @@
 //! Seeds: the evaluation suites use seeds ≥ 10⁹ (`cisense_sim_host::eval`, `EVAL_SEED_MIN`);
 //! training episodes use [`train_seed`] in [10⁸, 10⁹), validation [`val_seed`] 5·10⁷ + i, so
 //! the three sets are disjoint.
-use crate::config::RewardKind;
+use crate::config::{RewardDetections, RewardKind};
 use crate::params::CRITIC_HUM_IN;
 use cisense_runtime::action::Action;
 use cisense_runtime::belief::Task;
@@ -244,7 +244,7 @@ pub struct Env {
     pub index: usize,
     /// The world.
     pub world: World,
-    /// The team belief (fed ground truth).
+    /// The team belief (fed the detections `sensing` names: ground truth by default).
     pub belief: TeamBelief,
     /// `(h_ego, h_int)` per robot.
     pub state: Vec<([f32; D], [f32; D])>,
@@ -258,7 +258,20 @@ pub struct Env {
     pub truth: GroundTruth,
     /// Step at which some robot last stood in each zone bin (the memory target's first map).
     pub visited: [u32; MAX_ZONES],
+    /// Which detections feed `belief`.
+    pub sensing: RewardDetections,
     dets: Vec<Detection>,
+}
+
+/// The detections of a step that feed the training belief.
+fn belief_detections(out: &StepOutput, sensing: RewardDetections, dets: &mut Vec<Detection>) {
+    match sensing {
+        RewardDetections::Truth => truth_detections(out, dets),
+        RewardDetections::Team => {
+            dets.clear();
+            dets.extend_from_slice(&out.team);
+        }
+    }
 }
 
 /// Per-task active-improvement reward of a step.
@@ -304,14 +317,31 @@ impl Env {
             ep_reward: 0.0,
             expert,
             visited: [0; MAX_ZONES],
+            sensing: RewardDetections::Truth,
             dets: Vec::new(),
         };
         env.start_episode();
         Ok(env)
     }
 
+    /// The same slot with its belief fed `sensing` (restarts the running episode's belief).
+    pub fn sensing(mut self, sensing: RewardDetections) -> Result<Env, String> {
+        if sensing != self.sensing {
+            self.sensing = sensing;
+            let site = self.world.site().clone();
+            self.belief = TeamBelief::new(
+                self.world.scenario().belief_config(),
+                site.zone_map.clone(),
+                &self.world.initial_belief(),
+            )
+            .map_err(|e| e.to_string())?;
+            self.start_episode();
+        }
+        Ok(self)
+    }
+
     fn start_episode(&mut self) {
-        truth_detections(self.world.observe(), &mut self.dets);
+        belief_detections(self.world.observe(), self.sensing, &mut self.dets);
         let _ = self.belief.update(0, &self.dets);
         self.state
             .iter_mut()
@@ -573,7 +603,7 @@ pub fn rollout_env<T: AsRef<[f32]>>(
         }
         env.state = state;
         let out = env.world.step(&commands);
-        truth_detections(out, &mut env.dets);
+        belief_detections(out, env.sensing, &mut env.dets);
         let r = env
             .belief
             .update(out.step, &env.dets)

@@ -289,14 +289,10 @@ impl Trainer {
         let mut envs = Vec::with_capacity(cfg.num_envs);
         for e in 0..cfg.num_envs {
             let seed = train_seed(cfg.seed, e, episode, cfg.num_envs);
-            envs.push(Env::new(
-                e,
-                &scenario,
-                &site,
-                seed,
-                episode,
-                expert(&cfg, &site),
-            )?);
+            envs.push(
+                Env::new(e, &scenario, &site, seed, episode, expert(&cfg, &site))?
+                    .sensing(cfg.reward_detections)?,
+            );
         }
         let m = scenario.humans.count;
         let slots = cfg.num_envs * cfg.bc_window.max(1);

@@ -761,6 +761,87 @@ fn error_reward_is_minus_the_step_error() {
     }
 }
 
+/// With `reward_detections = "team"` the training belief is fed the team's own noisy
+/// detections, so the `error` reward of every step is minus the error `cisense eval` scores
+/// for the same actions (replayed through the evaluation's episode loop); the default
+/// (ground-truth detections, the paper's) differs from it.
+#[test]
+fn team_detections_make_the_error_reward_the_evaluated_error() {
+    use cisense_sim_host::episode::{run_episode_with, EpisodeOptions};
+    use cisense_sim_host::planners::{Command, EpisodeContext, Observation, Planner};
+    use cisense_weights::config::RewardDetections;
+    struct Replay(Vec<(u8, u8)>, usize, usize);
+    impl Planner for Replay {
+        fn name(&self) -> &str {
+            "replay"
+        }
+        fn reset(&mut self, _: &EpisodeContext) {}
+        fn act(&mut self, _: &Observation, out: &mut [Command]) {
+            for c in out.iter_mut() {
+                let (s, t) = self.0[self.1];
+                *c = Command::Discrete(cisense_runtime::Action::new(s, t).unwrap());
+                self.1 += 1;
+            }
+            self.2 += 1;
+        }
+    }
+    let sc = tiny();
+    let site = Site::generate(&sc).unwrap();
+    let fw = test_actor(9).to_float_weights(norm_of(&sc));
+    let (n, steps) = (sc.robots.count, 40usize);
+    let seed = train_seed(2, 0, 0, 1);
+    let run = |sensing: RewardDetections| {
+        let mut env = Env::new(0, &sc, &site, seed, 0, None)
+            .unwrap()
+            .sensing(sensing)
+            .unwrap();
+        let mut buf = EnvBuf::new(steps, n, sc.humans.count, steps);
+        let cx = RolloutCtx {
+            reward: RewardKind::Error,
+            ..one_world(&fw, &sc, 2, steps, steps, ActMode::Greedy)
+        };
+        rollout_env(&cx, &mut env, &mut buf).unwrap();
+        buf
+    };
+    let team = run(RewardDetections::Team);
+    let actions: Vec<(u8, u8)> = team
+        .act_speed
+        .iter()
+        .zip(&team.act_turn)
+        .map(|(s, t)| (*s, *t))
+        .collect();
+    assert_eq!(actions.len(), steps * n);
+    let mut world = cisense_sim_host::world::World::new(&sc, site.clone(), seed, vec![]).unwrap();
+    let mut replay = Replay(actions, 0, 0);
+    let mut evaluated = vec![];
+    let opts = EpisodeOptions {
+        steps: Some(steps as u32),
+        ..EpisodeOptions::default()
+    };
+    run_episode_with(&mut world, &mut replay, &opts, &mut |_, v| {
+        if v.output.step > 0 {
+            evaluated.push(v.errors.tracking);
+        }
+    })
+    .unwrap();
+    assert_eq!(evaluated.len(), steps);
+    for (t, (r, e)) in team.reward.iter().zip(&evaluated).enumerate() {
+        assert!(
+            (*r + *e as f32).abs() < 1e-5,
+            "step {t}: reward {r} vs error {e}"
+        );
+    }
+    let truth = run(RewardDetections::Truth);
+    assert_eq!(
+        truth.act_speed, team.act_speed,
+        "same actions, other belief"
+    );
+    assert!(
+        truth.reward.iter().zip(&team.reward).any(|(a, b)| a != b),
+        "ground-truth and noisy detections gave the same belief"
+    );
+}
+
 /// A greedy DAgger student (`bc_greedy_student`) executes its argmax actions (the deployed
 /// ones) and still records the teacher's labels; with β = 1 the teacher drives.
 #[test]

@@ -216,7 +216,11 @@ fn run(cli: Cli) -> Result<(), String> {
             let before = st.config.clone();
             st.config = apply_set(st.config, &set, false)?;
             let (a, b) = (&before, &st.config);
-            if a.reward != b.reward || a.task != b.task || a.reward_scale != b.reward_scale {
+            if a.reward != b.reward
+                || a.reward_detections != b.reward_detections
+                || a.task != b.task
+                || a.reward_scale != b.reward_scale
+            {
                 // The returns are a different quantity now: the running statistics of the old
                 // ones would mis-scale the value targets for thousands of updates.
                 st.value_norm = cisense_weights::gae::ValueNorm::default();
