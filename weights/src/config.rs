@@ -155,6 +155,11 @@ pub struct TrainConfig {
     /// a robot execute) instead of a sample at temperature 1, so the states it is labelled in
     /// are the ones it visits when deployed. false = sample (the earlier runs).
     pub bc_greedy_student: bool,
+    /// Step only the actor's two heads (speed and turn, weights and biases); the trunk — the
+    /// encoders, attention and both GRUs — stays as it is. Meant for MAPPO after a warm
+    /// start: a state-dependent calibration of the action choice in 390 parameters instead of
+    /// a step in all of them.
+    pub actor_heads_only: bool,
     /// Validation episodes (fixed seeds, greedy float policy) per evaluation.
     pub val_episodes: usize,
     /// Evaluate on the validation set every this many updates (and at the last).
@@ -207,6 +212,7 @@ impl Default for TrainConfig {
             aux_memory_coef: 0.0,
             bc_window: 1,
             bc_greedy_student: false,
+            actor_heads_only: false,
             val_episodes: 4,
             val_every: 5,
             checkpoint_secs: 300,

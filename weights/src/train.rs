@@ -368,13 +368,13 @@ impl Trainer {
         c.bc_aux_coef * (1.0 - k).max(0.0)
     }
 
-    /// One full update (rollout → values → GAE → epochs of minibatches); returns metrics.
     /// Whether this update is one of the critic-only MAPPO updates after the warm start.
     pub fn actor_frozen(&self) -> bool {
         let c = &self.st.config;
         self.st.update >= c.bc_updates && self.st.update < c.bc_updates + c.actor_freeze_updates
     }
 
+    /// One full update (rollout → values → GAE → epochs of minibatches); returns metrics.
     pub fn update(&mut self) -> Result<Metrics, String> {
         let cfg = self.st.config.clone();
         let mut mx = Metrics::default();
@@ -761,6 +761,10 @@ impl Trainer {
         ];
         let grads = loss.backward();
         let mut ga = anet.grads(&grads, &self.st.actor);
+        if cfg.actor_heads_only {
+            keep_heads_only(&self.st.actor, &mut ga);
+            keep_heads_only(&self.st.actor, &mut self.st.adam_actor.m);
+        }
         let mut gc = cnet.grads(&grads, &self.st.critic);
         let na = clip_grad_norm(&mut ga, cfg.max_grad_norm);
         let nc = clip_grad_norm(&mut gc, cfg.max_grad_norm);
@@ -1018,4 +1022,17 @@ pub fn train(
 /// Default run directory of a config: `weights/runs/<name>`.
 pub fn default_dir(root: &Path, cfg: &TrainConfig) -> PathBuf {
     root.join("weights").join("runs").join(&cfg.name)
+}
+
+/// Zeroes the entries of every actor tensor but the two heads' in `g` (`actor_heads_only`).
+/// Applied to the gradient and to Adam's first moment, so the step leaves the trunk exactly as
+/// it is (a zero gradient on a zero moment is a zero step, whatever the second moment).
+pub fn keep_heads_only(actor: &ParamStore, g: &mut [f32]) {
+    for s in &actor.specs {
+        if !s.name.starts_with("head_") {
+            if let Some(r) = g.get_mut(s.offset..s.offset + s.len()) {
+                r.fill(0.0);
+            }
+        }
+    }
 }

@@ -492,6 +492,64 @@ fn actor_freeze_steps_only_the_critic() {
     );
 }
 
+/// `actor_heads_only` steps the two heads and leaves every trunk tensor bit for bit as it was,
+/// also when Adam carries moments from earlier all-parameter updates.
+#[test]
+fn heads_only_training_leaves_the_trunk_untouched() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (cfg, _) = tiny_config(tmp.path());
+    let per = (cfg.num_envs * cfg.rollout_steps) as u64;
+    let opts = LegOptions {
+        no_validation: true,
+        ..LegOptions::default()
+    };
+    let c = TrainConfig {
+        total_steps: per,
+        epochs: 1,
+        ..cfg.clone()
+    };
+    let dir = tmp.path().join("run");
+    let before = train(c.clone(), &dir, Path::new("."), false, &opts)
+        .unwrap()
+        .st;
+    let c = TrainConfig {
+        total_steps: 3 * per,
+        actor_heads_only: true,
+        ..c
+    };
+    let mut st = checkpoint::load(&dir.join(checkpoint::FILE)).unwrap();
+    st.config = c;
+    checkpoint::save(&dir.join(checkpoint::FILE), &st).unwrap();
+    let after = train(st.config.clone(), &dir, Path::new("."), true, &opts)
+        .unwrap()
+        .st;
+    assert_eq!(after.update, 3);
+    let (mut heads, mut trunk) = (0, 0);
+    for s in &before.actor.specs {
+        let r = s.offset..s.offset + s.len();
+        if s.name.starts_with("head_") {
+            assert_ne!(
+                before.actor.data[r.clone()],
+                after.actor.data[r],
+                "{} moves",
+                s.name
+            );
+            heads += 1;
+        } else {
+            assert_eq!(
+                before.actor.data[r.clone()],
+                after.actor.data[r],
+                "{} moved",
+                s.name
+            );
+            trunk += 1;
+        }
+    }
+    assert_eq!(heads, 4);
+    assert!(trunk > 10);
+    assert_ne!(before.critic, after.critic, "the critic trains");
+}
+
 /// The auxiliary memory target against its definition on a real world: bins where a robot
 /// stands read 0 idle, unvisited bins `step / IDLE_SATURATION`, bins past the map's 0; the
 /// staleness map counts the humans truly in each bin (never seen = stale 1; just seen = 0).
