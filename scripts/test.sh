@@ -18,6 +18,9 @@ cargo build -p cisense-runtime --target thumbv7em-none-eabihf --release
 step "clippy: the runtime's no-panic lints"
 cargo clippy -p cisense-runtime --target thumbv7em-none-eabihf --release -- -D warnings
 
+step "clippy: the simulation host's library (warnings are errors; the trainer crate, burn, is left out for its build time)"
+cargo clippy -p cisense-sim-host --lib --release -- -D warnings
+
 # ---- firmware under emulation (tests/firmware, tests/qemu.rs) -------------------------------
 step "emulated target: Debian's qemu-system-arm (mps2-an386) for the firmware tests"
 if ! command -v qemu-system-arm >/dev/null 2>&1; then

@@ -242,8 +242,8 @@ fn corridors(cfg: &MapConfig, rng: &mut Rng, rooms: &[Room]) -> Vec<Rect> {
     let mut in_tree = vec![false; n];
     let mut best = vec![(f64::INFINITY, 0usize); n];
     in_tree[0] = true;
-    for j in 1..n {
-        best[j] = (d(0, j), 0);
+    for (j, b) in best.iter_mut().enumerate().skip(1) {
+        *b = (d(0, j), 0);
     }
     let hw = 0.5 * cfg.corridor_width;
     let mut out = Vec::new();

@@ -171,6 +171,8 @@ pub fn plan(map: &Map, scenario: &Scenario, mcpp: Arc<McppPlan>) -> Result<PmPla
     // Owner of each point: the robot that sees it along the most path.
     let mut owned: Vec<Vec<usize>> = vec![Vec::new(); nr];
     let mut unmonitored = 0;
+    // `q` indexes a column of `vis` (robot × point), not one sequence: a range reads plainest.
+    #[allow(clippy::needless_range_loop)]
     for q in 0..pts.len() {
         let best = (0..nr)
             .map(|r| (vis[r][q].iter().map(|e| e.1).sum::<f64>(), r))

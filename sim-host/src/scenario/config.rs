@@ -3,7 +3,7 @@ use std::fmt;
 use std::path::Path;
 
 /// A whole scenario. Every field has the paper's default (see `scenarios/default.toml`).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Scenario {
     /// Building layout.
@@ -194,22 +194,6 @@ pub struct FixedCameraConfig {
     pub headings: usize,
     /// Candidate cell stride of greedy placement, metres.
     pub stride: f64,
-}
-
-impl Default for Scenario {
-    fn default() -> Self {
-        Scenario {
-            map: MapConfig::default(),
-            humans: HumanConfig::default(),
-            robots: RobotConfig::default(),
-            camera: CameraConfig::default(),
-            lidar: LidarConfig::default(),
-            noise: NoiseConfig::default(),
-            episode: EpisodeConfig::default(),
-            belief: BeliefSection::default(),
-            fixed_cameras: FixedCameraConfig::default(),
-        }
-    }
 }
 
 impl Default for MapConfig {
