@@ -226,6 +226,17 @@ fn run(cli: Cli) -> Result<(), String> {
                 st.value_norm = cisense_weights::gae::ValueNorm::default();
                 println!("reward changed: value normaliser reset");
             }
+            let c = &st.config;
+            if c.bc_aux_coef > 0.0 && st.update < c.bc_updates + c.bc_aux_updates {
+                // Inherited from the source run's config and easy to miss: the imitation term
+                // acts on the heads as they are now (tempered, with priors) and pulls them back.
+                println!(
+                    "note: bc_aux_coef = {} still weighs an imitation term until update {} \
+                     (--set bc_aux_coef=0 turns it off)",
+                    c.bc_aux_coef,
+                    c.bc_updates + c.bc_aux_updates
+                );
+            }
             if let Some(n) = out.file_name().and_then(|n| n.to_str()) {
                 st.config.name = n.to_string();
             }
