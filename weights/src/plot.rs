@@ -58,7 +58,7 @@ struct Curves<'a> {
 
 const PANELS: &[(&str, &[&str])] = &[
     (
-        "episode reward (train, GT detections)",
+        "episode reward (train; the config's reward)",
         &["charts/episode_reward"],
     ),
     ("validation tracking error (m)", &["val/tracking_error"]),

@@ -1,9 +1,10 @@
 //! The shipped policy is what the committed run exports: `weights/policies/marl-n5.cisw` must be
-//! byte for byte the export of `weights/runs/marl-n5-wsdci-prior/checkpoint.bin` (calibration
-//! and agreement episodes are seeded, so export is deterministic); that checkpoint is update 150
-//! of `runs/marl-n5-wsdci` with the selected logit priors folded in (speed 0.6, turn 1.2 —
-//! `cisense-train temper`), checked here too; and its greedy float ≡ int
-//! agreement is the figure `weights/README.md` states (97.30 %, asserted ≥ 96 %).
+//! byte for byte the export of `weights/runs/marl-n5-mappo-swa/checkpoint.bin` (calibration
+//! and agreement episodes are seeded, so export is deterministic), and its greedy float ≡ int
+//! agreement is the figure `weights/README.md` states (98.16 %, asserted ≥ 97 %). That
+//! checkpoint is the weight average of seven snapshots (updates 377 … 443) of the MAPPO leg
+//! `runs/marl-n5-mappo` (fifth session); the leg's start, run 2's update 150 with the logit
+//! priors of `runs/marl-n5-wsdci-prior`, is checked here too.
 use cisense_sim_host::world::Site;
 use cisense_weights::checkpoint;
 use cisense_weights::export::export_blob;
@@ -14,7 +15,7 @@ use std::path::Path;
 #[test]
 fn shipped_blob_is_the_export_of_the_committed_run() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
-    let run = root.join("weights/runs/marl-n5-wsdci-prior");
+    let run = root.join("weights/runs/marl-n5-mappo-swa");
     let shipped = std::fs::read(root.join("weights/policies/marl-n5.cisw")).expect("shipped blob");
     let st = checkpoint::load(&run.join(checkpoint::FILE)).expect("committed checkpoint");
     let (_, val) = scenarios(&st.config, &root).expect("scenario");
@@ -24,17 +25,17 @@ fn shipped_blob_is_the_export_of_the_committed_run() {
     assert!(
         ex.blob == shipped,
         "weights/policies/marl-n5.cisw is not the export of update {} of the committed run \
-         (re-export: cisense-train export --run weights/runs/marl-n5-wsdci-prior --out …)",
+         (re-export: cisense-train export --run weights/runs/marl-n5-mappo-swa --out …)",
         st.update
     );
     let rate = ex.agreement.rate();
-    assert!(rate >= 0.96, "greedy agreement {rate:.4}");
+    assert!(rate >= 0.97, "greedy agreement {rate:.4}");
 }
 
-/// The shipped run is the DAgger run's update 150 plus the two logit priors chosen on the
+/// The MAPPO leg's start is the DAgger run's update 150 plus the two logit priors chosen on the
 /// selection scenarios (`weights/README.md`), nothing else.
 #[test]
-fn shipped_run_is_update_150_with_the_priors() {
+fn mappo_start_is_update_150_with_the_priors() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     let src = checkpoint::load(
         &root
@@ -53,4 +54,53 @@ fn shipped_run_is_update_150_with_the_priors() {
     let want = checkpoint::turn_prior(&want, 1.2).unwrap();
     assert!(want.actor == shipped.actor, "actor ≠ update 150 + priors");
     assert!(src.critic == shipped.critic);
+}
+
+/// The shipped average and the leg it came from: the MAPPO configuration the README states
+/// (the evaluated error as the reward, fed the team's own detections, lr 1e-5, no imitation
+/// term), the leg's log continuing run 2's up to update 150 and then MAPPO to the average's last
+/// snapshot and beyond, and the average's shapes those of the leg.
+#[test]
+fn shipped_average_comes_from_the_mappo_leg() {
+    use cisense_weights::config::{RewardDetections, RewardKind};
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let leg = checkpoint::load(
+        &root
+            .join("weights/runs/marl-n5-mappo")
+            .join(checkpoint::FILE),
+    )
+    .expect("leg checkpoint");
+    let avg = checkpoint::load(
+        &root
+            .join("weights/runs/marl-n5-mappo-swa")
+            .join(checkpoint::FILE),
+    )
+    .expect("average");
+    for c in [&leg.config, &avg.config] {
+        assert_eq!(c.reward, RewardKind::Error);
+        assert_eq!(c.reward_detections, RewardDetections::Team);
+        assert_eq!(c.lr, 1e-5);
+        assert_eq!(c.bc_aux_coef, 0.0);
+        assert_eq!(c.bc_updates, 150);
+    }
+    assert_eq!(avg.update, 443);
+    assert!(leg.update > avg.update);
+    assert_eq!(leg.actor.specs, avg.actor.specs);
+    assert_ne!(leg.actor.data, avg.actor.data);
+    let log = std::fs::read_to_string(root.join("weights/runs/marl-n5-mappo/log.csv")).unwrap();
+    let dagger = std::fs::read_to_string(root.join("weights/runs/marl-n5-wsdci/log.csv")).unwrap();
+    // The leading columns (update, global step, wall time, phase, episode reward) of both
+    // schemas; the leg's log gained `losses/aux_memory` later in the row.
+    let lead = |s: &str| -> Vec<String> {
+        s.lines()
+            .skip(1)
+            .take(150)
+            .map(|l| l.split(',').take(5).collect::<Vec<_>>().join(","))
+            .collect()
+    };
+    assert!(
+        lead(&log) == lead(&dagger),
+        "the leg's curve does not continue run 2's"
+    );
+    assert_eq!(log.lines().count(), leg.update as usize + 1);
 }
