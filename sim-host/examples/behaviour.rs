@@ -71,7 +71,27 @@ struct Tempered {
     rule: Rule,
 }
 
+/// The speed-logit bias of a method name's `b…` suffix (`marl-t0.3b0.2` → 0.2; none → 0).
+fn bias_of(method: &str) -> f32 {
+    method
+        .split('b')
+        .nth(1)
+        .map_or(0.0, |b| b.parse().expect("bias"))
+}
+
 impl Tempered {
+    fn new(blob: &str, t: f32, bias: f32, rule: Rule) -> Tempered {
+        Tempered {
+            model: MarlModel::load(Path::new(blob)).expect("blob"),
+            t,
+            bias,
+            policies: Vec::new(),
+            messages: Vec::new(),
+            rng: cisense_sim_host::scenario::rng::stream(0, "planner.marl"),
+            rule,
+        }
+    }
+
     fn pick(&mut self, logits: &[f32]) -> u8 {
         use rand_core::RngCore;
         let m = logits.iter().fold(f32::NEG_INFINITY, |a, b| a.max(*b));
@@ -207,40 +227,22 @@ fn main() {
                 true,
             )),
             Some(m) if m.starts_with("marl-median") || m.starts_with("marl-mean") => {
-                Box::new(Tempered {
-                    model: MarlModel::load(Path::new(&blob)).expect("blob"),
-                    t: 1.0,
-                    bias: m
-                        .split('b')
-                        .nth(1)
-                        .map_or(0.0, |b| b.parse().expect("bias")),
-                    policies: Vec::new(),
-                    messages: Vec::new(),
-                    rng: cisense_sim_host::scenario::rng::stream(0, "planner.marl"),
-                    rule: if m.starts_with("marl-median") {
-                        Rule::Median
-                    } else {
-                        Rule::Mean
-                    },
-                })
+                let rule = if m.starts_with("marl-median") {
+                    Rule::Median
+                } else {
+                    Rule::Mean
+                };
+                Box::new(Tempered::new(&blob, 1.0, bias_of(m), rule))
             }
-            Some(m) if m.starts_with("marl-t") => Box::new(Tempered {
-                rule: Rule::Sample,
-                model: MarlModel::load(Path::new(&blob)).expect("blob"),
-                t: m["marl-t".len()..]
+            Some(m) if m.starts_with("marl-t") => {
+                let t = m["marl-t".len()..]
                     .split('b')
                     .next()
                     .unwrap_or("1")
                     .parse()
-                    .expect("temperature"),
-                bias: m
-                    .split('b')
-                    .nth(1)
-                    .map_or(0.0, |b| b.parse().expect("bias")),
-                policies: Vec::new(),
-                messages: Vec::new(),
-                rng: cisense_sim_host::scenario::rng::stream(0, "planner.marl"),
-            }),
+                    .expect("temperature");
+                Box::new(Tempered::new(&blob, t, bias_of(m), Rule::Sample))
+            }
             _ => inner,
         };
         let mut visited: Vec<BTreeSet<usize>> = vec![BTreeSet::new(); n];
