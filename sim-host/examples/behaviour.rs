@@ -12,6 +12,7 @@ use cisense_runtime::{Detection, TeamBelief};
 use cisense_sim_host::episode::{run_episode_with, EpisodeOptions};
 use cisense_sim_host::eval::methods::{Baselines, Method};
 use cisense_sim_host::planners::marl::{MarlModel, MarlPlanner};
+use cisense_sim_host::planners::shield::safe;
 use cisense_sim_host::planners::ws::WsPlanner;
 use cisense_sim_host::planners::wsd::WsdPlanner;
 use cisense_sim_host::planners::{Command, EpisodeContext, Observation, Planner};
@@ -69,6 +70,72 @@ struct Tempered {
     messages: Vec<cisense_runtime::Message>,
     rng: cisense_sim_host::scenario::rng::Rng,
     rule: Rule,
+    /// Oracle shield: take the best-scoring joint action that [`wsd::safe`] keeps off the walls.
+    shield: bool,
+    /// LiDAR shield clearance (metres; negative = off): the best-scoring joint action whose
+    /// predicted path keeps this far from the polyline through the frame's LiDAR hits.
+    lidar: f64,
+}
+
+/// Distance from point `p` to segment `a`–`b`.
+fn seg_dist(p: (f64, f64), a: (f64, f64), b: (f64, f64)) -> f64 {
+    let (dx, dy) = (b.0 - a.0, b.1 - a.1);
+    let l2 = dx * dx + dy * dy;
+    let t = if l2 > 0.0 {
+        (((p.0 - a.0) * dx + (p.1 - a.1) * dy) / l2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    ((p.0 - a.0 - t * dx).powi(2) + (p.1 - a.1 - t * dy).powi(2)).sqrt()
+}
+
+/// Whether action `a` (held one step, then braking) keeps the robot `clearance` from the walls
+/// the frame's LiDAR sees, in the robot's frame (x ahead).
+fn lidar_safe(f: &cisense_runtime::Frame, sc: &Scenario, a: Action, clearance: f64) -> bool {
+    let n = f.lidar.len();
+    let range = sc.lidar.range - 1e-6;
+    let hits: Vec<Option<(f64, f64)>> = (0..n)
+        .map(|k| {
+            let d = f64::from(f.lidar[k]);
+            let ang = std::f64::consts::TAU * k as f64 / n as f64;
+            (d < range).then(|| (d * ang.cos(), d * ang.sin()))
+        })
+        .collect();
+    let near = |p: (f64, f64)| {
+        let mut m = f64::INFINITY;
+        for k in 0..n {
+            if let Some(q) = hits[k] {
+                m = m.min(((p.0 - q.0).powi(2) + (p.1 - q.1).powi(2)).sqrt());
+                if let Some(r) = hits[(k + 1) % n] {
+                    m = m.min(seg_dist(p, q, r));
+                }
+            }
+        }
+        m
+    };
+    let dt = sc.episode.dt;
+    let acc = sc.robots.max_accel * dt;
+    let v0 = f64::from(f.speed);
+    let vcmd = sc.robots.speeds[a.speed_index() as usize];
+    let th = sc.robots.turn_rates[a.turn_index() as usize] * dt;
+    let mut p = (v0 * dt, 0.0);
+    let mut v = (v0 + (vcmd - v0).clamp(-acc, acc)).clamp(0.0, sc.robots.max_speed);
+    for _ in 0..4 {
+        if v <= 0.0 {
+            break;
+        }
+        let q = (p.0 + v * dt * th.cos(), p.1 + v * dt * th.sin());
+        let k = ((v * dt) / 0.125).ceil() as usize;
+        for i in 1..=k {
+            let t = i as f64 / k as f64;
+            if near((p.0 + t * (q.0 - p.0), p.1 + t * (q.1 - p.1))) < clearance {
+                return false;
+            }
+        }
+        p = q;
+        v = (v - acc).max(0.0);
+    }
+    true
 }
 
 /// The speed-logit bias of a method name's `b…` suffix (`marl-t0.3b0.2` → 0.2; none → 0).
@@ -89,6 +156,8 @@ impl Tempered {
             messages: Vec::new(),
             rng: cisense_sim_host::scenario::rng::stream(0, "planner.marl"),
             rule,
+            shield: false,
+            lidar: -1.0,
         }
     }
 
@@ -163,6 +232,42 @@ impl Planner for Tempered {
             for (k, v) in s.iter_mut().enumerate() {
                 *v += self.bias * k as f32;
             }
+            if self.shield || self.lidar >= 0.0 {
+                let kin = cisense_sim_host::robots::Kinematics::new(
+                    &obs.scenario.robots,
+                    obs.scenario.episode.dt,
+                );
+                let mut joint: Vec<(f32, Action)> = Vec::new();
+                for (si, sv) in s.iter().enumerate() {
+                    for (ti, tv) in t.iter().enumerate() {
+                        if let Ok(a) = Action::new(si as u8, ti as u8) {
+                            joint.push((sv + tv, a));
+                        }
+                    }
+                }
+                joint.sort_by(|a, b| b.0.total_cmp(&a.0));
+                let r = obs.robots[i];
+                let f = &obs.frames[i];
+                let ok = |a: Action| {
+                    if self.shield {
+                        safe(&kin, &obs.map.grid, r, a)
+                    } else {
+                        lidar_safe(f, obs.scenario, a, self.lidar)
+                    }
+                };
+                // Nothing safe: the oracle stops; the LiDAR shield leaves the policy's choice.
+                let fallback = if self.shield {
+                    Action::STILL
+                } else {
+                    joint[0].1
+                };
+                let a = joint
+                    .iter()
+                    .find(|(_, a)| ok(*a))
+                    .map_or(fallback, |(_, a)| *a);
+                *c = Command::Discrete(a);
+                continue;
+            }
             let a = Action::new(self.pick(&s), self.pick(&t));
             *c = Command::Discrete(a.unwrap_or(Action::STILL));
         }
@@ -181,7 +286,9 @@ fn main() {
         "ws-rounded" | "wsc" | "wsdc" | "wsdci" | "wsdco" | "wsdcn" | "marl-sampled" => Method::Ws,
         m if m.starts_with("marl-t")
             || m.starts_with("marl-median")
-            || m.starts_with("marl-mean") =>
+            || m.starts_with("marl-mean")
+            || m == "marl-shield"
+            || m.starts_with("marl-lidar") =>
         {
             Method::Ws
         }
@@ -233,6 +340,16 @@ fn main() {
                     Rule::Mean
                 };
                 Box::new(Tempered::new(&blob, 1.0, bias_of(m), rule))
+            }
+            Some("marl-shield") => {
+                let mut p = Tempered::new(&blob, 1.0, 0.0, Rule::Sample);
+                p.shield = true;
+                Box::new(p)
+            }
+            Some(m) if m.starts_with("marl-lidar") => {
+                let mut p = Tempered::new(&blob, 1.0, 0.0, Rule::Sample);
+                p.lidar = m["marl-lidar".len()..].parse().expect("clearance");
+                Box::new(p)
             }
             Some(m) if m.starts_with("marl-t") => {
                 let t = m["marl-t".len()..]

@@ -97,7 +97,7 @@ pub fn run(a: Args) -> Result<(), String> {
         Some(m) => Method::parse_list(m).map_err(|e| e.to_string())?,
         None if a.policy.exists() => {
             let mut m = Method::MAIN.to_vec();
-            m.push(Method::Marl);
+            m.extend([Method::Marl, Method::MarlRaw]);
             m
         }
         None => {
@@ -108,7 +108,7 @@ pub fn run(a: Args) -> Result<(), String> {
             Method::MAIN.to_vec()
         }
     };
-    let policy = if methods.contains(&Method::Marl) {
+    let policy = if methods.iter().any(|m| m.needs_policy()) {
         let bytes = std::fs::read(&a.policy)
             .map_err(|e| format!("cannot read policy blob {}: {e}", a.policy.display()))?;
         Some(PolicyRef {

@@ -45,8 +45,11 @@ pub enum Method {
     Random,
     /// Robots stand still (sanity row).
     Still,
-    /// The learned policy through the runtime's quantised path (needs a policy blob).
+    /// The learned policy through the runtime's quantised path, behind the wall shield
+    /// ([`crate::planners::shield`]): the product's MARL (needs a policy blob).
     Marl,
+    /// The same policy without the shield: its greedy action executed as is (ablation row).
+    MarlRaw,
 }
 
 impl Method {
@@ -62,6 +65,7 @@ impl Method {
         Method::Random,
         Method::Still,
         Method::Marl,
+        Method::MarlRaw,
     ];
     /// The main suite's default methods.
     pub const MAIN: &'static [Method] = &[Method::Fc, Method::Ws, Method::Mcpp, Method::Pm];
@@ -79,6 +83,7 @@ impl Method {
             Method::Random => "random",
             Method::Still => "still",
             Method::Marl => "marl",
+            Method::MarlRaw => "marl-raw",
         }
     }
 
@@ -95,7 +100,13 @@ impl Method {
             Method::Random => "Random",
             Method::Still => "Still",
             Method::Marl => "MARL",
+            Method::MarlRaw => "MARL-raw",
         }
+    }
+
+    /// Whether the method runs the learned policy (and so needs a policy blob).
+    pub fn needs_policy(self) -> bool {
+        matches!(self, Method::Marl | Method::MarlRaw)
     }
 
     /// Parses a name.
@@ -257,9 +268,15 @@ impl Baselines {
             )),
             Method::Random => Box::new(RandomPlanner::default()),
             Method::Still => Box::new(StillPlanner),
-            Method::Marl => Box::new(MarlPlanner::new(
-                self.marl
-                    .ok_or_else(|| EvalError::Plan("marl needs a policy blob (--policy)".into()))?,
+            Method::Marl => {
+                Box::new(MarlPlanner::shielded(self.marl.ok_or_else(|| {
+                    EvalError::Plan("marl needs a policy blob (--policy)".into())
+                })?))
+            }
+            Method::MarlRaw => Box::new(MarlPlanner::new(
+                self.marl.ok_or_else(|| {
+                    EvalError::Plan("marl-raw needs a policy blob (--policy)".into())
+                })?,
                 false,
             )),
         })

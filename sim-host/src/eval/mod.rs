@@ -242,7 +242,7 @@ pub fn run_suite(
     pool.install(|| {
         site.warm_routes();
         let mut base = Baselines::prepare(site.clone(), &methods, &cfg.robots)?;
-        if methods.contains(&Method::Marl) {
+        if methods.iter().any(|m| m.needs_policy()) {
             let p = cfg
                 .policy
                 .as_ref()

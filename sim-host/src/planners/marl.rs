@@ -8,6 +8,7 @@
 //!
 //! A blob is loaded once per path and kept for the life of the process (the policies borrow
 //! it, as on a robot where the weights live in flash): [`MarlModel::load`].
+use super::shield::Shield;
 use super::{Command, EpisodeContext, Observation, Planner};
 use crate::scenario::rng::{stream, Rng};
 use crate::scenario::Scenario;
@@ -116,6 +117,9 @@ pub struct MarlPlanner {
     messages: Vec<Message>,
     sampled: bool,
     rng: Rng,
+    /// Whether greedy actions go through the wall shield (built per episode from its scenario).
+    shielded: bool,
+    shield: Option<Shield>,
 }
 
 impl MarlPlanner {
@@ -127,6 +131,18 @@ impl MarlPlanner {
             messages: Vec::new(),
             sampled,
             rng: stream(0, "planner.marl"),
+            shielded: false,
+            shield: None,
+        }
+    }
+
+    /// The greedy planner behind the wall shield ([`super::shield`]): each robot's greedy
+    /// action unless it would run the robot into a wall, then the most likely safe one.
+    /// The scenario's kinematics are taken at `reset`.
+    pub fn shielded(model: MarlModel) -> MarlPlanner {
+        MarlPlanner {
+            shielded: true,
+            ..MarlPlanner::new(model, false)
         }
     }
 }
@@ -141,6 +157,7 @@ impl Planner for MarlPlanner {
         self.policies = (0..ctx.robots.len()).map(|_| Policy::new(w)).collect();
         self.messages.clear();
         self.rng = stream(ctx.seed, "planner.marl");
+        self.shield = self.shielded.then(|| Shield::new(ctx.scenario));
     }
 
     fn act(&mut self, obs: &Observation, out: &mut [Command]) {
@@ -150,11 +167,13 @@ impl Planner for MarlPlanner {
             self.messages.push(p.observe(f));
         }
         // Phase 2: every robot acts on the team's messages.
-        for (p, c) in self.policies.iter_mut().zip(out.iter_mut()) {
-            let a = if self.sampled {
-                p.act_sampled(&self.messages, &mut self.rng)
-            } else {
-                p.act(&self.messages)
+        for ((p, c), f) in self.policies.iter_mut().zip(out.iter_mut()).zip(obs.frames) {
+            let a = match (&self.shield, self.sampled) {
+                (_, true) => p.act_sampled(&self.messages, &mut self.rng),
+                (Some(sh), false) => p
+                    .act_logits(&self.messages)
+                    .map(|l| sh.choose(&obs.map.grid, f, &l)),
+                (None, false) => p.act(&self.messages),
             };
             *c = Command::Discrete(a.unwrap_or(Action::STILL));
         }
@@ -164,7 +183,7 @@ impl Planner for MarlPlanner {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::episode::{run_episode, EpisodeOptions};
+    use crate::episode::{run_episode, run_episode_with, EpisodeOptions};
     use crate::world::{Site, World};
     use cisense_runtime::policy::export::random_blob;
 
@@ -193,6 +212,42 @@ mod tests {
         assert_eq!(a, run(true).0);
         assert!(moved, "sampled random policy should move some robot");
         assert_eq!(run(false).0, run(false).0);
+    }
+
+    #[test]
+    fn the_shield_keeps_the_policy_off_the_walls() {
+        // The shipped policy touches walls on ≈ 4 % of robot-steps; a random policy far more.
+        // Behind the shield the same policy must touch them much less, and be the same policy
+        // wherever its greedy action was safe (so it cannot be a planner of its own).
+        let scenario = Scenario::default();
+        let site = Site::generate(&scenario).unwrap();
+        let model = MarlModel::from_bytes(Path::new("random-3.cisw"), random_blob(3).1).unwrap();
+        let opts = EpisodeOptions {
+            steps: Some(200),
+            ..Default::default()
+        };
+        let contacts = |planner: &mut MarlPlanner| {
+            let mut w = World::new(&scenario, site.clone(), 11, vec![]).unwrap();
+            let mut n = 0usize;
+            run_episode_with(&mut w, planner, &opts, &mut |_, view| {
+                n += view
+                    .output
+                    .truth
+                    .robots
+                    .iter()
+                    .filter(|r| r.contact)
+                    .count();
+            })
+            .unwrap();
+            n
+        };
+        let raw = contacts(&mut MarlPlanner::new(model, false));
+        let shielded = contacts(&mut MarlPlanner::shielded(model));
+        assert!(
+            raw >= 20,
+            "the random policy should hit walls unshielded ({raw})"
+        );
+        assert_eq!(shielded, 0, "shielded {shielded} vs raw {raw} contacts");
     }
 
     #[test]

@@ -22,6 +22,7 @@ pub mod marl;
 pub mod mcpp;
 pub mod nav;
 pub mod pm;
+pub mod shield;
 pub mod ws;
 pub mod wsd;
 

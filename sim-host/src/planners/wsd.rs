@@ -16,6 +16,7 @@
 //! *up* (0 only when the follower asks for < 0.05 m/s, 1 m/s up to 1.2 m/s, else 2 m/s), then
 //! lowered until the robot's own kinematics ([`Kinematics`]), holding that action one step and
 //! then braking, stay clear of walls; if no speed is clear, the turn is tried at each rate.
+use super::shield::safe;
 use super::ws::{WsPlanner, WsSite};
 use super::{Command, EpisodeContext, Observation, Planner};
 use crate::map::Grid;
@@ -113,21 +114,6 @@ impl WsdPlanner {
             buf: vec![],
         }
     }
-}
-
-/// Whether holding `a` for one step and then braking keeps the robot clear of walls.
-fn safe(kin: &Kinematics, grid: &Grid, s: RobotState, a: Action) -> bool {
-    let mut s = s;
-    let (v, d) = kin.resolve(&Command::Discrete(a));
-    kin.step(&mut s, v, d, grid);
-    let (b, _) = kin.resolve(&Command::STILL);
-    for _ in 0..3 {
-        if s.contact {
-            return false;
-        }
-        kin.step(&mut s, b, 0.0, grid);
-    }
-    !s.contact
 }
 
 /// The discrete action for a continuous command `(v, δ)` at state `s` (see the module docs).
