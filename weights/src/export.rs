@@ -107,7 +107,9 @@ pub struct Row {
 }
 
 /// Runs `methods` (baseline names, `marl` = quantised blob, `marl-float` = the float
-/// reference) on `episodes` seeds from `seed_base` for each team size.
+/// reference, both greedy as they are; `marl-shielded` / `marl-float-shielded` = the same
+/// behind the wall shield, as `cisense eval`'s `marl`) on `episodes` seeds from `seed_base`
+/// for each team size.
 #[allow(clippy::too_many_arguments)]
 pub fn compare<T: AsRef<[f32]> + Sync>(
     scenario: &Scenario,
@@ -140,6 +142,10 @@ pub fn compare<T: AsRef<[f32]> + Sync>(
             let (robots, fixed, mut planner): (usize, _, Box<dyn Planner + '_>) = match m.as_str() {
                 "marl" => (*n, vec![], Box::new(QuantPlanner::new(&qw))),
                 "marl-float" => (*n, vec![], Box::new(FloatPlanner::new(fw))),
+                "marl-shielded" => (*n, vec![], Box::new(QuantPlanner::shielded(&qw, scenario))),
+                "marl-float-shielded" => {
+                    (*n, vec![], Box::new(FloatPlanner::shielded(fw, scenario)))
+                }
                 "marl-sample" => (*n, vec![], Box::new(FloatPlanner::sampling(fw))),
                 other => {
                     let meth = Method::parse(other).map_err(|e| e.to_string())?;

@@ -3,19 +3,23 @@
 //!
 //! * [`FloatPlanner`] — the runtime's f32 reference, greedy (validation during training).
 //! * [`QuantPlanner`] — the runtime's quantised [`Policy`] from a `.cisw` blob, greedy: the
-//!   very code a robot runs (method `marl`).
+//!   very code a robot runs (`marl-raw`; with [`QuantPlanner::shielded`] behind the sim-host's
+//!   wall shield, `cisense eval`'s `marl`).
 use crate::rollout::{sample, team_forward};
 use cisense_runtime::policy::arch::D;
 use cisense_runtime::policy::float::{argmax_f32, FloatWeights};
 use cisense_runtime::{Action, Message, Policy, Weights};
+use cisense_sim_host::planners::shield::Shield;
 use cisense_sim_host::planners::{Command, EpisodeContext, Observation, Planner};
 use cisense_sim_host::scenario::rng::{stream, Rng};
+use cisense_sim_host::scenario::Scenario;
 
 /// Greedy f32 reference policy for a team.
 pub struct FloatPlanner<'w, T> {
     fw: &'w FloatWeights<T>,
     state: Vec<([f32; D], [f32; D])>,
     sample: Option<Rng>,
+    shield: Option<Shield>,
 }
 
 impl<'w, T> FloatPlanner<'w, T> {
@@ -25,6 +29,15 @@ impl<'w, T> FloatPlanner<'w, T> {
             fw,
             state: vec![],
             sample: None,
+            shield: None,
+        }
+    }
+
+    /// Greedy actions behind the wall shield of `scenario` (as `cisense eval`'s `marl`).
+    pub fn shielded(fw: &'w FloatWeights<T>, scenario: &Scenario) -> Self {
+        FloatPlanner {
+            shield: Some(Shield::new(scenario)),
+            ..FloatPlanner::new(fw)
         }
     }
 
@@ -34,6 +47,7 @@ impl<'w, T> FloatPlanner<'w, T> {
             fw,
             state: vec![],
             sample: Some(stream(0, "planner.marl-sample")),
+            shield: None,
         }
     }
 }
@@ -51,7 +65,11 @@ impl<T: AsRef<[f32]> + Sync> Planner for FloatPlanner<'_, T> {
     fn act(&mut self, obs: &Observation, out: &mut [Command]) {
         let (st, logits) = team_forward(self.fw, &self.state, obs.frames);
         self.state = st;
-        for (c, l) in out.iter_mut().zip(&logits) {
+        for ((c, l), f) in out.iter_mut().zip(&logits).zip(obs.frames) {
+            if let (Some(sh), None) = (&self.shield, &self.sample) {
+                *c = Command::Discrete(sh.choose_by(&obs.map.grid, f, &l.speed, &l.turn));
+                continue;
+            }
             let (s, t) = match self.sample.as_mut() {
                 Some(rng) => (sample(&l.speed, rng).0, sample(&l.turn, rng).0),
                 None => (argmax_f32(&l.speed), argmax_f32(&l.turn)),
@@ -65,12 +83,25 @@ impl<T: AsRef<[f32]> + Sync> Planner for FloatPlanner<'_, T> {
 pub struct QuantPlanner<'w> {
     w: &'w Weights<'w>,
     pols: Vec<Policy<'w>>,
+    shield: Option<Shield>,
 }
 
 impl<'w> QuantPlanner<'w> {
     /// A planner over a validated blob.
     pub fn new(w: &'w Weights<'w>) -> Self {
-        QuantPlanner { w, pols: vec![] }
+        QuantPlanner {
+            w,
+            pols: vec![],
+            shield: None,
+        }
+    }
+
+    /// Behind the wall shield of `scenario`: `cisense eval`'s method `marl`.
+    pub fn shielded(w: &'w Weights<'w>, scenario: &Scenario) -> Self {
+        QuantPlanner {
+            shield: Some(Shield::new(scenario)),
+            ..QuantPlanner::new(w)
+        }
     }
 }
 
@@ -88,8 +119,48 @@ impl Planner for QuantPlanner<'_> {
             .zip(obs.frames)
             .map(|(p, f)| p.observe(f))
             .collect();
-        for (c, p) in out.iter_mut().zip(self.pols.iter_mut()) {
-            *c = Command::Discrete(p.act(&msgs).unwrap_or(Action::STILL));
+        for ((c, p), f) in out.iter_mut().zip(self.pols.iter_mut()).zip(obs.frames) {
+            let a = match &self.shield {
+                Some(sh) => p.act_logits(&msgs).map(|l| sh.choose(&obs.map.grid, f, &l)),
+                None => p.act(&msgs),
+            };
+            *c = Command::Discrete(a.unwrap_or(Action::STILL));
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use cisense_runtime::policy::export::random_blob;
+    use cisense_sim_host::episode::{run_episode, EpisodeOptions};
+    use cisense_sim_host::planners::marl::{MarlModel, MarlPlanner};
+    use cisense_sim_host::world::{Site, World};
+    use std::path::Path;
+
+    #[test]
+    fn the_trainers_quantised_planner_is_cisense_evals_marl_with_and_without_the_shield() {
+        // `cisense-train compare` and `cisense eval` must score the same policy the same way.
+        let sc = Scenario::default();
+        let site = Site::generate(&sc).unwrap();
+        let bytes = random_blob(5).1;
+        let w = Weights::from_bytes(&bytes).unwrap();
+        let model = MarlModel::from_bytes(Path::new("random-5.cisw"), bytes.clone()).unwrap();
+        let opts = EpisodeOptions {
+            steps: Some(120),
+            ..Default::default()
+        };
+        let digest = |p: &mut dyn Planner| {
+            let mut world = World::new(&sc, site.clone(), 9, vec![]).unwrap();
+            run_episode(&mut world, p, &opts).unwrap().digest
+        };
+        let raw = digest(&mut QuantPlanner::new(&w));
+        let shielded = digest(&mut QuantPlanner::shielded(&w, &sc));
+        assert_eq!(raw, digest(&mut MarlPlanner::new(model, false)));
+        assert_eq!(shielded, digest(&mut MarlPlanner::shielded(model)));
+        assert_ne!(
+            raw, shielded,
+            "a random policy hits walls, so the shield must act"
+        );
     }
 }

@@ -50,26 +50,56 @@ impl Shield {
         safe(&self.kin, grid, s, a)
     }
 
-    /// The action to execute for a robot whose frame is `f`, given its policy's logits.
+    /// The action to execute for a robot whose frame is `f`, given its quantised policy's
+    /// logits.
     pub fn choose(&self, grid: &Grid, f: &Frame, logits: &QLogits) -> Action {
+        self.choose_by(
+            grid,
+            f,
+            &logits.speed.map(i64::from),
+            &logits.turn.map(i64::from),
+        )
+    }
+
+    /// [`Self::choose`] for any head scores (the float reference's logits, or the integer
+    /// ones widened so their sums cannot overflow). The greedy action is each head's first
+    /// maximum, as the runtime's argmax.
+    pub fn choose_by<T>(
+        &self,
+        grid: &Grid,
+        f: &Frame,
+        speed: &[T; SPEEDS],
+        turn: &[T; TURNS],
+    ) -> Action
+    where
+        T: Copy + PartialOrd + core::ops::Add<Output = T>,
+    {
+        let first_max = |v: &[T]| {
+            let mut best = 0usize;
+            for (i, x) in v.iter().enumerate() {
+                if v.get(best).is_some_and(|b| *x > *b) {
+                    best = i;
+                }
+            }
+            best
+        };
         let s = state_of(f);
-        let greedy = logits.greedy();
+        let greedy =
+            Action::new(first_max(speed) as u8, first_max(turn) as u8).unwrap_or(Action::STILL);
         if self.safe(grid, s, greedy) {
             return greedy;
         }
-        // Joint actions by joint logit, highest first; ties in (speed, turn) index order, the
-        // order the greedy argmax breaks its ties in.
-        let mut joint: [(i64, Action); SPEEDS * TURNS] = [(0, Action::STILL); SPEEDS * TURNS];
-        for (k, slot) in joint.iter_mut().enumerate() {
-            let (si, ti) = (k / TURNS, k % TURNS);
-            let score = i64::from(logits.speed.get(si).copied().unwrap_or(i32::MIN))
-                + i64::from(logits.turn.get(ti).copied().unwrap_or(i32::MIN));
-            *slot = (
-                score,
-                Action::new(si as u8, ti as u8).unwrap_or(Action::STILL),
-            );
+        // Joint actions by joint score, highest first; ties in (speed, turn) index order, the
+        // order the greedy argmax breaks its ties in (the sort is stable).
+        let mut joint: Vec<(T, Action)> = Vec::with_capacity(SPEEDS * TURNS);
+        for (si, &sv) in speed.iter().enumerate() {
+            for (ti, &tv) in turn.iter().enumerate() {
+                if let Ok(a) = Action::new(si as u8, ti as u8) {
+                    joint.push((sv + tv, a));
+                }
+            }
         }
-        joint.sort_by_key(|j| std::cmp::Reverse(j.0)); // stable: ties keep index order
+        joint.sort_by(|a, b| b.0.partial_cmp(&a.0).unwrap_or(core::cmp::Ordering::Equal));
         joint
             .iter()
             .map(|&(_, a)| a)
