@@ -5,7 +5,10 @@
 //! `cargo run --release -p cisense-sim-host --example behaviour -- ws|ws-rounded|wsd|mcpp|pm|marl|random [episodes] [blob] [seed-base]`
 //! (`ws-rounded`: WS with each command rounded to the nearest discrete action; `marl-t0.3`:
 //! the blob sampled at temperature 0.3; `marl-t0.01b0.3`: near-greedy with `0.3 × k` added to
-//! speed logit k, a probe of how much the policy's slowness costs.)
+//! speed logit k, a probe of how much the policy's slowness costs; `marl-shield`: greedy
+//! behind an oracle wall shield on the world's true state; `marl-lidar0.2`: behind a LiDAR-only
+//! shield of clearance 0.2 m, the polyline through the beams' hits — the sixth session's probes
+//! before `planners::shield`.)
 use cisense_runtime::belief::Task;
 use cisense_runtime::Action;
 use cisense_runtime::{Detection, TeamBelief};
