@@ -11,6 +11,7 @@
 //! | [`MAX_ZONE_RECTS`] | 32 | rectangles describing the zones |
 //! | [`LIDAR_RAYS`] | 16 | LiDAR beams per frame (part of the network's input) |
 //! | [`HIDDEN`] | 64 | hidden width of the network and of a [`crate::Message`] |
+//! | [`MAX_MAP_CELLS`] | 65 536 | cells of the wall shield's occupancy bitmap ([`crate::shield`]) |
 
 /// Humans the belief can track and detections a frame can carry.
 pub const MAX_HUMANS: usize = 32;
@@ -25,3 +26,8 @@ pub const MAX_ZONE_RECTS: usize = 32;
 pub const LIDAR_RAYS: usize = 16;
 /// Hidden width of the network.
 pub const HIDDEN: usize = 64;
+/// Cells of the wall shield's occupancy bitmap (the default 80 × 40 m building at 0.25 m has
+/// 51 200); one bit each, so a [`crate::shield::WallMap`] holds `MAX_MAP_CELLS / 8` bytes.
+pub const MAX_MAP_CELLS: usize = 65_536;
+/// Bytes of the wall shield's bitmap.
+pub const MAX_MAP_BYTES: usize = MAX_MAP_CELLS / 8;

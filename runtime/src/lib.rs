@@ -12,9 +12,12 @@
 //!   `serde` derives, encoded with postcard. Untrusted values go through one checked door
 //!   ([`Frame::validate`]); after it, nothing that reads a frame can fail.
 //! * **The geometry layer** ([`zone`]): a compact point → zone lookup built from rectangles,
-//!   handed in by the host (no heap, no map on the robot).
+//!   handed in by the host (no heap; the belief needs no grid map — only the shield holds one).
 //! * **The belief layer** ([`belief`]): the team belief, the task estimates m_t = Φ(b_t) and the
 //!   reward r_t = clip(‖m_t − m_{t−1}‖₁, 0, r_max), exactly as `DESIGN.md` defines them.
+//! * **The safety layer** ([`shield`]): the wall shield between the policy's logits and the
+//!   wheels — the building's occupancy bitmap and the robot's kinematics, so a robot never
+//!   executes an action that would run it into a wall.
 //! * **The metrics layer** ([`metrics`]): per-step errors against ground truth. They live here,
 //!   beside the belief, so that training, evaluation and the robot agree on every definition.
 //!
@@ -57,6 +60,7 @@ pub mod message;
 pub mod metrics;
 pub mod policy;
 mod serde_array;
+pub mod shield;
 pub mod wire;
 pub mod zone;
 

@@ -128,6 +128,10 @@ pub fn compare<T: AsRef<[f32]> + Sync>(
         .map(|m| Method::parse(m).map_err(|e| e.to_string()))
         .collect::<Result<_, _>>()?;
     let baselines = Baselines::prepare(site.clone(), &base, sizes).map_err(|e| e.to_string())?;
+    let shield = Arc::new(
+        cisense_sim_host::planners::shield::for_site(&site.map.grid, scenario)
+            .map_err(|e| format!("wall shield: {e}"))?,
+    );
     let mut jobs = Vec::new();
     for m in methods {
         for &n in sizes {
@@ -142,10 +146,16 @@ pub fn compare<T: AsRef<[f32]> + Sync>(
             let (robots, fixed, mut planner): (usize, _, Box<dyn Planner + '_>) = match m.as_str() {
                 "marl" => (*n, vec![], Box::new(QuantPlanner::new(&qw))),
                 "marl-float" => (*n, vec![], Box::new(FloatPlanner::new(fw))),
-                "marl-shielded" => (*n, vec![], Box::new(QuantPlanner::shielded(&qw, scenario))),
-                "marl-float-shielded" => {
-                    (*n, vec![], Box::new(FloatPlanner::shielded(fw, scenario)))
-                }
+                "marl-shielded" => (
+                    *n,
+                    vec![],
+                    Box::new(QuantPlanner::shielded(&qw, shield.clone())),
+                ),
+                "marl-float-shielded" => (
+                    *n,
+                    vec![],
+                    Box::new(FloatPlanner::shielded(fw, shield.clone())),
+                ),
                 "marl-sample" => (*n, vec![], Box::new(FloatPlanner::sampling(fw))),
                 other => {
                     let meth = Method::parse(other).map_err(|e| e.to_string())?;

@@ -8,18 +8,19 @@
 use crate::rollout::{sample, team_forward};
 use cisense_runtime::policy::arch::D;
 use cisense_runtime::policy::float::{argmax_f32, FloatWeights};
+use cisense_runtime::policy::QLogits;
+use cisense_runtime::shield::Shield;
 use cisense_runtime::{Action, Message, Policy, Weights};
-use cisense_sim_host::planners::shield::Shield;
 use cisense_sim_host::planners::{Command, EpisodeContext, Observation, Planner};
 use cisense_sim_host::scenario::rng::{stream, Rng};
-use cisense_sim_host::scenario::Scenario;
+use std::sync::Arc;
 
 /// Greedy f32 reference policy for a team.
 pub struct FloatPlanner<'w, T> {
     fw: &'w FloatWeights<T>,
     state: Vec<([f32; D], [f32; D])>,
     sample: Option<Rng>,
-    shield: Option<Shield>,
+    shield: Option<Arc<Shield>>,
 }
 
 impl<'w, T> FloatPlanner<'w, T> {
@@ -33,10 +34,11 @@ impl<'w, T> FloatPlanner<'w, T> {
         }
     }
 
-    /// Greedy actions behind the wall shield of `scenario` (as `cisense eval`'s `marl`).
-    pub fn shielded(fw: &'w FloatWeights<T>, scenario: &Scenario) -> Self {
+    /// Greedy actions behind the runtime's wall shield (as `cisense eval`'s `marl`); the
+    /// shield ranks the float logits on the quantised heads' 2⁻¹² grid.
+    pub fn shielded(fw: &'w FloatWeights<T>, shield: Arc<Shield>) -> Self {
         FloatPlanner {
-            shield: Some(Shield::new(scenario)),
+            shield: Some(shield),
             ..FloatPlanner::new(fw)
         }
     }
@@ -67,7 +69,12 @@ impl<T: AsRef<[f32]> + Sync> Planner for FloatPlanner<'_, T> {
         self.state = st;
         for ((c, l), f) in out.iter_mut().zip(&logits).zip(obs.frames) {
             if let (Some(sh), None) = (&self.shield, &self.sample) {
-                *c = Command::Discrete(sh.choose_by(&obs.map.grid, f, &l.speed, &l.turn));
+                let q = |v: &f32| (v * 4096.0).round() as i32;
+                let ql = QLogits {
+                    speed: l.speed.each_ref().map(q),
+                    turn: l.turn.each_ref().map(q),
+                };
+                *c = Command::Discrete(sh.choose(f, &ql));
                 continue;
             }
             let (s, t) = match self.sample.as_mut() {
@@ -83,7 +90,7 @@ impl<T: AsRef<[f32]> + Sync> Planner for FloatPlanner<'_, T> {
 pub struct QuantPlanner<'w> {
     w: &'w Weights<'w>,
     pols: Vec<Policy<'w>>,
-    shield: Option<Shield>,
+    shield: Option<Arc<Shield>>,
 }
 
 impl<'w> QuantPlanner<'w> {
@@ -96,10 +103,10 @@ impl<'w> QuantPlanner<'w> {
         }
     }
 
-    /// Behind the wall shield of `scenario`: `cisense eval`'s method `marl`.
-    pub fn shielded(w: &'w Weights<'w>, scenario: &Scenario) -> Self {
+    /// Behind the runtime's wall shield: `cisense eval`'s method `marl`.
+    pub fn shielded(w: &'w Weights<'w>, shield: Arc<Shield>) -> Self {
         QuantPlanner {
-            shield: Some(Shield::new(scenario)),
+            shield: Some(shield),
             ..QuantPlanner::new(w)
         }
     }
@@ -121,7 +128,7 @@ impl Planner for QuantPlanner<'_> {
             .collect();
         for ((c, p), f) in out.iter_mut().zip(self.pols.iter_mut()).zip(obs.frames) {
             let a = match &self.shield {
-                Some(sh) => p.act_logits(&msgs).map(|l| sh.choose(&obs.map.grid, f, &l)),
+                Some(sh) => p.act_logits(&msgs).map(|l| sh.choose(f, &l)),
                 None => p.act(&msgs),
             };
             *c = Command::Discrete(a.unwrap_or(Action::STILL));
@@ -135,6 +142,8 @@ mod tests {
     use cisense_runtime::policy::export::random_blob;
     use cisense_sim_host::episode::{run_episode, EpisodeOptions};
     use cisense_sim_host::planners::marl::{MarlModel, MarlPlanner};
+    use cisense_sim_host::planners::shield::for_site;
+    use cisense_sim_host::scenario::Scenario;
     use cisense_sim_host::world::{Site, World};
     use std::path::Path;
 
@@ -154,10 +163,11 @@ mod tests {
             let mut world = World::new(&sc, site.clone(), 9, vec![]).unwrap();
             run_episode(&mut world, p, &opts).unwrap().digest
         };
+        let shield = Arc::new(for_site(&site.map.grid, &sc).unwrap());
         let raw = digest(&mut QuantPlanner::new(&w));
-        let shielded = digest(&mut QuantPlanner::shielded(&w, &sc));
+        let shielded = digest(&mut QuantPlanner::shielded(&w, shield.clone()));
         assert_eq!(raw, digest(&mut MarlPlanner::new(model, false)));
-        assert_eq!(shielded, digest(&mut MarlPlanner::shielded(model)));
+        assert_eq!(shielded, digest(&mut MarlPlanner::shielded(model, shield)));
         assert_ne!(
             raw, shielded,
             "a random policy hits walls, so the shield must act"

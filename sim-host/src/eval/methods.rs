@@ -13,11 +13,13 @@ use crate::planners::fc::{self, FcPlanner, Placement};
 use crate::planners::marl::{MarlModel, MarlPlanner};
 use crate::planners::mcpp::{self, McppPlan, McppPlanner};
 use crate::planners::pm::{self, PmPlan, PmPlanner};
+use crate::planners::shield;
 use crate::planners::ws::{WsPlanner, WsSite};
 use crate::planners::wsd::WsdPlanner;
 use crate::planners::{Planner, RandomPlanner, StillPlanner};
 use crate::sensors::camera::{Camera, Pose};
 use crate::world::Site;
+use cisense_runtime::shield::Shield;
 use std::collections::BTreeMap;
 use std::fmt;
 use std::sync::Arc;
@@ -161,6 +163,7 @@ pub struct Baselines {
     mcpp: BTreeMap<usize, Arc<McppPlan>>,
     pm: BTreeMap<usize, Arc<PmPlan>>,
     marl: Option<MarlModel>,
+    shield: Option<Arc<Shield>>,
 }
 
 impl Baselines {
@@ -181,6 +184,7 @@ impl Baselines {
             mcpp: BTreeMap::new(),
             pm: BTreeMap::new(),
             marl: None,
+            shield: None,
             site: site.clone(),
         };
         if methods.contains(&Method::Fc) {
@@ -212,12 +216,16 @@ impl Baselines {
         Ok(b)
     }
 
-    /// Sets the policy the `marl` method runs (checked against the site's scenario).
+    /// Sets the policy the `marl` methods run (checked against the site's scenario) and
+    /// builds the site's wall shield for `marl`.
     pub fn set_marl(&mut self, model: MarlModel) -> Result<(), EvalError> {
         model
             .check(&self.site.scenario)
             .map_err(|e| EvalError::Plan(e.to_string()))?;
+        let shield = shield::for_site(&self.site.map.grid, &self.site.scenario)
+            .map_err(|e| EvalError::Plan(format!("wall shield: {e}")))?;
         self.marl = Some(model);
+        self.shield = Some(Arc::new(shield));
         Ok(())
     }
 
@@ -269,9 +277,11 @@ impl Baselines {
             Method::Random => Box::new(RandomPlanner::default()),
             Method::Still => Box::new(StillPlanner),
             Method::Marl => {
-                Box::new(MarlPlanner::shielded(self.marl.ok_or_else(|| {
-                    EvalError::Plan("marl needs a policy blob (--policy)".into())
-                })?))
+                let need = || EvalError::Plan("marl needs a policy blob (--policy)".into());
+                Box::new(MarlPlanner::shielded(
+                    self.marl.ok_or_else(need)?,
+                    self.shield.clone().ok_or_else(need)?,
+                ))
             }
             Method::MarlRaw => Box::new(MarlPlanner::new(
                 self.marl.ok_or_else(|| {

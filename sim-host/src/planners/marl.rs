@@ -8,14 +8,15 @@
 //!
 //! A blob is loaded once per path and kept for the life of the process (the policies borrow
 //! it, as on a robot where the weights live in flash): [`MarlModel::load`].
-use super::shield::Shield;
 use super::{Command, EpisodeContext, Observation, Planner};
 use crate::scenario::rng::{stream, Rng};
 use crate::scenario::Scenario;
 use cisense_runtime::policy::{BlobError, Policy, Weights};
+use cisense_runtime::shield::Shield;
 use cisense_runtime::{Action, Message};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use std::sync::Mutex;
 
 /// A validated weight blob with `'static` lifetime, shared by every MARL planner.
@@ -117,9 +118,8 @@ pub struct MarlPlanner {
     messages: Vec<Message>,
     sampled: bool,
     rng: Rng,
-    /// Whether greedy actions go through the wall shield (built per episode from its scenario).
-    shielded: bool,
-    shield: Option<Shield>,
+    /// The wall shield greedy actions go through (the runtime's, built for the site).
+    shield: Option<Arc<Shield>>,
 }
 
 impl MarlPlanner {
@@ -131,17 +131,16 @@ impl MarlPlanner {
             messages: Vec::new(),
             sampled,
             rng: stream(0, "planner.marl"),
-            shielded: false,
             shield: None,
         }
     }
 
-    /// The greedy planner behind the wall shield ([`super::shield`]): each robot's greedy
-    /// action unless it would run the robot into a wall, then the most likely safe one.
-    /// The scenario's kinematics are taken at `reset`.
-    pub fn shielded(model: MarlModel) -> MarlPlanner {
+    /// The greedy planner behind the wall shield ([`super::shield`], the runtime's
+    /// `cisense_runtime::shield` for the site): each robot's greedy action unless it would run
+    /// the robot into a wall, then the most likely safe one.
+    pub fn shielded(model: MarlModel, shield: Arc<Shield>) -> MarlPlanner {
         MarlPlanner {
-            shielded: true,
+            shield: Some(shield),
             ..MarlPlanner::new(model, false)
         }
     }
@@ -157,7 +156,6 @@ impl Planner for MarlPlanner {
         self.policies = (0..ctx.robots.len()).map(|_| Policy::new(w)).collect();
         self.messages.clear();
         self.rng = stream(ctx.seed, "planner.marl");
-        self.shield = self.shielded.then(|| Shield::new(ctx.scenario));
     }
 
     fn act(&mut self, obs: &Observation, out: &mut [Command]) {
@@ -170,9 +168,7 @@ impl Planner for MarlPlanner {
         for ((p, c), f) in self.policies.iter_mut().zip(out.iter_mut()).zip(obs.frames) {
             let a = match (&self.shield, self.sampled) {
                 (_, true) => p.act_sampled(&self.messages, &mut self.rng),
-                (Some(sh), false) => p
-                    .act_logits(&self.messages)
-                    .map(|l| sh.choose(&obs.map.grid, f, &l)),
+                (Some(sh), false) => p.act_logits(&self.messages).map(|l| sh.choose(f, &l)),
                 (None, false) => p.act(&self.messages),
             };
             *c = Command::Discrete(a.unwrap_or(Action::STILL));
@@ -242,7 +238,8 @@ mod tests {
             n
         };
         let raw = contacts(&mut MarlPlanner::new(model, false));
-        let shielded = contacts(&mut MarlPlanner::shielded(model));
+        let shield = Arc::new(super::super::shield::for_site(&site.map.grid, &scenario).unwrap());
+        let shielded = contacts(&mut MarlPlanner::shielded(model, shield));
         assert!(
             raw >= 20,
             "the random policy should hit walls unshielded ({raw})"

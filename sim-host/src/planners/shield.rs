@@ -1,111 +1,47 @@
-//! The wall shield: a robot's local collision check between its policy and its wheels.
+//! The wall shield on the host: the runtime's [`cisense_runtime::shield`] — the code a robot
+//! runs between its policy and its wheels — built from a site's occupancy grid and the
+//! scenario's robots ([`for_site`]), and [`safe`], the same test on the world's own f64
+//! kinematics (the WS-D teacher's, and the reference the runtime's prediction is tested
+//! against).
 //!
-//! A learned policy chooses among 9 discrete actions from LiDAR and memory; it has no notion
-//! of the wall-contact rule the world enforces, and the shipped one drives into walls on ≈ 4 %
-//! of robot-steps (each contact stops the robot dead; `examples/behaviour.rs` counts them).
-//! The baselines never touch a wall: they plan on the building map. The shield gives the policy
-//! the same map knowledge for one purpose only — safety — as a robot's navigation stack would:
-//!
-//! * an action is **safe** when holding it for one step and then braking for three keeps the
-//!   robot clear of walls under the world's own kinematics and contact rule
-//!   ([`Kinematics::step`] on the map's [`Grid`]) — the check the discrete WS teacher uses;
-//! * [`Shield::choose`] keeps the policy's greedy action when it is safe (then the shielded
-//!   policy *is* the policy), otherwise takes the safe joint action with the highest joint
-//!   logit (speed logit + turn logit: the most likely safe action under the policy's two
-//!   heads), and stands still when none is safe.
-//!
-//! The state the shield predicts from is the robot's own frame (pose and speed, precise from
-//! localisation), not the world's truth, so a shielded robot uses only its own observation,
-//! its team's messages and the building map. It is not learned and not in the weight blob;
-//! the policy was trained without it.
+//! Why a shield: the learned policy chooses among 9 discrete actions from 16 LiDAR beams and
+//! was never told the contact rule; the shipped one drives into walls on ≈ 4 % of robot-steps
+//! (each contact stops the robot dead; `examples/behaviour.rs` counts them), while every
+//! baseline plans on the building map and touches none. The shield gives the robot that map
+//! for safety only: the greedy action is kept when holding it one step and braking keeps the
+//! robot clear, else the most likely safe joint action, else stop. It reads the robot's own
+//! frame (pose and speed), not the world's truth. It is not learned and not in the blob.
 use super::Command;
 use crate::map::Grid;
 use crate::robots::{Kinematics, RobotState};
 use crate::scenario::Scenario;
-use cisense_runtime::action::{SPEEDS, TURNS};
-use cisense_runtime::policy::QLogits;
+use cisense_runtime::shield::{self as rt, Shield, ShieldError, WallMap};
 use cisense_runtime::{Action, Frame};
 
-/// Steps of braking after the held action that must stay clear too (stopping distance from
-/// 2 m/s at 1 m/s² with Δt = 1 s is two steps; one more for margin).
-pub const BRAKE_STEPS: usize = 3;
+/// Steps of braking after the held action that must stay clear too (the runtime's).
+pub const BRAKE_STEPS: usize = rt::BRAKE_STEPS;
 
-/// The shield of one scenario (its kinematics).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Shield {
-    kin: Kinematics,
-}
-
-impl Shield {
-    /// The shield for a scenario's robots.
-    pub fn new(scenario: &Scenario) -> Shield {
-        Shield {
-            kin: Kinematics::new(&scenario.robots, scenario.episode.dt),
-        }
-    }
-
-    /// Whether holding `a` for one step and then braking keeps a robot in state `s` clear of
-    /// walls.
-    pub fn safe(&self, grid: &Grid, s: RobotState, a: Action) -> bool {
-        safe(&self.kin, grid, s, a)
-    }
-
-    /// The action to execute for a robot whose frame is `f`, given its quantised policy's
-    /// logits.
-    pub fn choose(&self, grid: &Grid, f: &Frame, logits: &QLogits) -> Action {
-        self.choose_by(
-            grid,
-            f,
-            &logits.speed.map(i64::from),
-            &logits.turn.map(i64::from),
-        )
-    }
-
-    /// [`Self::choose`] for any head scores (the float reference's logits, or the integer
-    /// ones widened so their sums cannot overflow). The greedy action is each head's first
-    /// maximum, as the runtime's argmax.
-    pub fn choose_by<T>(
-        &self,
-        grid: &Grid,
-        f: &Frame,
-        speed: &[T; SPEEDS],
-        turn: &[T; TURNS],
-    ) -> Action
-    where
-        T: Copy + PartialOrd + core::ops::Add<Output = T>,
-    {
-        let first_max = |v: &[T]| {
-            let mut best = 0usize;
-            for (i, x) in v.iter().enumerate() {
-                if v.get(best).is_some_and(|b| *x > *b) {
-                    best = i;
-                }
-            }
-            best
-        };
-        let s = state_of(f);
-        let greedy =
-            Action::new(first_max(speed) as u8, first_max(turn) as u8).unwrap_or(Action::STILL);
-        if self.safe(grid, s, greedy) {
-            return greedy;
-        }
-        // Joint actions by joint score, highest first; ties in (speed, turn) index order, the
-        // order the greedy argmax breaks its ties in (the sort is stable).
-        let mut joint: Vec<(T, Action)> = Vec::with_capacity(SPEEDS * TURNS);
-        for (si, &sv) in speed.iter().enumerate() {
-            for (ti, &tv) in turn.iter().enumerate() {
-                if let Ok(a) = Action::new(si as u8, ti as u8) {
-                    joint.push((sv + tv, a));
-                }
+/// The runtime's shield for a site: the grid as a wall bitmap, the scenario's kinematics.
+pub fn for_site(grid: &Grid, scenario: &Scenario) -> Result<Shield, ShieldError> {
+    let dim = |n: usize| u16::try_from(n).map_err(|_| ShieldError::MapTooLarge(u32::MAX));
+    let mut map = WallMap::new(dim(grid.nx)?, dim(grid.ny)?, grid.cell as f32)?;
+    for iy in 0..grid.ny {
+        for ix in 0..grid.nx {
+            if !grid.free_cell(ix as i64, iy as i64) {
+                map.set_wall(ix as u16, iy as u16)?;
             }
         }
-        joint.sort_by(|a, b| b.0.partial_cmp(&a.0).unwrap_or(core::cmp::Ordering::Equal));
-        joint
-            .iter()
-            .map(|&(_, a)| a)
-            .find(|&a| a != greedy && self.safe(grid, s, a))
-            .unwrap_or(Action::STILL)
     }
+    let r = &scenario.robots;
+    let kin = rt::Kinematics::new(
+        scenario.episode.dt as f32,
+        r.speeds.map(|v| v as f32),
+        r.turn_rates.map(|v| v as f32),
+        r.max_speed as f32,
+        r.max_accel as f32,
+        r.radius as f32,
+    )?;
+    Ok(Shield { map, kin })
 }
 
 /// The robot state a frame describes (pose and speed; no contact yet).
@@ -138,100 +74,65 @@ pub fn safe(kin: &Kinematics, grid: &Grid, s: RobotState, a: Action) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::world::{Site, World};
+    use crate::scenario::rng::stream;
+    use crate::world::Site;
+    use rand_core::RngCore;
 
-    fn logits(speed: [i32; 3], turn: [i32; 3]) -> QLogits {
-        QLogits { speed, turn }
-    }
-
-    /// The default site and a frame of a robot heading east at 2 m/s with `gap` metres of free
-    /// travel before its disc touches a wall (found from the robots' start positions).
-    fn facing_wall(gap: f64) -> (std::sync::Arc<Site>, Frame) {
+    #[test]
+    fn the_runtimes_prediction_agrees_with_the_world() {
+        // Random free states near walls of the default building, every action: the runtime's
+        // f32 prediction must give the world's f64 answer (rounding may flip a borderline case).
         let sc = Scenario::default();
         let site = Site::generate(&sc).unwrap();
-        let w = World::new(&sc, site.clone(), 3, vec![]).unwrap();
         let grid = &site.map.grid;
-        let clear = |x: f64, y: f64| grid.wall_distance(x, y) >= sc.robots.radius;
-        for r in w.robots() {
-            let mut x = r.x;
-            while clear(x + 0.05, r.y) {
-                x += 0.05;
-            }
-            let x0 = x - gap;
-            if x0 >= r.x && clear(x0, r.y) {
-                let f = Frame {
-                    x: x0 as f32,
-                    y: r.y as f32,
-                    heading: 0.0,
-                    speed: 2.0,
-                    ..Frame::default()
-                };
-                return (site, f);
-            }
-        }
-        panic!("no robot start with {gap} m of free travel east");
-    }
-
-    #[test]
-    fn a_safe_greedy_action_is_kept() {
-        let sc = Scenario::default();
-        let (site, mut f) = facing_wall(2.5);
-        let grid = &site.map.grid;
-        let sh = Shield::new(&sc);
-        // At rest, "stop, no turn" moves nowhere: safe, so the shield keeps it.
-        f.speed = 0.0;
-        let l = logits([9, 1, 0], [0, 5, 0]);
-        assert!(sh.safe(grid, state_of(&f), l.greedy()));
-        assert_eq!(sh.choose(grid, &f, &l), l.greedy());
-        // At rest 2.5 m from the wall, 1 m/s straight (then braking) stays clear: kept.
-        let l = logits([0, 9, 1], [0, 5, 0]);
-        assert_eq!(l.greedy(), Action::new(1, 1).unwrap());
-        assert_eq!(sh.choose(grid, &f, &l), l.greedy());
-    }
-
-    #[test]
-    fn full_speed_into_a_wall_is_replaced_by_a_safe_action() {
-        let sc = Scenario::default();
-        let (site, f) = facing_wall(2.5);
-        let grid = &site.map.grid;
-        let sh = Shield::new(&sc);
-        // The policy wants 2 m/s straight on, 2.5 m before the wall at 2 m/s: that hits it.
-        let l = logits([0, 3, 9], [0, 9, 2]);
-        let g = l.greedy();
-        assert_eq!(g, Action::new(2, 1).unwrap());
-        assert!(!sh.safe(grid, state_of(&f), g));
-        let a = sh.choose(grid, &f, &l);
-        assert_ne!(a, g);
-        assert!(a == Action::STILL || sh.safe(grid, state_of(&f), a));
-        // And the world agrees: executing the shield's action and braking never touches.
+        let shield = for_site(grid, &sc).unwrap();
         let kin = Kinematics::new(&sc.robots, sc.episode.dt);
-        let mut s = state_of(&f);
-        let (v, d) = kin.resolve(&Command::Discrete(a));
-        kin.step(&mut s, v, d, grid);
-        if a != Action::STILL {
-            assert!(!s.contact);
+        let mut rng = stream(7, "test.shield");
+        let mut unit = || (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
+        let (mut cases, mut agree, mut unsafe_cases) = (0, 0, 0);
+        while cases < 20_000 {
+            let (x, y) = (unit() * sc.map.width, unit() * sc.map.height);
+            let wd = grid.wall_distance(x, y);
+            if !(grid.is_free(x, y) && wd >= sc.robots.radius && wd < 4.0) {
+                continue;
+            }
+            let s = RobotState {
+                x,
+                y,
+                theta: unit() * std::f64::consts::TAU,
+                v: (unit() * 3.0).floor().min(2.0),
+                contact: false,
+            };
+            let f = Frame {
+                x: x as f32,
+                y: y as f32,
+                heading: s.theta as f32,
+                speed: s.v as f32,
+                ..Frame::default()
+            };
+            for k in 0..9u8 {
+                let a = Action::from_joint(k).unwrap();
+                let world = safe(&kin, grid, s, a);
+                cases += 1;
+                agree += usize::from(world == shield.safe(rt::State::of(&f), a));
+                unsafe_cases += usize::from(!world);
+            }
         }
+        assert!(
+            unsafe_cases > 2_000,
+            "the sample should hold unsafe actions ({unsafe_cases})"
+        );
+        assert!(agree * 1000 >= cases * 998, "agreement {agree} of {cases}");
     }
 
     #[test]
-    fn the_replacement_is_the_most_likely_safe_action() {
-        let sc = Scenario::default();
-        let (site, f) = facing_wall(2.5);
-        let grid = &site.map.grid;
-        let sh = Shield::new(&sc);
-        let l = logits([1, 7, 9], [3, 9, 5]);
-        let a = sh.choose(grid, &f, &l);
-        let s = state_of(&f);
-        let score = |a: Action| {
-            l.speed[a.speed_index() as usize] as i64 + l.turn[a.turn_index() as usize] as i64
-        };
-        for si in 0..3u8 {
-            for ti in 0..3u8 {
-                let b = Action::new(si, ti).unwrap();
-                if b != l.greedy() && sh.safe(grid, s, b) {
-                    assert!(score(b) <= score(a), "{b:?} scores above the choice {a:?}");
-                }
-            }
-        }
+    fn a_map_too_large_for_the_bitmap_is_an_error() {
+        let mut sc = Scenario::default();
+        sc.map.width = 200.0;
+        let grid = Grid::from_free(800, 160, 0.25, vec![true; 800 * 160]);
+        assert!(matches!(
+            for_site(&grid, &sc),
+            Err(ShieldError::MapTooLarge(_))
+        ));
     }
 }
