@@ -7,6 +7,7 @@
 //! * `qemu_*`: the firmware (`tests/firmware`, thumbv7em) under `qemu-system-arm`, built as
 //!   `tests/qemu.rs` builds it. Without `qemu-system-arm` the test is skipped with a message —
 //!   unless `CI` is set, where a missing QEMU fails it.
+use cisense_runtime::shield::Shield;
 use cisense_sim_host::episode::{run_episode, EpisodeOptions};
 use cisense_sim_host::hil::stream::Routing;
 use cisense_sim_host::hil::{
@@ -14,6 +15,7 @@ use cisense_sim_host::hil::{
     TransportConfig,
 };
 use cisense_sim_host::planners::marl::{MarlModel, MarlPlanner};
+use cisense_sim_host::planners::shield::for_site;
 use cisense_sim_host::scenario::Scenario;
 use cisense_sim_host::world::{Site, World};
 use cisense_tests::{firmware, qemu_or_skip};
@@ -49,6 +51,11 @@ fn setup(robots: usize) -> (Scenario, Arc<Site>, MarlModel) {
     (s, site, model)
 }
 
+/// The site's wall shield: what `cisense eval`'s `marl` acts behind, sent to the robots.
+fn shield(s: &Scenario, site: &Site) -> Option<Arc<Shield>> {
+    Some(Arc::new(for_site(&site.map.grid, s).expect("shield")))
+}
+
 fn opts(steps: u32) -> EpisodeOptions {
     EpisodeOptions {
         steps: Some(steps),
@@ -78,22 +85,37 @@ fn assert_identical(r: &HilReport) {
 
 #[test]
 fn reference_is_the_marl_planner() {
-    // The in-process reference makes the calls MarlPlanner makes: same episode digest.
+    // The in-process reference makes the calls MarlPlanner makes: same episode digest, with
+    // the wall shield (`marl`) and without (`marl-raw`); and the shield changes the episode.
     let (s, site, model) = setup(5);
     let o = opts(200);
-    let mut w = World::new(&s, site.clone(), 3, vec![]).unwrap();
-    let marl = run_episode(&mut w, &mut MarlPlanner::new(model, false), &o).unwrap();
-    let mut w = World::new(&s, site, 3, vec![]).unwrap();
-    let reference = run_reference(&mut w, model, &o).unwrap();
-    assert_eq!(marl.digest, reference.result.digest);
-    assert_eq!(reference.records.len(), 201);
+    let sh = shield(&s, &site);
+    let run_marl = |p: &mut MarlPlanner| {
+        let mut w = World::new(&s, site.clone(), 3, vec![]).unwrap();
+        run_episode(&mut w, p, &o).unwrap().digest
+    };
+    let run_ref = |sh: Option<Arc<Shield>>| {
+        let mut w = World::new(&s, site.clone(), 3, vec![]).unwrap();
+        run_reference(&mut w, model, sh, &o).unwrap()
+    };
+    let raw = run_ref(None);
+    assert_eq!(
+        run_marl(&mut MarlPlanner::new(model, false)),
+        raw.result.digest
+    );
+    assert_eq!(raw.records.len(), 201);
+    let shielded = run_ref(sh.clone());
+    let marl = run_marl(&mut MarlPlanner::shielded(model, sh.unwrap()));
+    assert_eq!(marl, shielded.result.digest);
+    assert_ne!(raw.result.digest, shielded.result.digest);
 }
 
 #[test]
 fn process_team_is_bit_identical_over_a_full_episode() {
     let (s, site, model) = setup(5);
     let t = process(&[], Routing::Team, Duration::from_secs(10));
-    let r = run_hil(&s, site, 1, model, t, &opts(500)).unwrap();
+    let sh = shield(&s, &site);
+    let r = run_hil(&s, site, 1, model, t, sh, &opts(500)).unwrap();
     assert_identical(&r);
     assert_eq!(
         r.requests,
@@ -106,7 +128,8 @@ fn process_team_is_bit_identical_over_a_full_episode() {
 fn process_per_robot_is_bit_identical_over_a_full_episode() {
     let (s, site, model) = setup(5);
     let t = process(&[], Routing::PerRobot, Duration::from_secs(10));
-    let r = run_hil(&s, site, 2, model, t, &opts(500)).unwrap();
+    let sh = shield(&s, &site);
+    let r = run_hil(&s, site, 2, model, t, sh, &opts(500)).unwrap();
     assert_identical(&r);
 }
 
@@ -119,7 +142,7 @@ fn faulty(fault: &str, robot: &str, routing: Routing, timeout: Duration) -> (Hil
         routing,
         timeout,
     );
-    match run_hil(&s, site, 4, model, t, &opts(40)) {
+    match run_hil(&s, site, 4, model, t, None, &opts(40)) {
         Ok(r) => panic!("a faulty robot ({fault}) gave a report: {r:?}"),
         Err(RunError::Transport(e)) => {
             eprintln!("{fault}: {e}");
@@ -224,7 +247,8 @@ fn qemu_team_is_bit_identical_over_a_full_episode() {
     )
     .expect_blob(&blob);
     let t0 = Instant::now();
-    let r = run_hil(&s, site, 1, model, Box::new(t), &opts(500)).unwrap();
+    let sh = shield(&s, &site);
+    let r = run_hil(&s, site, 1, model, Box::new(t), sh, &opts(500)).unwrap();
     eprintln!("qemu episode: {:.1} s wall", t0.elapsed().as_secs_f64());
     assert_identical(&r);
 }
@@ -235,7 +259,9 @@ fn compare_finds_the_first_flipped_bit() {
     let (s, site, model) = setup(3);
     let run = || {
         let mut w = World::new(&s, site.clone(), 5, vec![]).unwrap();
-        run_reference(&mut w, model, &opts(30)).unwrap().records
+        run_reference(&mut w, model, None, &opts(30))
+            .unwrap()
+            .records
     };
     let want = run();
     assert_eq!(compare(&want, &run()), None);

@@ -63,7 +63,7 @@ impl fmt::Display for ShieldError {
 }
 
 /// The robot's kinematics and controller, as the shield predicts them.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Kinematics {
     /// Δt, seconds.
     pub dt: f32,
@@ -148,6 +148,19 @@ impl<const B: usize> WallMap<B> {
         }
         dst.copy_from_slice(bits);
         Ok(m)
+    }
+
+    /// Overwrites bitmap bytes `offset..offset + bits.len()` (all within `⌈nx · ny / 8⌉`).
+    pub fn write_bits(&mut self, offset: usize, bits: &[u8]) -> Result<(), ShieldError> {
+        let used = self.used_bytes();
+        let end = offset.checked_add(bits.len()).filter(|&e| e <= used);
+        let dst = end
+            .and_then(|e| self.bits.get_mut(offset..e))
+            .ok_or(ShieldError::BitsLength(
+                offset.saturating_add(bits.len()) as u32
+            ))?;
+        dst.copy_from_slice(bits);
+        Ok(())
     }
 
     /// Marks one cell as wall.
@@ -307,7 +320,11 @@ impl<const B: usize> Shield<B> {
     /// greedy action if safe, else the safe joint action with the highest joint logit (ties
     /// in (speed, turn) index order, as the greedy argmax breaks them), else stop.
     pub fn choose(&self, f: &Frame, logits: &QLogits) -> Action {
-        let s = State::of(f);
+        self.choose_from(State::of(f), logits)
+    }
+
+    /// [`Self::choose`] from a state (a robot node keeps the state of its last frame).
+    pub fn choose_from(&self, s: State, logits: &QLogits) -> Action {
         let greedy = logits.greedy();
         if self.safe(s, greedy) {
             return greedy;

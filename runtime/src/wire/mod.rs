@@ -30,7 +30,8 @@
 //! The host speaks first and the robot answers every request with exactly one response, in
 //! order: [`Request::Reset`] → [`Response::Ready`] (or `Error`), then any number of
 //! `Observe` → `Message`, `Act` → `Action`, `Belief` → `BeliefEstimates`, `Stats` → `Stats`,
-//! and `Shutdown` → `Stats` (after which the robot stops). A request the robot rejects gets
+//! `Shield` → `ShieldAck` (the wall map, in chunks, any time; it outlives resets), and
+//! `Shutdown` → `Stats` (after which the robot stops). A request the robot rejects gets
 //! [`Response::Error`] and leaves its policy and belief state unchanged. [`node::Node`] is
 //! the robot side of this conversation, shared by the firmware and host-side robots.
 //!
@@ -41,6 +42,9 @@
 pub mod cobs;
 pub mod demo;
 pub mod node;
+pub mod shield;
+
+pub use shield::{ShieldAck, ShieldChunk, SHIELD_CHUNK};
 
 use crate::action::{Action, ActionError};
 use crate::belief::{BeliefConfig, StepReward, TeamBelief};
@@ -54,7 +58,7 @@ use heapless::Vec;
 use serde::{Deserialize, Serialize};
 
 /// Protocol version, carried by [`Reset`] and [`Ready`]; a robot rejects other versions.
-pub const PROTOCOL_VERSION: u8 = 1;
+pub const PROTOCOL_VERSION: u8 = 2;
 
 /// Detections one [`BeliefStep`] can carry: every robot seeing every human.
 pub const MAX_TEAM_DETECTIONS: usize = MAX_ROBOTS * MAX_HUMANS;
@@ -83,6 +87,8 @@ pub mod kind {
     pub const STATS: u8 = 0x05;
     /// [`super::Request::Shutdown`]
     pub const SHUTDOWN: u8 = 0x06;
+    /// [`super::Request::Shield`]
+    pub const SHIELD: u8 = 0x07;
     /// [`super::Response::Ready`]
     pub const READY: u8 = 0x81;
     /// [`super::Response::Message`]
@@ -93,6 +99,8 @@ pub mod kind {
     pub const BELIEF_ESTIMATES: u8 = 0x84;
     /// [`super::Response::Stats`]
     pub const STATS_REPLY: u8 = 0x85;
+    /// [`super::Response::ShieldAck`]
+    pub const SHIELD_ACK: u8 = 0x86;
     /// [`super::Response::Error`]
     pub const ERROR: u8 = 0xEE;
 }
@@ -264,6 +272,8 @@ pub enum Request {
     Stats,
     /// Stop; the robot answers with [`Stats`] and exits with `code`.
     Shutdown(u8),
+    /// Part of the wall shield's map → [`ShieldAck`] ([`shield`]).
+    Shield(ShieldChunk),
 }
 
 /// Reply to [`Reset`].
@@ -378,6 +388,8 @@ pub enum ErrorClass {
     Policy,
     /// The request was a response kind or is not served here.
     Unsupported,
+    /// A [`ShieldChunk`] was rejected; `detail` says why (see [`node`]).
+    Shield,
 }
 
 /// A rejected request. `detail` is `variant << 16 | argument` of the underlying error enum.
@@ -405,6 +417,8 @@ pub enum Response {
     Stats(Stats),
     /// Any rejected request.
     Error(ErrorReply),
+    /// Reply to [`Request::Shield`].
+    ShieldAck(ShieldAck),
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -449,6 +463,7 @@ impl Request {
             Self::Belief(_) => kind::BELIEF,
             Self::Stats => kind::STATS,
             Self::Shutdown(_) => kind::SHUTDOWN,
+            Self::Shield(_) => kind::SHIELD,
         }
     }
 
@@ -462,6 +477,7 @@ impl Request {
             Self::Belief(b) => encode_body(k, b, out),
             Self::Stats => encode_body(k, &(), out),
             Self::Shutdown(c) => encode_body(k, c, out),
+            Self::Shield(b) => encode_body(k, b, out),
         }
     }
 
@@ -478,6 +494,7 @@ impl Request {
                 Self::Stats
             }
             kind::SHUTDOWN => Self::Shutdown(payload_of(payload)?),
+            kind::SHIELD => Self::Shield(payload_of(payload)?),
             other => return Err(DecodeError::UnknownKind(other)),
         })
     }
@@ -499,6 +516,7 @@ impl Response {
             Self::BeliefEstimates(_) => kind::BELIEF_ESTIMATES,
             Self::Stats(_) => kind::STATS_REPLY,
             Self::Error(_) => kind::ERROR,
+            Self::ShieldAck(_) => kind::SHIELD_ACK,
         }
     }
 
@@ -512,6 +530,7 @@ impl Response {
             Self::BeliefEstimates(b) => encode_body(k, b, out),
             Self::Stats(b) => encode_body(k, b, out),
             Self::Error(b) => encode_body(k, b, out),
+            Self::ShieldAck(b) => encode_body(k, b, out),
         }
     }
 
@@ -531,6 +550,7 @@ impl Response {
             kind::BELIEF_ESTIMATES => Self::BeliefEstimates(payload_of(payload)?),
             kind::STATS_REPLY => Self::Stats(payload_of(payload)?),
             kind::ERROR => Self::Error(payload_of(payload)?),
+            kind::SHIELD_ACK => Self::ShieldAck(payload_of(payload)?),
             other => return Err(DecodeError::UnknownKind(other)),
         })
     }

@@ -34,7 +34,9 @@
 //! | `Frame` | [`crate::FrameError`] in declaration order; argument = index or id |
 //! | `Belief` | [`crate::BeliefError`] in declaration order |
 //! | `Team` | 1 frame of another robot (arg robot), 2 message count ≠ team (arg count), 3 unknown robot (arg robot), 4 duplicate robot (arg robot), 5 message of another step (arg robot) |
+//! | `Shield` | [`chunk_detail`]: 1–5 the header's [`ShieldError`], 6 chunk out of order (arg offset), 7 header differs from the map being assembled |
 //! | `Policy` | the policy's own code; the quantised policy's: 1 [`PolicyError::TooManyRobots`] (arg capacity), 2 no policy for that robot index in a team port (arg robot) |
+use super::shield::{ChunkError, ShieldAssembly, ShieldChunk};
 use super::{
     Act, ActionReply, BeliefEstimates, BeliefStep, DecodeError, ErrorClass, ErrorReply, Ready,
     Request, Reset, Response, Stats, PROTOCOL_VERSION,
@@ -44,7 +46,8 @@ use crate::belief::{BeliefError, TeamBelief};
 use crate::config::{MAX_HUMANS, MAX_ROBOTS};
 use crate::frame::{Frame, FrameError, FrameLimits};
 use crate::message::Message;
-use crate::policy::{Policy, PolicyError, State, Weights};
+use crate::policy::{Policy, PolicyError, QLogits, State, Weights};
+use crate::shield::{self, ShieldError};
 use crate::zone::{ZoneMap, ZoneMapError};
 
 /// [`Reset::robot`] value that makes the node serve the whole team (see the module docs).
@@ -76,6 +79,17 @@ pub trait PolicyPort {
     /// Phase two: the team's messages → robot `robot`'s action. A single-robot port may
     /// ignore `robot` (the node only passes the robot it serves).
     fn act(&mut self, robot: u8, messages: &[Message]) -> Result<Action, u32>;
+    /// Phase two with the action picked from the policy's logits by `pick` (the wall shield).
+    /// A port without logits acts as [`Self::act`] (the default).
+    fn act_with(
+        &mut self,
+        robot: u8,
+        messages: &[Message],
+        pick: &dyn Fn(&QLogits) -> Action,
+    ) -> Result<Action, u32> {
+        let _ = pick;
+        self.act(robot, messages)
+    }
 }
 
 /// [`PolicyError`] as a `Policy` error detail.
@@ -96,6 +110,16 @@ impl<const R: usize> PolicyPort for Policy<'_, MAX_HUMANS, R> {
     fn act(&mut self, _robot: u8, messages: &[Message]) -> Result<Action, u32> {
         Policy::act(self, messages).map_err(policy_detail)
     }
+    fn act_with(
+        &mut self,
+        _robot: u8,
+        messages: &[Message],
+        pick: &dyn Fn(&QLogits) -> Action,
+    ) -> Result<Action, u32> {
+        Policy::act_logits(self, messages)
+            .map(|l| pick(&l))
+            .map_err(policy_detail)
+    }
 }
 
 /// A forwarding port: the [`Node`] may hold `&mut` a port that lives elsewhere (a `static`).
@@ -114,6 +138,14 @@ impl<P: PolicyPort + ?Sized> PolicyPort for &mut P {
     }
     fn act(&mut self, robot: u8, messages: &[Message]) -> Result<Action, u32> {
         (**self).act(robot, messages)
+    }
+    fn act_with(
+        &mut self,
+        robot: u8,
+        messages: &[Message],
+        pick: &dyn Fn(&QLogits) -> Action,
+    ) -> Result<Action, u32> {
+        (**self).act_with(robot, messages, pick)
     }
 }
 
@@ -142,6 +174,17 @@ impl<P: PolicyPort> PolicyPort for [P] {
             .get_mut(usize::from(robot))
             .ok_or(code(2, u32::from(robot)))?;
         p.act(robot, messages)
+    }
+    fn act_with(
+        &mut self,
+        robot: u8,
+        messages: &[Message],
+        pick: &dyn Fn(&QLogits) -> Action,
+    ) -> Result<Action, u32> {
+        let p = self
+            .get_mut(usize::from(robot))
+            .ok_or(code(2, u32::from(robot)))?;
+        p.act_with(robot, messages, pick)
     }
 }
 
@@ -201,6 +244,18 @@ impl<const N: usize> PolicyPort for Team<'_, N> {
     fn act(&mut self, robot: u8, messages: &[Message]) -> Result<Action, u32> {
         self.run(robot, |p| p.act(messages).map_err(policy_detail))
     }
+    fn act_with(
+        &mut self,
+        robot: u8,
+        messages: &[Message],
+        pick: &dyn Fn(&QLogits) -> Action,
+    ) -> Result<Action, u32> {
+        self.run(robot, |p| {
+            p.act_logits(messages)
+                .map(|l| pick(&l))
+                .map_err(policy_detail)
+        })
+    }
 }
 
 /// A team port in an array (see `[P]`).
@@ -219,6 +274,14 @@ impl<P: PolicyPort, const N: usize> PolicyPort for [P; N] {
     }
     fn act(&mut self, robot: u8, messages: &[Message]) -> Result<Action, u32> {
         self.as_mut_slice().act(robot, messages)
+    }
+    fn act_with(
+        &mut self,
+        robot: u8,
+        messages: &[Message],
+        pick: &dyn Fn(&QLogits) -> Action,
+    ) -> Result<Action, u32> {
+        self.as_mut_slice().act_with(robot, messages, pick)
     }
 }
 
@@ -255,6 +318,11 @@ pub struct Node<P: PolicyPort = NoPolicy> {
     policy: P,
     episode: Option<Episode>,
     stats: Stats,
+    /// The wall shield's map as it arrives; it outlives resets (one building, many episodes).
+    shield: ShieldAssembly,
+    /// Each robot's pose and speed from its last frame this episode (what the shield predicts
+    /// from when that robot acts).
+    last: [Option<shield::State>; MAX_ROBOTS],
 }
 
 fn code(variant: u32, arg: u32) -> u32 {
@@ -304,6 +372,25 @@ pub fn belief_detail(e: BeliefError) -> u32 {
         BeliefError::UnknownId(id) => code(4, u32::from(id)),
         BeliefError::TooManyZones => code(5, 0),
         BeliefError::OutOfRange(i) => code(6, i as u32),
+    }
+}
+
+/// [`ChunkError`] as a `Shield` error detail: 1–5 a [`ShieldError`] of the header (in
+/// declaration order), 6 out of order (arg the chunk's offset, low 16 bits), 7 header changed.
+pub fn chunk_detail(e: ChunkError) -> u32 {
+    match e {
+        ChunkError::Shield(s) => code(
+            match s {
+                ShieldError::MapTooLarge(_) => 1,
+                ShieldError::BadGeometry => 2,
+                ShieldError::CellIndex => 3,
+                ShieldError::BitsLength(_) => 4,
+                ShieldError::BadKinematics => 5,
+            },
+            0,
+        ),
+        ChunkError::OutOfOrder(o) => code(6, o),
+        ChunkError::HeaderChanged => code(7, 0),
     }
 }
 
@@ -398,6 +485,8 @@ impl<P: PolicyPort> Node<P> {
             policy,
             episode: None,
             stats: Stats::default(),
+            shield: ShieldAssembly::new(),
+            last: [None; MAX_ROBOTS],
         }
     }
 
@@ -457,6 +546,7 @@ impl<P: PolicyPort> Node<P> {
             Request::Act(a) => self.act(a),
             Request::Belief(b) => self.belief(b),
             Request::Stats | Request::Shutdown(_) => Ok(Response::Stats(self.stats)),
+            Request::Shield(c) => self.shield_chunk(c),
         };
         res.unwrap_or_else(Response::Error)
     }
@@ -481,7 +571,20 @@ impl<P: PolicyPort> Node<P> {
             self.policy.reset(ep.robot, ep.limits.robots);
         }
         self.episode = Some(ep);
+        self.last = [None; MAX_ROBOTS];
         Ok(Response::Ready(ready))
+    }
+
+    /// Whether the wall shield is active (its whole map has arrived).
+    pub fn shielded(&self) -> bool {
+        self.shield.active().is_some()
+    }
+
+    fn shield_chunk(&mut self, c: &ShieldChunk) -> Result<Response, ErrorReply> {
+        self.shield
+            .push(c)
+            .map(Response::ShieldAck)
+            .map_err(|e| err(ErrorClass::Shield, chunk_detail(e)))
     }
 
     fn observe(&mut self, f: &Frame) -> Result<Response, ErrorReply> {
@@ -498,6 +601,9 @@ impl<P: PolicyPort> Node<P> {
             .policy
             .observe(f)
             .map_err(|c| err(ErrorClass::Policy, c))?;
+        if let Some(slot) = self.last.get_mut(usize::from(f.robot)) {
+            *slot = Some(shield::State::of(f));
+        }
         Ok(Response::Message(m))
     }
 
@@ -512,10 +618,16 @@ impl<P: PolicyPort> Node<P> {
         if !self.policy.loaded() {
             return Err(err(ErrorClass::NoPolicy, 0));
         }
-        let action = self
-            .policy
-            .act(robot, &a.messages)
-            .map_err(|c| err(ErrorClass::Policy, c))?;
+        // Behind the wall shield once its map is whole and this robot has a frame this
+        // episode; otherwise the policy's greedy action as is.
+        let state = self.last.get(usize::from(robot)).copied().flatten();
+        let action = match (self.shield.active(), state) {
+            (Some(sh), Some(st)) => self
+                .policy
+                .act_with(robot, &a.messages, &|l| sh.choose_from(st, l)),
+            _ => self.policy.act(robot, &a.messages),
+        }
+        .map_err(|c| err(ErrorClass::Policy, c))?;
         Ok(Response::Action(ActionReply {
             robot,
             step: a.step,
@@ -626,6 +738,107 @@ mod tests {
             .map(|r| *shared.policy().state(r).expect("robot"))
             .collect();
         assert_eq!(before, after);
+    }
+
+    /// A default-size map (320 × 160 cells of 0.25 m) with a wall every 5 m along x, and the
+    /// default kinematics: four chunks on the wire.
+    fn striped_shield() -> crate::shield::Shield {
+        use crate::action::{DEFAULT_SPEEDS, DEFAULT_TURNS};
+        let mut map = crate::shield::WallMap::new(320, 160, 0.25).expect("map");
+        for ix in (0..320).step_by(20) {
+            for iy in 0..160 {
+                map.set_wall(ix, iy).expect("cell");
+            }
+        }
+        let kin = crate::shield::Kinematics::new(1.0, DEFAULT_SPEEDS, DEFAULT_TURNS, 2.0, 1.0, 0.3)
+            .expect("kinematics");
+        crate::shield::Shield { map, kin }
+    }
+
+    /// The wall shield over the wire: chunks in order make it active, a chunk out of order or
+    /// with another header is rejected and changes nothing, and a shielded team node answers
+    /// every Act as the policy's logits through `Shield::choose` would.
+    #[test]
+    fn shielded_node_equals_policy_then_shield() {
+        let (_, blob) = export::random_blob(7);
+        let w = Weights::from_bytes(&blob).expect("blob");
+        let robots = 4usize;
+        let sh = striped_shield();
+        let chunks: Vec<ShieldChunk> = ShieldChunk::split(&sh).collect();
+        assert_eq!(chunks.len(), 4);
+        let mut node = Node::new(Team::<10>::new(&w));
+        assert!(matches!(
+            node.handle(&Request::Shield(chunks[1].clone())),
+            Response::Error(ErrorReply {
+                class: ErrorClass::Shield,
+                ..
+            })
+        ));
+        for (i, c) in chunks.iter().enumerate() {
+            assert!(!node.shielded());
+            let Response::ShieldAck(ack) = node.handle(&Request::Shield(c.clone())) else {
+                panic!("chunk {i} rejected");
+            };
+            assert_eq!(ack.total, 6400);
+            if i == 1 {
+                let mut other = chunks[2].clone();
+                other.kin.radius = 0.5;
+                let r = node.handle(&Request::Shield(other));
+                assert_eq!(
+                    r,
+                    Response::Error(ErrorReply {
+                        class: ErrorClass::Shield,
+                        detail: code(7, 0)
+                    })
+                );
+            }
+        }
+        assert!(node.shielded());
+        assert!(matches!(
+            node.handle(&team_reset(robots as u8, TEAM)),
+            Response::Ready(_)
+        ));
+        assert!(node.shielded(), "the map outlives a reset");
+        let ep = synth::episode(11, robots, 12, 40);
+        let mut solo: Vec<Policy> = (0..robots).map(|_| Policy::new(&w)).collect();
+        let mut replaced = 0;
+        for step in &ep {
+            let msgs: Vec<Message> = solo
+                .iter_mut()
+                .zip(step)
+                .map(|(p, f)| p.observe(f))
+                .collect();
+            let mut act = Act {
+                step: step[0].step,
+                messages: heapless::Vec::new(),
+            };
+            for (f, m) in step.iter().zip(&msgs) {
+                assert_eq!(
+                    node.handle(&Request::Observe(f.clone())),
+                    Response::Message(*m)
+                );
+                act.messages.push(*m).expect("fits");
+            }
+            for (r, p) in solo.iter_mut().enumerate() {
+                let l = p.act_logits(&msgs).expect("act");
+                let want = sh.choose(&step[r], &l);
+                replaced += usize::from(want != l.greedy());
+                let mut a = act.clone();
+                a.messages.swap(0, r);
+                assert_eq!(
+                    node.handle(&Request::Act(a)),
+                    Response::Action(ActionReply {
+                        robot: r as u8,
+                        step: act.step,
+                        action: want
+                    })
+                );
+            }
+        }
+        assert!(
+            replaced > 0,
+            "the walls should make the shield replace some action"
+        );
     }
 
     #[test]

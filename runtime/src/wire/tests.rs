@@ -51,6 +51,22 @@ fn samples() -> StdVec<Request> {
         Request::Belief(ep.next_step()),
         Request::Stats,
         Request::Shutdown(3),
+        Request::Shield(ShieldChunk {
+            nx: 8,
+            ny: 4,
+            cell: 0.25,
+            kin: crate::shield::Kinematics::new(
+                1.0,
+                crate::action::DEFAULT_SPEEDS,
+                crate::action::DEFAULT_TURNS,
+                2.0,
+                1.0,
+                0.3,
+            )
+            .unwrap(),
+            offset: 0,
+            bits: Vec::from_slice(&[0x0f, 0xf0, 0x81, 0x18]).unwrap(),
+        }),
     ]
 }
 
@@ -76,6 +92,10 @@ fn responses() -> StdVec<Response> {
         Response::Error(ErrorReply {
             class: ErrorClass::Frame,
             detail: 0x0009_0003,
+        }),
+        Response::ShieldAck(ShieldAck {
+            received: 2048,
+            total: 6400,
         }),
     ]
 }
@@ -273,6 +293,14 @@ fn largest_messages_fit() {
         })
         .is_ok()
     {}
+    let mut chunk = match samples().pop() {
+        Some(Request::Shield(c)) => c,
+        _ => unreachable!("the last sample is a shield chunk"),
+    };
+    chunk.offset = u32::MAX;
+    chunk.bits.clear();
+    while chunk.bits.push(0xFF).is_ok() {}
+    assert!(enc_req(&Request::Shield(chunk)).len() <= MAX_FRAME);
     let mut reset = demo::Episode::new(1).reset(0);
     reset.initial.clear();
     while reset.initial.push([f32::MAX; 2]).is_ok() {}

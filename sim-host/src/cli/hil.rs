@@ -1,6 +1,6 @@
 //! `cisense hil`: one episode with every robot's policy and the team belief behind a
 //! transport (a child process or the firmware under QEMU), compared bit for bit with the
-//! in-process run.
+//! in-process run; behind the wall shield unless `--raw` (the map goes over the wire).
 use crate::episode::EpisodeOptions;
 use crate::hil::stream::{robot_bin_near_exe, Routing};
 use crate::hil::{run_hil, StreamTransport, Transport, TransportConfig};
@@ -56,6 +56,10 @@ pub struct Args {
     /// Firmware ELF for `--target qemu`.
     #[arg(long, default_value = DEFAULT_FIRMWARE)]
     firmware: PathBuf,
+    /// Run the policy without the wall shield (`cisense eval`'s `marl-raw`); by default the
+    /// robots get the site's wall map over the wire and act behind it, as `marl`.
+    #[arg(long)]
+    raw: bool,
     /// The robot program for `--target process` (default: `cisense-robot` next to `cisense`).
     #[arg(long)]
     robot_bin: Option<PathBuf>,
@@ -127,8 +131,15 @@ pub fn run(a: Args) -> Result<(), String> {
         steps: Some(a.steps),
         ..Default::default()
     };
-    let report =
-        run_hil(&scenario, site, a.seed, model, transport, &opts).map_err(|e| e.to_string())?;
+    let shield = if a.raw {
+        None
+    } else {
+        let s = crate::planners::shield::for_site(&site.map.grid, &scenario)
+            .map_err(|e| format!("wall shield: {e}"))?;
+        Some(std::sync::Arc::new(s))
+    };
+    let report = run_hil(&scenario, site, a.seed, model, transport, shield, &opts)
+        .map_err(|e| e.to_string())?;
     if a.json {
         println!(
             "{}",

@@ -56,6 +56,7 @@ use crate::planners::{Command, EpisodeContext, Observation, Planner};
 use crate::scenario::Scenario;
 use crate::world::{Site, World};
 use cisense_runtime::config::MAX_HUMANS;
+use cisense_runtime::shield::Shield;
 use cisense_runtime::wire::{
     BeliefEstimates, DecodeError, ErrorReply, Limits, Reset, PROTOCOL_VERSION,
 };
@@ -79,6 +80,8 @@ pub enum Op {
     Belief,
     /// `Shutdown` → `Stats`.
     Shutdown,
+    /// `Shield` (one chunk of the wall map) → `ShieldAck`.
+    Shield,
 }
 
 impl fmt::Display for Op {
@@ -89,6 +92,7 @@ impl fmt::Display for Op {
             Op::Act => "act",
             Op::Belief => "belief",
             Op::Shutdown => "shutdown",
+            Op::Shield => "shield",
         })
     }
 }
@@ -260,8 +264,10 @@ impl std::error::Error for HilError {}
 pub trait Transport: Send {
     /// Short name (`inprocess`, `process`, `qemu`).
     fn name(&self) -> &str;
-    /// Starts an episode.
-    fn reset(&mut self, robots: u8, reset: &Reset) -> Result<(), HilError>;
+    /// Starts an episode; with `shield`, also sends the wall shield's map (in
+    /// [`ShieldChunk`]s, after the `Reset`) so the robots act behind it.
+    fn reset(&mut self, robots: u8, reset: &Reset, shield: Option<&Shield>)
+        -> Result<(), HilError>;
     /// Phase one for `robot`: its frame → its message.
     fn observe(&mut self, robot: u8, frame: &Frame) -> Result<Message, HilError>;
     /// Phase two for `robot`: the team's messages of `step` → its action.
@@ -344,6 +350,7 @@ pub struct Session {
     /// The first transport error; once set, the transport is not called again.
     pub error: Option<HilError>,
     reset: Option<Reset>,
+    shield: Option<Arc<Shield>>,
 }
 
 impl Session {
@@ -354,6 +361,7 @@ impl Session {
             records: Vec::new(),
             error: None,
             reset: None,
+            shield: None,
         }
     }
 
@@ -412,7 +420,8 @@ impl Planner for HilPlanner {
             return;
         };
         let robots = ctx.robots.len() as u8;
-        if let Err(e) = s.transport().reset(robots, &reset) {
+        let shield = s.shield.clone();
+        if let Err(e) = s.transport().reset(robots, &reset, shield.as_deref()) {
             s.fail(e);
         }
     }
@@ -489,10 +498,12 @@ impl From<HilError> for RunError {
 pub fn run_transported(
     world: &mut World,
     transport: Box<dyn Transport>,
+    shield: Option<Arc<Shield>>,
     opts: &EpisodeOptions,
 ) -> Result<TransportedRun, RunError> {
     let mut session = Session::new(transport);
     session.reset = Some(reset_for(world)?);
+    session.shield = shield;
     let session = Arc::new(Mutex::new(session));
     let mut planner = HilPlanner::new(session.clone());
     let t0 = Instant::now();
@@ -526,15 +537,18 @@ pub fn run_transported(
     })
 }
 
-/// Runs the in-process reference: the runtime policies called directly (as `MarlPlanner`)
-/// and the episode runner's own team belief.
+/// Runs the in-process reference: the runtime policies called directly (as `MarlPlanner`,
+/// behind `shield` as `MarlPlanner::shielded` when given) and the episode runner's own team
+/// belief.
 pub fn run_reference(
     world: &mut World,
     model: MarlModel,
+    shield: Option<Arc<Shield>>,
     opts: &EpisodeOptions,
 ) -> Result<TransportedRun, RunError> {
     let mut session = Session::new(Box::new(InProcess::new(model.weights)));
     session.reset = Some(reset_for(world)?);
+    session.shield = shield;
     let session = Arc::new(Mutex::new(session));
     let mut planner = HilPlanner::new(session.clone());
     let t0 = Instant::now();
@@ -699,13 +713,15 @@ pub struct HilReport {
     pub reference_wall_s: f64,
 }
 
-/// Runs the reference and the transported episode of (`scenario`, `seed`) and compares them.
+/// Runs the reference and the transported episode of (`scenario`, `seed`) and compares them;
+/// with `shield`, both act behind the wall shield (the robots get its map over the wire).
 pub fn run_hil(
     scenario: &Scenario,
     site: Arc<Site>,
     seed: u64,
     model: MarlModel,
     transport: Box<dyn Transport>,
+    shield: Option<Arc<Shield>>,
     opts: &EpisodeOptions,
 ) -> Result<HilReport, RunError> {
     let target = transport.name().to_string();
@@ -724,8 +740,8 @@ pub fn run_hil(
         World::new(scenario, site.clone(), seed, fixed.clone())
             .map_err(|e| RunError::Transport(HilError::Setup(format!("world: {e}"))))
     };
-    let reference = run_reference(&mut mk()?, model, opts)?;
-    let got = run_transported(&mut mk()?, transport, opts)?;
+    let reference = run_reference(&mut mk()?, model, shield.clone(), opts)?;
+    let got = run_transported(&mut mk()?, transport, shield, opts)?;
     let first_divergence = compare(&reference.records, &got.records);
     Ok(HilReport {
         target,

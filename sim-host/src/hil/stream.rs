@@ -18,10 +18,11 @@
 //! collected after, so the robots compute at the same time; a team process is asked one
 //! request at a time.
 use super::{HilError, Op, Transport};
+use cisense_runtime::shield::Shield;
 use cisense_runtime::wire::node::TEAM;
 use cisense_runtime::wire::{
     Act, BeliefEstimates, BeliefStep, DecodeError, FrameReader, Request, Reset, Response,
-    MAX_FRAME, PROTOCOL_VERSION,
+    ShieldChunk, MAX_FRAME, PROTOCOL_VERSION,
 };
 use cisense_runtime::{Action, Detection, Frame, Message};
 use std::io::{BufRead, BufReader, Read, Write};
@@ -532,7 +533,12 @@ impl Transport for StreamTransport {
         &self.name
     }
 
-    fn reset(&mut self, robots: u8, reset: &Reset) -> Result<(), HilError> {
+    fn reset(
+        &mut self,
+        robots: u8,
+        reset: &Reset,
+        shield: Option<&Shield>,
+    ) -> Result<(), HilError> {
         let procs = match self.routing {
             Routing::Team => 1,
             Routing::PerRobot => robots,
@@ -595,6 +601,26 @@ impl Transport for StreamTransport {
                 other => return Err(Self::unexpected(robot, 0, Op::Reset, other)),
             }
         }
+        // The wall map, chunk by chunk, to every process; each ack must count the bytes so far,
+        // and the last one the whole map.
+        for c in shield.iter().flat_map(|s| ShieldChunk::split(*s)) {
+            let reqs: Vec<(u8, Request)> = (0..procs)
+                .map(|r| (r, Request::Shield(c.clone())))
+                .collect();
+            let resps = self.round(&reqs, 0, Op::Shield, timeout)?;
+            let want = c.offset as usize + c.bits.len();
+            let last = want == shield.map_or(0, |s| s.map.bits().len());
+            for (i, resp) in resps.iter().enumerate() {
+                match resp {
+                    Response::ShieldAck(ack)
+                        if ack.received as usize == want
+                            && (!last || ack.received == ack.total) => {}
+                    other => return Err(Self::unexpected(i as u8, 0, Op::Shield, other)),
+                }
+            }
+        }
+        self.rtts.clear();
+        self.rtt_ops.clear();
         self.check_blob()
     }
 
