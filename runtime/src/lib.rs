@@ -17,7 +17,8 @@
 //!   reward r_t = clip(‖m_t − m_{t−1}‖₁, 0, r_max), exactly as `DESIGN.md` defines them.
 //! * **The safety layer** ([`shield`]): the wall shield between the policy's logits and the
 //!   wheels — the building's occupancy bitmap and the robot's kinematics, so a robot never
-//!   executes an action that would run it into a wall.
+//!   executes an action that would run it into a wall (the map reaches a robot over the
+//!   [`wire`] in chunks).
 //! * **The metrics layer** ([`metrics`]): per-step errors against ground truth. They live here,
 //!   beside the belief, so that training, evaluation and the robot agree on every definition.
 //!

@@ -23,6 +23,14 @@
 //! robot it answered for, so a host can check the addressing. The team belief is one either way
 //! (every robot folds the same team detections, so one copy serves them all).
 //!
+//! # The wall shield
+//!
+//! A [`Request::Shield`] chunk at a time, the node assembles the building's wall map
+//! ([`ShieldAssembly`]); it outlives resets. Once it is whole, every `Act` goes through
+//! [`crate::shield::Shield::choose_from`] with the pose and speed of that robot's last frame
+//! this episode: the policy's greedy action when it is safe, else the most likely safe one. A
+//! node that never got a map (or a robot without a frame yet) acts on the greedy action alone.
+//!
 //! # Error details
 //!
 //! [`ErrorReply::detail`] is `variant << 16 | argument`:
