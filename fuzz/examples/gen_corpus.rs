@@ -2,9 +2,11 @@
 //! a format change and commit the result.
 //!
 //!     cd fuzz && cargo +nightly run --example gen_corpus
+use cisense_runtime::action::{DEFAULT_SPEEDS, DEFAULT_TURNS};
 use cisense_runtime::config::{HIDDEN, LIDAR_RAYS};
+use cisense_runtime::shield::{Kinematics, Shield, WallMap};
 use cisense_runtime::wire::node::Node;
-use cisense_runtime::wire::{demo, Act, Request, Response, MAX_FRAME};
+use cisense_runtime::wire::{demo, Act, Request, Response, ShieldChunk, MAX_FRAME};
 use cisense_runtime::{Action, Detection, Frame, Message};
 use std::fs;
 use std::path::Path;
@@ -118,6 +120,22 @@ fn main() {
     conv.extend_from_slice(Request::Shutdown(0).encode(&mut buf).unwrap());
     write("wire_decode", "conversation", &conv);
     write("wire_decode", "observe", obs.encode(&mut buf).unwrap());
+    // A wall-shield chunk (a 64 × 32-cell map with a wall column, the default kinematics),
+    // then a reset: the map outlives it.
+    let mut map: WallMap = WallMap::new(64, 32, 0.25).unwrap();
+    for iy in 0..32 {
+        map.set_wall(40, iy).unwrap();
+    }
+    let kin = Kinematics::new(1.0, DEFAULT_SPEEDS, DEFAULT_TURNS, 2.0, 1.0, 0.3).unwrap();
+    let shield = Shield { map, kin };
+    let mut sconv = Vec::new();
+    for c in ShieldChunk::split(&shield) {
+        sconv.extend_from_slice(Request::Shield(c).encode(&mut buf).unwrap());
+    }
+    write("wire_decode", "shield", &sconv);
+    sconv.extend_from_slice(reset.encode(&mut buf).unwrap());
+    sconv.extend_from_slice(obs.encode(&mut buf).unwrap());
+    write("wire_decode", "shield-conversation", &sconv);
     write("wire_decode", "act", act.encode(&mut buf).unwrap());
     let mut node = Node::default();
     let mut ep = demo::Episode::new(4);
