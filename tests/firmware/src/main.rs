@@ -10,7 +10,8 @@
 //!   stderr (`:tt` opened for append, which QEMU maps to its own stderr), never the UART.
 //! * `bench`: the golden demo belief episode with a 5-robot team's policy steps (each robot
 //!   sees 5 humans: the default case), with instruction-count markers around each belief step,
-//!   each `Observe` and each `Act` (`markers.rs`), then prints the stack high-water mark and
+//!   each `Observe` and each `Act` (`markers.rs`; every `Act` behind the wall shield of a
+//!   default-size map), then prints the stack high-water mark and
 //!   the policy's MACs per robot-step (`arch::macs`) for the footprint script.
 //!
 //! The firmware emulates the whole team's computers in one process: one policy per robot
@@ -28,10 +29,14 @@ mod selftest;
 mod stack;
 mod uart;
 
+use cisense_runtime::action::{DEFAULT_SPEEDS, DEFAULT_TURNS};
 use cisense_runtime::config::LIDAR_RAYS;
 use cisense_runtime::policy::arch;
+use cisense_runtime::shield::Kinematics;
 use cisense_runtime::wire::node::{Node, TEAM};
-use cisense_runtime::wire::{demo, Act, FrameReader, Request, Response, MAX_FRAME};
+use cisense_runtime::wire::{
+    demo, Act, FrameReader, Request, Response, ShieldChunk, MAX_FRAME, SHIELD_CHUNK,
+};
 use cisense_runtime::{Detection, Frame};
 use cortex_m_rt::entry;
 use cortex_m_semihosting::{debug, heprintln, nr};
@@ -168,10 +173,50 @@ fn bench_frame(r: u8, t: u32) -> Frame {
     f
 }
 
+/// The bench's wall map, sent to the node chunk by chunk: the default building's 320 × 160
+/// cells of 0.25 m with walls on its border and a wall line every 10 m in x and y (so the
+/// bench robots, which drive near x = 10, 20, … m, have actions for the shield to replace).
+/// Each `Act` of the bench then runs through the shield, as it does when the host sends a map.
+fn bench_shield(node: &mut TeamNode) {
+    const NX: usize = 320;
+    const NY: usize = 160;
+    let wall = |i: usize| {
+        let (ix, iy) = (i % NX, i / NX);
+        ix == 0 || iy == 0 || ix == NX - 1 || iy == NY - 1 || ix % 40 == 0 || iy % 40 == 0
+    };
+    let Ok(kin) = Kinematics::new(1.0, DEFAULT_SPEEDS, DEFAULT_TURNS, 2.0, 1.0, 0.3) else {
+        exit(false)
+    };
+    let total = NX * NY / 8;
+    let mut offset = 0;
+    while offset < total {
+        let mut bits = heapless::Vec::new();
+        for b in offset..total.min(offset + SHIELD_CHUNK) {
+            let byte = (0..8).fold(0u8, |acc, k| acc | (u8::from(wall(8 * b + k)) << k));
+            let _ = bits.push(byte);
+        }
+        let n = bits.len();
+        let req = Request::Shield(ShieldChunk {
+            nx: NX as u16,
+            ny: NY as u16,
+            cell: 0.25,
+            kin,
+            offset: offset as u32,
+            bits,
+        });
+        if !matches!(node.handle(&req), Response::ShieldAck(_)) {
+            heprintln!("cisense-fw: bench shield chunk rejected");
+            exit(false);
+        }
+        offset += n;
+    }
+}
+
 /// The golden demo episode with markers around each belief step, and the team's policy
 /// steps (`BENCH_ROBOTS` robots, `BENCH_HUMANS` humans each) with markers around each
-/// `Observe` and `Act`.
+/// `Observe` and `Act` (behind the wall shield, [`bench_shield`]).
 fn bench(node: &mut TeamNode) {
+    bench_shield(node);
     let mut ep = demo::Episode::new(demo::GOLDEN_SEED);
     let _ = node.handle(&Request::Reset(ep.reset(TEAM)));
     let mut detections = 0usize;
