@@ -16,7 +16,7 @@ use crate::map::Grid;
 use crate::robots::{Kinematics, RobotState};
 use crate::scenario::Scenario;
 use cisense_runtime::shield::{self as rt, Shield, ShieldError, WallMap};
-use cisense_runtime::{Action, Frame};
+use cisense_runtime::Action;
 
 /// Steps of braking after the held action that must stay clear too (the runtime's).
 pub const BRAKE_STEPS: usize = rt::BRAKE_STEPS;
@@ -44,17 +44,6 @@ pub fn for_site(grid: &Grid, scenario: &Scenario) -> Result<Shield, ShieldError>
     Ok(Shield { map, kin })
 }
 
-/// The robot state a frame describes (pose and speed; no contact yet).
-pub fn state_of(f: &Frame) -> RobotState {
-    RobotState {
-        x: f64::from(f.x),
-        y: f64::from(f.y),
-        theta: f64::from(f.heading).rem_euclid(std::f64::consts::TAU),
-        v: f64::from(f.speed),
-        contact: false,
-    }
-}
-
 /// Whether holding `a` for one step and then braking for [`BRAKE_STEPS`] keeps the robot
 /// clear of walls (the world's step, so the world's contact rule).
 pub fn safe(kin: &Kinematics, grid: &Grid, s: RobotState, a: Action) -> bool {
@@ -76,6 +65,7 @@ mod tests {
     use super::*;
     use crate::scenario::rng::stream;
     use crate::world::Site;
+    use cisense_runtime::Frame;
     use rand_core::RngCore;
 
     #[test]
