@@ -1,15 +1,15 @@
 //! Determinism: a whole 500-step episode (default scenario, 5 robots, 20 humans, sensors,
 //! noise, team belief) gives the same digest on every run and on every thread, and the digest
 //! is pinned so that an unintended change to any stream, model or estimator shows up here.
-use cisense_sim_host::episode::{run_episode, EpisodeOptions, EpisodeResult};
+use cisense_sim_host::episode::{run_episode, Env, EpisodeOptions, EpisodeResult, Sensing};
 use cisense_sim_host::planners::by_name;
 use cisense_sim_host::scenario::Scenario;
-use cisense_sim_host::world::{Site, World};
+use cisense_sim_host::world::Site;
 use std::sync::Arc;
 
 fn episode(site: &Arc<Site>, planner: &str, seed: u64) -> EpisodeResult {
     let s = Scenario::default();
-    let mut w = World::new(&s, site.clone(), seed, vec![]).expect("world");
+    let mut w = Env::new(&s, site.clone(), seed, vec![], Sensing::Team).expect("world");
     let mut p = by_name(planner).expect("planner");
     run_episode(&mut w, p.as_mut(), &EpisodeOptions::default()).expect("episode")
 }

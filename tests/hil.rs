@@ -8,7 +8,7 @@
 //!   `tests/qemu.rs` builds it. Without `qemu-system-arm` the test is skipped with a message —
 //!   unless `CI` is set, where a missing QEMU fails it.
 use cisense_runtime::shield::Shield;
-use cisense_sim_host::episode::{run_episode, EpisodeOptions};
+use cisense_sim_host::episode::{run_episode, Env, EpisodeOptions, Sensing};
 use cisense_sim_host::hil::stream::Routing;
 use cisense_sim_host::hil::{
     run_hil, run_reference, HilError, HilReport, Op, RunError, StreamTransport, Transport,
@@ -17,7 +17,7 @@ use cisense_sim_host::hil::{
 use cisense_sim_host::planners::marl::{MarlModel, MarlPlanner};
 use cisense_sim_host::planners::shield::for_site;
 use cisense_sim_host::scenario::Scenario;
-use cisense_sim_host::world::{Site, World};
+use cisense_sim_host::world::Site;
 use cisense_tests::{firmware, qemu_or_skip};
 use std::path::{Path, PathBuf};
 
@@ -91,11 +91,11 @@ fn reference_is_the_marl_planner() {
     let o = opts(200);
     let sh = shield(&s, &site);
     let run_marl = |p: &mut MarlPlanner| {
-        let mut w = World::new(&s, site.clone(), 3, vec![]).unwrap();
+        let mut w = Env::new(&s, site.clone(), 3, vec![], Sensing::Team).unwrap();
         run_episode(&mut w, p, &o).unwrap().digest
     };
     let run_ref = |sh: Option<Arc<Shield>>| {
-        let mut w = World::new(&s, site.clone(), 3, vec![]).unwrap();
+        let mut w = Env::new(&s, site.clone(), 3, vec![], Sensing::Team).unwrap();
         run_reference(&mut w, model, sh, &o).unwrap()
     };
     let raw = run_ref(None);
@@ -258,7 +258,7 @@ fn compare_finds_the_first_flipped_bit() {
     use cisense_sim_host::hil::compare;
     let (s, site, model) = setup(3);
     let run = || {
-        let mut w = World::new(&s, site.clone(), 5, vec![]).unwrap();
+        let mut w = Env::new(&s, site.clone(), 5, vec![], Sensing::Team).unwrap();
         run_reference(&mut w, model, None, &opts(30))
             .unwrap()
             .records

@@ -12,7 +12,7 @@
 use cisense_runtime::belief::Task;
 use cisense_runtime::Action;
 use cisense_runtime::{Detection, TeamBelief};
-use cisense_sim_host::episode::{run_episode_with, EpisodeOptions};
+use cisense_sim_host::episode::{run_episode_with, Env, EpisodeOptions, Sensing};
 use cisense_sim_host::eval::methods::{Baselines, Method};
 use cisense_sim_host::planners::marl::{MarlModel, MarlPlanner};
 use cisense_sim_host::planners::shield::safe;
@@ -20,7 +20,7 @@ use cisense_sim_host::planners::ws::WsPlanner;
 use cisense_sim_host::planners::wsd::WsdPlanner;
 use cisense_sim_host::planners::{Command, EpisodeContext, Observation, Planner};
 use cisense_sim_host::scenario::Scenario;
-use cisense_sim_host::world::{Site, World};
+use cisense_sim_host::world::Site;
 use std::collections::BTreeSet;
 use std::path::Path;
 use std::sync::Arc;
@@ -322,7 +322,9 @@ fn main() {
     let mut noisy_reward = 0.0;
     let mut speed_hist = [0usize; 3];
     for e in 0..episodes {
-        let mut world = World::new(&sc, site.clone(), seed_base + e, vec![]).expect("world");
+        let mut env =
+            Env::new(&sc, site.clone(), seed_base + e, vec![], Sensing::Team).expect("env");
+        let world = env.world().clone();
         let inner = b.make_planner(method, n).expect("planner");
         let ws_site = || Arc::new(cisense_sim_host::planners::ws::WsSite::new(&site));
         let mut planner: Box<dyn Planner> = match args.get(1).map(String::as_str) {
@@ -373,7 +375,7 @@ fn main() {
         )
         .expect("belief");
         let res = run_episode_with(
-            &mut world,
+            &mut env,
             planner.as_mut(),
             &EpisodeOptions::default(),
             &mut |_, view| {

@@ -1,16 +1,18 @@
 //! `cisense bench sim`: environment steps per second on one thread, default scenario (5
-//! robots, 20 humans, camera + LiDAR + noise, the team belief updated every step).
+//! robots, 20 humans, camera + LiDAR + noise, the team belief and the ground-truth errors
+//! updated every step: one [`Env::step`], as evaluation and training step it).
 //!
 //! Method: build the site (timed), compute every human route (timed, so route planning does not
 //! pollute the step timing — in evaluation the cache is shared and warm after the first
 //! episodes), then `runs` timed runs of `steps` steps each on one thread. A run is a sequence
-//! of 500-step episodes (a fresh [`World`] and [`TeamBelief`] each, included in the time) under
+//! of 500-step episodes (a fresh [`Env`] each, included in the time) under
 //! uniformly random discrete actions drawn up front. The figure is the median run.
-use crate::planners::Command;
+use crate::episode::{Env, Sensing};
+use crate::robots::Command;
 use crate::scenario::rng::stream;
 use crate::scenario::Scenario;
-use crate::world::{Site, World};
-use cisense_runtime::{Action, TeamBelief};
+use crate::world::Site;
+use cisense_runtime::Action;
 use rand_core::RngCore;
 use serde::Serialize;
 use std::time::Instant;
@@ -62,7 +64,6 @@ pub fn bench_sim(
             Action::from_joint((rng.next_u32() % 9) as u8).map_or(Command::STILL, Command::Discrete)
         })
         .collect();
-    let config = scenario.belief_config();
     let mut rates = Vec::with_capacity(runs);
     let mut cpu_rates = Vec::with_capacity(runs);
     let mut sink = 0.0f32;
@@ -72,19 +73,14 @@ pub fn bench_sim(
         let mut done = 0u32;
         let mut episode = 0u64;
         while done < steps {
-            let mut w = World::new(scenario, site.clone(), r as u64 * 1000 + episode, vec![])
+            let seed = r as u64 * 1000 + episode;
+            let mut env = Env::new(scenario, site.clone(), seed, vec![], Sensing::Team)
                 .map_err(|e| e.to_string())?;
-            let mut belief: TeamBelief =
-                TeamBelief::new(config, site.zone_map.clone(), &w.initial_belief())
-                    .map_err(|e| e.to_string())?;
             let len = horizon.min(steps - done);
             for _ in 0..len {
                 let k = done as usize * n;
-                let out = w.step(&commands[k..k + n]);
-                let rew = belief
-                    .update(out.step, &out.team)
-                    .map_err(|e| e.to_string())?;
-                sink += rew.tracking;
+                env.step(&commands[k..k + n]).map_err(|e| e.to_string())?;
+                sink += env.reward().tracking;
                 done += 1;
             }
             episode += 1;

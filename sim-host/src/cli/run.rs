@@ -1,10 +1,12 @@
 //! `cisense run`: one episode, its three errors, optionally a picture and a JSON-lines trace.
-use crate::episode::{record::Recorder, run_episode_with, trace::TraceWriter, EpisodeOptions};
+use crate::episode::{
+    record::Recorder, run_episode_with, trace::TraceWriter, Env, EpisodeOptions, Sensing,
+};
 use crate::eval::methods::{Baselines, Method};
 use crate::planners::{by_name, NAMES};
 use crate::render::{episode::EpisodePicture, save};
 use crate::sensors::camera::Pose;
-use crate::world::{Site, World};
+use crate::world::Site;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::BufWriter;
 use std::path::PathBuf;
@@ -78,8 +80,14 @@ pub fn run(a: Args) -> Result<(), String> {
             base.make_planner(m, n).map_err(|e| e.to_string())?
         }
     };
-    let mut world =
-        World::new(&scenario, site.clone(), a.seed, fixed.clone()).map_err(|e| e.to_string())?;
+    let mut env = Env::new(
+        &scenario,
+        site.clone(),
+        a.seed,
+        fixed.clone(),
+        Sensing::Team,
+    )
+    .map_err(|e| e.to_string())?;
     let steps = a.steps.unwrap_or(scenario.episode.horizon);
     let mut trace = match &a.trace {
         Some(p) => {
@@ -101,7 +109,7 @@ pub fn run(a: Args) -> Result<(), String> {
     );
     let t = Instant::now();
     let result = run_episode_with(
-        &mut world,
+        &mut env,
         planner.as_mut(),
         &EpisodeOptions {
             steps: Some(steps),
@@ -128,7 +136,7 @@ pub fn run(a: Args) -> Result<(), String> {
     if let Some(out) = &a.out {
         let pic = EpisodePicture {
             map: &site.map,
-            camera: *world.camera(),
+            camera: *env.world().camera(),
             record: &record,
             fixed_cameras: &fixed,
             extra_paths: planner.planned_paths(),

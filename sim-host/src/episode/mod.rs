@@ -11,21 +11,24 @@
 //! score:       mean of e_t over t = 1..=T;  reward sums over t = 1..=T
 //! ```
 //!
-//! The belief is the runtime's [`TeamBelief`] fed with every detection of the team (robots and
-//! fixed cameras), the truth the runtime's [`GroundTruth`], and the errors its
-//! [`GroundTruth::errors`] — the scorer only averages. The initial belief follows
+//! The world, the belief and the truth are one [`Env`] (the same environment the trainer and
+//! host-in-the-loop step): the belief is the runtime's [`TeamBelief`] fed with every detection
+//! of the team (robots and fixed cameras), the truth the runtime's [`GroundTruth`], and the
+//! errors its [`GroundTruth::errors`] — the scorer only averages. The initial belief follows
 //! `scenario.belief.initial` ([`World::initial_belief`]). The step-0 detections update the
 //! belief (so a robot that starts looking at someone knows it) but step 0 is not scored.
 //!
 //! The [`EpisodeResult::digest`] is BLAKE3 over every step's frames, fixed-camera detections,
 //! truth, belief estimates and rewards, bit for bit: two runs agree on it iff they agree on
 //! everything.
+pub mod env;
 pub mod record;
 pub mod trace;
 
+pub use env::{Env, EnvError, Sensing};
+
 use crate::planners::{Command, Planner};
 use crate::world::{StepOutput, World};
-use cisense_runtime::belief::BeliefError;
 use cisense_runtime::metrics::{GroundTruth, StepErrors};
 use cisense_runtime::{FrameError, StepReward, TeamBelief};
 use serde::Serialize;
@@ -43,8 +46,8 @@ pub struct EpisodeOptions {
 /// Why an episode stopped.
 #[derive(Clone, Debug, PartialEq)]
 pub enum EpisodeError {
-    /// The runtime rejected the belief's input (a simulator defect).
-    Belief(BeliefError),
+    /// The environment failed (world or belief: a simulator defect or a bad scenario).
+    Env(EnvError),
     /// A produced frame failed validation (a simulator defect).
     Frame {
         /// Step.
@@ -59,7 +62,7 @@ pub enum EpisodeError {
 impl fmt::Display for EpisodeError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            Self::Belief(e) => write!(f, "team belief rejected the step: {e}"),
+            Self::Env(e) => write!(f, "{e}"),
             Self::Frame { step, robot, error } => {
                 write!(f, "step {step}, robot {robot}: invalid frame: {error}")
             }
@@ -69,9 +72,9 @@ impl fmt::Display for EpisodeError {
 
 impl std::error::Error for EpisodeError {}
 
-impl From<BeliefError> for EpisodeError {
-    fn from(e: BeliefError) -> Self {
-        EpisodeError::Belief(e)
+impl From<EnvError> for EpisodeError {
+    fn from(e: EnvError) -> Self {
+        EpisodeError::Env(e)
     }
 }
 
@@ -154,68 +157,58 @@ pub struct StepView<'a> {
     pub reward: StepReward,
 }
 
-/// Runs one episode (see the module docs).
+/// Runs one episode of `env` from its current step 0 (see the module docs).
 pub fn run_episode(
-    world: &mut World,
+    env: &mut Env,
     planner: &mut dyn Planner,
     opts: &EpisodeOptions,
 ) -> Result<EpisodeResult, EpisodeError> {
-    run_episode_with(world, planner, opts, &mut |_, _| {})
+    run_episode_with(env, planner, opts, &mut |_, _| {})
 }
 
 /// Runs one episode, calling `observer` at every step `t = 0..=T` (after the planner chose the
-/// step's commands, before the world applies them).
+/// step's commands, before the environment applies them).
 pub fn run_episode_with(
-    world: &mut World,
+    env: &mut Env,
     planner: &mut dyn Planner,
     opts: &EpisodeOptions,
     observer: &mut dyn FnMut(&World, &StepView),
 ) -> Result<EpisodeResult, EpisodeError> {
-    let steps = opts.steps.unwrap_or(world.scenario().episode.horizon);
-    let site = world.site().clone();
-    let n = world.robots().len();
-    planner.reset(&world.episode_context());
-    let config = world.scenario().belief_config();
-    let initial = world.initial_belief();
-    let mut belief = TeamBelief::new(config, site.zone_map.clone(), &initial)?;
-    let mut truth = GroundTruth::new(site.zone_map.clone(), &world.observe().truth.positions)?;
-    let mut reward = belief.update(0, &world.observe().team)?;
-    let mut commands = vec![Command::STILL; n];
+    let steps = opts.steps.unwrap_or(env.horizon());
+    planner.reset(&env.episode_context());
+    let mut commands = vec![Command::STILL; env.world().robots().len()];
     let mut scorer = Scorer::default();
     let mut sums = RewardSums::default();
     let mut hasher = blake3::Hasher::new();
     hasher.update(b"cisense.episode.v1");
-    let mut errors = truth.errors(&belief);
     for t in 0..=steps {
-        let out = world.observe();
+        let out = env.output();
         if !opts.skip_validation {
-            validate(out, world.frame_limits())?;
+            validate(out, env.world().frame_limits())?;
         }
-        digest_step(&mut hasher, out, &belief, &reward);
+        digest_step(&mut hasher, out, env.belief(), &env.reward());
         let last = t == steps;
         if !last {
             commands.fill(Command::STILL);
-            planner.act(&world.observation(), &mut commands);
+            planner.act(&env.observation(), &mut commands);
         }
         observer(
-            world,
+            env.world(),
             &StepView {
                 output: out,
                 commands: (!last).then_some(&commands[..]),
-                belief: &belief,
-                truth: &truth,
-                errors,
-                reward,
+                belief: env.belief(),
+                truth: env.truth(),
+                errors: env.errors(),
+                reward: env.reward(),
             },
         );
         if last {
             break;
         }
-        let out = world.step(&commands);
-        reward = belief.update(out.step, &out.team)?;
-        truth.update(out.step, &out.truth.positions)?;
-        errors = truth.errors(&belief);
-        scorer.add(&errors);
+        env.step(&commands)?;
+        scorer.add(&env.errors());
+        let reward = env.reward();
         sums.tracking += f64::from(reward.tracking);
         sums.occupancy += f64::from(reward.occupancy);
         sums.flow += f64::from(reward.flow);
@@ -223,7 +216,7 @@ pub fn run_episode_with(
     let (tracking_error, occupancy_error, flow_error) = scorer.means();
     Ok(EpisodeResult {
         planner: planner.name().to_string(),
-        seed: world.seed(),
+        seed: env.world().seed(),
         steps,
         tracking_error,
         occupancy_error,

@@ -26,10 +26,10 @@ pub mod methods;
 pub mod output;
 pub mod plot;
 
-use crate::episode::{run_episode, EpisodeOptions};
+use crate::episode::{run_episode, Env, EpisodeOptions, Sensing};
 use crate::planners::marl::MarlModel;
 use crate::scenario::Scenario;
-use crate::world::{Site, World};
+use crate::world::Site;
 use methods::{Baselines, Method};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -295,14 +295,20 @@ pub fn episode(
     sc.robots.count = team.robots;
     sc.episode.horizon = cfg.horizon;
     let fixed = team.fixed_cameras.len();
-    let mut world = World::new(&sc, Arc::clone(base.site()), seed, team.fixed_cameras)
-        .map_err(|e| EvalError::World(e.to_string()))?;
+    let mut env = Env::new(
+        &sc,
+        Arc::clone(base.site()),
+        seed,
+        team.fixed_cameras,
+        Sensing::Team,
+    )
+    .map_err(|e| EvalError::World(e.to_string()))?;
     let mut planner = base.make_planner(method, n)?;
     let opts = EpisodeOptions {
         steps: Some(cfg.horizon),
         skip_validation: true,
     };
-    let res = run_episode(&mut world, planner.as_mut(), &opts)
+    let res = run_episode(&mut env, planner.as_mut(), &opts)
         .map_err(|e| EvalError::Episode(format!("{method} n={n} seed {seed}: {e}")))?;
     let row = Row {
         index,

@@ -50,7 +50,7 @@ pub mod stream;
 pub use inprocess::InProcess;
 pub use stream::{StreamTransport, TransportConfig};
 
-use crate::episode::{run_episode_with, EpisodeError, EpisodeOptions, EpisodeResult};
+use crate::episode::{run_episode_with, Env, EpisodeError, EpisodeOptions, EpisodeResult, Sensing};
 use crate::planners::marl::MarlModel;
 use crate::planners::{Command, EpisodeContext, Observation, Planner};
 use crate::scenario::Scenario;
@@ -496,13 +496,13 @@ impl From<HilError> for RunError {
 /// Runs one episode of `world` with every policy step and every belief update through
 /// `transport`. Returns the first transport error if there was one (and nothing else).
 pub fn run_transported(
-    world: &mut World,
+    env: &mut Env,
     transport: Box<dyn Transport>,
     shield: Option<Arc<Shield>>,
     opts: &EpisodeOptions,
 ) -> Result<TransportedRun, RunError> {
     let mut session = Session::new(transport);
-    session.reset = Some(reset_for(world)?);
+    session.reset = Some(reset_for(env.world())?);
     session.shield = shield;
     let session = Arc::new(Mutex::new(session));
     let mut planner = HilPlanner::new(session.clone());
@@ -519,7 +519,7 @@ pub fn run_transported(
             Err(e) => s.fail(e),
         }
     };
-    let result = run_episode_with(world, &mut planner, opts, &mut observer);
+    let result = run_episode_with(env, &mut planner, opts, &mut observer);
     drop(planner);
     let mut s = lock(&session);
     if let Some(e) = s.error.take() {
@@ -541,13 +541,13 @@ pub fn run_transported(
 /// behind `shield` as `MarlPlanner::shielded` when given) and the episode runner's own team
 /// belief.
 pub fn run_reference(
-    world: &mut World,
+    env: &mut Env,
     model: MarlModel,
     shield: Option<Arc<Shield>>,
     opts: &EpisodeOptions,
 ) -> Result<TransportedRun, RunError> {
     let mut session = Session::new(Box::new(InProcess::new(model.weights)));
-    session.reset = Some(reset_for(world)?);
+    session.reset = Some(reset_for(env.world())?);
     session.shield = shield;
     let session = Arc::new(Mutex::new(session));
     let mut planner = HilPlanner::new(session.clone());
@@ -558,7 +558,7 @@ pub fn run_reference(
         let step = v.output.step;
         s.record(step).belief = Some(BeliefEstimates::of(v.belief, step, v.reward));
     };
-    let result = run_episode_with(world, &mut planner, opts, &mut observer);
+    let result = run_episode_with(env, &mut planner, opts, &mut observer);
     drop(planner);
     let mut s = lock(&session);
     if let Some(e) = s.error.take() {
@@ -737,8 +737,8 @@ pub fn run_hil(
         })
         .collect();
     let mk = || {
-        World::new(scenario, site.clone(), seed, fixed.clone())
-            .map_err(|e| RunError::Transport(HilError::Setup(format!("world: {e}"))))
+        Env::new(scenario, site.clone(), seed, fixed.clone(), Sensing::Team)
+            .map_err(|e| RunError::Transport(HilError::Setup(e.to_string())))
     };
     let reference = run_reference(&mut mk()?, model, shield.clone(), opts)?;
     let got = run_transported(&mut mk()?, transport, shield, opts)?;

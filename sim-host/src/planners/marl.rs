@@ -179,8 +179,8 @@ impl Planner for MarlPlanner {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::episode::{run_episode, run_episode_with, EpisodeOptions};
-    use crate::world::{Site, World};
+    use crate::episode::{run_episode, run_episode_with, Env, EpisodeOptions, Sensing};
+    use crate::world::Site;
     use cisense_runtime::policy::export::random_blob;
 
     #[test]
@@ -194,10 +194,11 @@ mod tests {
             ..Default::default()
         };
         let run = |sampled| {
-            let mut w = World::new(&scenario, site.clone(), 5, vec![]).unwrap();
-            let start: Vec<_> = w.robots().iter().map(|r| (r.x, r.y)).collect();
-            let r = run_episode(&mut w, &mut MarlPlanner::new(model, sampled), &opts).unwrap();
-            let moved = w
+            let mut env = Env::new(&scenario, site.clone(), 5, vec![], Sensing::Team).unwrap();
+            let start: Vec<_> = env.world().robots().iter().map(|r| (r.x, r.y)).collect();
+            let r = run_episode(&mut env, &mut MarlPlanner::new(model, sampled), &opts).unwrap();
+            let moved = env
+                .world()
                 .robots()
                 .iter()
                 .zip(&start)
@@ -223,9 +224,9 @@ mod tests {
             ..Default::default()
         };
         let contacts = |planner: &mut MarlPlanner| {
-            let mut w = World::new(&scenario, site.clone(), 11, vec![]).unwrap();
+            let mut env = Env::new(&scenario, site.clone(), 11, vec![], Sensing::Team).unwrap();
             let mut n = 0usize;
-            run_episode_with(&mut w, planner, &opts, &mut |_, view| {
+            run_episode_with(&mut env, planner, &opts, &mut |_, view| {
                 n += view
                     .output
                     .truth

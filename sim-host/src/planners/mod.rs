@@ -26,65 +26,13 @@ pub mod shield;
 pub mod ws;
 pub mod wsd;
 
-use crate::map::Map;
-use crate::robots::RobotState;
+pub use crate::robots::Command;
+pub use crate::world::{EpisodeContext, Observation};
+
 use crate::scenario::rng::{stream, Rng};
-use crate::scenario::Scenario;
-use crate::sensors::camera::Pose;
-use crate::world::Site;
 use cisense_runtime::action::JOINT;
-use cisense_runtime::{Action, Frame};
+use cisense_runtime::Action;
 use rand_core::RngCore;
-
-/// One robot's command for one step.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Command {
-    /// A discrete action of the paper's 3 × 3 set (indices into the scenario's speeds and
-    /// turn rates).
-    Discrete(Action),
-    /// A continuous command, clamped to the scenario's limits.
-    Continuous {
-        /// Commanded speed, m/s.
-        v_cmd: f64,
-        /// Commanded turn rate, rad/s.
-        delta_cmd: f64,
-    },
-}
-
-impl Command {
-    /// Stand still, no turn.
-    pub const STILL: Command = Command::Discrete(Action::STILL);
-}
-
-/// What a planner is told once per episode.
-pub struct EpisodeContext<'a> {
-    /// The building.
-    pub map: &'a Map,
-    /// Everything precomputed for the map (goal points, routes, zones).
-    pub site: &'a Site,
-    /// The world's scenario (robot count, limits, sensors).
-    pub scenario: &'a Scenario,
-    /// Initial robot states.
-    pub robots: &'a [RobotState],
-    /// Fixed camera poses of this world.
-    pub fixed_cameras: &'a [Pose],
-    /// The episode seed.
-    pub seed: u64,
-}
-
-/// What a planner sees at one step.
-pub struct Observation<'a> {
-    /// Step number `t`.
-    pub step: u32,
-    /// One frame per robot (ego pose, LiDAR, noisy detections).
-    pub frames: &'a [Frame],
-    /// True robot states (for centralised planners).
-    pub robots: &'a [RobotState],
-    /// The building.
-    pub map: &'a Map,
-    /// The world's scenario.
-    pub scenario: &'a Scenario,
-}
 
 /// A planner drives all robots of a team.
 pub trait Planner: Send {

@@ -180,7 +180,7 @@ impl Planner for WsdPlanner {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::episode::{run_episode, EpisodeOptions};
+    use crate::episode::{run_episode, Env, EpisodeOptions, Sensing};
     use crate::scenario::Scenario;
     use crate::world::{Site, World};
 
@@ -191,22 +191,23 @@ mod tests {
         let sc = Scenario::default();
         let site = Site::generate(&sc).unwrap();
         let ws = Arc::new(WsSite::new(&site));
-        let mut world = World::new(&sc, site.clone(), 7, vec![]).unwrap();
+        let mut env = Env::new(&sc, site.clone(), 7, vec![], Sensing::Team).unwrap();
         let mut p = WsdPlanner::new(ws);
         let opts = EpisodeOptions {
             steps: Some(150),
             skip_validation: false,
         };
-        let start: Vec<(f64, f64)> = world.robots().iter().map(|r| (r.x, r.y)).collect();
-        run_episode(&mut world, &mut p, &opts).unwrap();
-        let moved = world
+        let start: Vec<(f64, f64)> = env.world().robots().iter().map(|r| (r.x, r.y)).collect();
+        run_episode(&mut env, &mut p, &opts).unwrap();
+        let moved = env
+            .world()
             .robots()
             .iter()
             .zip(&start)
             .filter(|(r, s)| (r.x - s.0).hypot(r.y - s.1) > 3.0)
             .count();
         assert!(moved >= 4, "only {moved} robots moved > 3 m");
-        assert!(world.robots().iter().all(|r| !r.contact));
+        assert!(env.world().robots().iter().all(|r| !r.contact));
     }
 
     /// The teacher labels states it did not drive to: with half of all steps taken by random

@@ -16,14 +16,34 @@
 //! heading is still updated. Robots do not collide with each other or with humans (the paper's
 //! model has no such contacts either).
 //!
-//! **Commands.** A [`Command::Discrete`](crate::planners::Command) action indexes the scenario's
+//! **Commands.** A [`Command::Discrete`] action indexes the scenario's
 //! `robots.speeds` × `robots.turn_rates`; a continuous command is clamped to
 //! `[0, max_speed] × [min turn_rate, max turn_rate]` and goes through the same controller.
 use crate::map::Grid;
-use crate::planners::Command;
 use crate::scenario::RobotConfig;
 use crate::sensors::camera::Pose;
+use cisense_runtime::Action;
 use std::f64::consts::TAU;
+
+/// One robot's command for one step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Command {
+    /// A discrete action of the paper's 3 × 3 set (indices into the scenario's speeds and
+    /// turn rates).
+    Discrete(Action),
+    /// A continuous command, clamped to the scenario's limits.
+    Continuous {
+        /// Commanded speed, m/s.
+        v_cmd: f64,
+        /// Commanded turn rate, rad/s.
+        delta_cmd: f64,
+    },
+}
+
+impl Command {
+    /// Stand still, no turn.
+    pub const STILL: Command = Command::Discrete(Action::STILL);
+}
 
 /// One robot's true state.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]

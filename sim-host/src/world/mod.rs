@@ -37,8 +37,8 @@ pub use site::{Site, WorldError};
 
 use crate::humans::chain::{u01, uniform};
 use crate::humans::Humans;
-use crate::planners::{Command, EpisodeContext, Observation};
-use crate::robots::{Kinematics, RobotState};
+use crate::map::Map;
+use crate::robots::{Command, Kinematics, RobotState};
 use crate::scenario::rng::{stream, Rng};
 use crate::scenario::Scenario;
 use crate::sensors::camera::{Camera, Pose};
@@ -47,6 +47,36 @@ use crate::sensors::noise::Noise;
 use cisense_runtime::config::MAX_HUMANS;
 use cisense_runtime::{Detection, Frame, FrameLimits};
 use std::sync::Arc;
+
+/// What a planner is told (`Planner::reset`) once per episode.
+pub struct EpisodeContext<'a> {
+    /// The building.
+    pub map: &'a Map,
+    /// Everything precomputed for the map (goal points, routes, zones).
+    pub site: &'a Site,
+    /// The world's scenario (robot count, limits, sensors).
+    pub scenario: &'a Scenario,
+    /// Initial robot states.
+    pub robots: &'a [RobotState],
+    /// Fixed camera poses of this world.
+    pub fixed_cameras: &'a [Pose],
+    /// The episode seed.
+    pub seed: u64,
+}
+
+/// What a planner sees at one step (`Planner::act`).
+pub struct Observation<'a> {
+    /// Step number `t`.
+    pub step: u32,
+    /// One frame per robot (ego pose, LiDAR, noisy detections).
+    pub frames: &'a [Frame],
+    /// True robot states (for centralised planners).
+    pub robots: &'a [RobotState],
+    /// The building.
+    pub map: &'a Map,
+    /// The world's scenario.
+    pub scenario: &'a Scenario,
+}
 
 /// The true state of one human at a step.
 #[derive(Clone, Copy, Debug, PartialEq, Default, serde::Serialize)]

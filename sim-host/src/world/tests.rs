@@ -1,6 +1,6 @@
 //! World tests on the canonical default site (built once per test binary).
 use super::*;
-use crate::episode::{run_episode, run_episode_with, EpisodeOptions};
+use crate::episode::{run_episode, run_episode_with, Env, EpisodeOptions, Sensing};
 use crate::planners::{Command, RandomPlanner, StillPlanner};
 use std::sync::OnceLock;
 
@@ -21,12 +21,12 @@ fn every_frame_is_valid_and_humans_stay_free() {
         theta: 0.0,
     }];
     for seed in 0..3u64 {
-        let mut w = World::new(&s, site.clone(), seed, fixed.clone()).unwrap();
+        let w = World::new(&s, site.clone(), seed, fixed.clone()).unwrap();
         let mut planner = RandomPlanner::default();
         let mut bad = Vec::new();
         let mut seen = 0usize;
         run_episode_with(
-            &mut w,
+            &mut Env::around(w, Sensing::Team).unwrap(),
             &mut planner,
             &EpisodeOptions::default(),
             &mut |world, v| {
@@ -67,7 +67,12 @@ fn zero_robots_fixed_cameras_only() {
         let out = w.step(&[]);
         assert_eq!(out.fixed.len(), 1);
     }
-    let r = run_episode(&mut w, &mut StillPlanner, &EpisodeOptions::default()).unwrap();
+    let r = run_episode(
+        &mut Env::around(w, Sensing::Team).unwrap(),
+        &mut StillPlanner,
+        &EpisodeOptions::default(),
+    )
+    .unwrap();
     assert!(r.tracking_error.is_finite());
 }
 
@@ -107,11 +112,11 @@ fn extreme_noise_still_gives_valid_frames() {
     s.noise.heading_sigma = 100.0;
     s.noise.speed_sigma = 30.0;
     let limits = s.frame_limits();
-    let mut w = World::new(&s, default_site(), 3, vec![]).unwrap();
+    let w = World::new(&s, default_site(), 3, vec![]).unwrap();
     let mut planner = RandomPlanner::default();
     let mut n = 0usize;
     run_episode_with(
-        &mut w,
+        &mut Env::around(w, Sensing::Team).unwrap(),
         &mut planner,
         &EpisodeOptions {
             steps: Some(200),
@@ -162,9 +167,9 @@ fn detections_are_the_visible_humans() {
 fn episode_is_deterministic() {
     let s = Scenario::default();
     let run = || {
-        let mut w = World::new(&s, default_site(), 21, vec![]).unwrap();
+        let w = World::new(&s, default_site(), 21, vec![]).unwrap();
         run_episode(
-            &mut w,
+            &mut Env::around(w, Sensing::Team).unwrap(),
             &mut RandomPlanner::default(),
             &EpisodeOptions {
                 steps: Some(200),
