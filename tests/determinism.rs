@@ -2,7 +2,7 @@
 //! noise, team belief) gives the same digest on every run and on every thread, and the digest
 //! is pinned so that an unintended change to any stream, model or estimator shows up here.
 use cisense_sim_host::episode::{run_episode, Env, EpisodeOptions, EpisodeResult, Sensing};
-use cisense_sim_host::planners::by_name;
+use cisense_sim_host::eval::methods::{Baselines, Method};
 use cisense_sim_host::scenario::Scenario;
 use cisense_sim_host::world::Site;
 use std::sync::Arc;
@@ -10,7 +10,9 @@ use std::sync::Arc;
 fn episode(site: &Arc<Site>, planner: &str, seed: u64) -> EpisodeResult {
     let s = Scenario::default();
     let mut w = Env::new(&s, site.clone(), seed, vec![], Sensing::Team).expect("world");
-    let mut p = by_name(planner).expect("planner");
+    let m = Method::parse(planner).expect("method");
+    let base = Baselines::prepare(site.clone(), &[m], &[s.robots.count]).expect("baselines");
+    let mut p = base.make_planner(m, s.robots.count).expect("planner");
     run_episode(&mut w, p.as_mut(), &EpisodeOptions::default()).expect("episode")
 }
 

@@ -14,7 +14,7 @@ use cisense_sim_host::hil::{
     run_hil, run_reference, HilError, HilReport, Op, RunError, StreamTransport, Transport,
     TransportConfig,
 };
-use cisense_sim_host::planners::marl::{MarlModel, MarlPlanner};
+use cisense_sim_host::planners::marl::{Acting, MarlModel, MarlPlanner, PolicyWeights};
 use cisense_sim_host::planners::shield::for_site;
 use cisense_sim_host::scenario::Scenario;
 use cisense_sim_host::world::Site;
@@ -100,12 +100,20 @@ fn reference_is_the_marl_planner() {
     };
     let raw = run_ref(None);
     assert_eq!(
-        run_marl(&mut MarlPlanner::new(model, false)),
+        run_marl(&mut MarlPlanner::new(
+            PolicyWeights::Quantised(model.weights),
+            Acting::Greedy,
+            None
+        )),
         raw.result.digest
     );
     assert_eq!(raw.records.len(), 201);
     let shielded = run_ref(sh.clone());
-    let marl = run_marl(&mut MarlPlanner::shielded(model, sh.unwrap()));
+    let marl = run_marl(&mut MarlPlanner::new(
+        PolicyWeights::Quantised(model.weights),
+        Acting::Shielded,
+        sh,
+    ));
     assert_eq!(marl, shielded.result.digest);
     assert_ne!(raw.result.digest, shielded.result.digest);
 }

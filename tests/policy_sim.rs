@@ -8,14 +8,17 @@ use cisense_runtime::policy::check::{agreement, TeamStep};
 use cisense_runtime::policy::export::{calibrate, random_weights, write_blob, Episode};
 use cisense_runtime::policy::Weights;
 use cisense_sim_host::episode::{run_episode_with, Env, EpisodeOptions, Sensing};
-use cisense_sim_host::planners::by_name;
+use cisense_sim_host::eval::methods::{Baselines, Method};
 use cisense_sim_host::scenario::Scenario;
 use cisense_sim_host::world::Site;
 
 /// One recorded episode: per step, every robot's frame.
 fn record(site: &std::sync::Arc<Site>, scenario: &Scenario, seed: u64, planner: &str) -> Episode {
     let mut world = Env::new(scenario, site.clone(), seed, vec![], Sensing::Team).expect("world");
-    let mut planner = by_name(planner).expect("planner");
+    let m = Method::parse(planner).expect("method");
+    let n = scenario.robots.count;
+    let base = Baselines::prepare(site.clone(), &[m], &[n]).expect("baselines");
+    let mut planner = base.make_planner(m, n).expect("planner");
     let mut frames: Episode = Vec::new();
     run_episode_with(
         &mut world,

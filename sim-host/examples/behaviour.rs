@@ -14,7 +14,7 @@ use cisense_runtime::Action;
 use cisense_runtime::{Detection, TeamBelief};
 use cisense_sim_host::episode::{run_episode_with, Env, EpisodeOptions, Sensing};
 use cisense_sim_host::eval::methods::{Baselines, Method};
-use cisense_sim_host::planners::marl::{MarlModel, MarlPlanner};
+use cisense_sim_host::planners::marl::{Acting, MarlModel, MarlPlanner, PolicyWeights};
 use cisense_sim_host::planners::shield::safe;
 use cisense_sim_host::planners::ws::WsPlanner;
 use cisense_sim_host::planners::wsd::WsdPlanner;
@@ -26,9 +26,9 @@ use std::path::Path;
 use std::sync::Arc;
 
 /// A planner whose continuous commands are rounded to the nearest discrete action.
-struct Discretised(Box<dyn Planner>, Scenario);
+struct Discretised<'a>(Box<dyn Planner + 'a>, Scenario);
 
-impl Planner for Discretised {
+impl Planner for Discretised<'_> {
     fn name(&self) -> &str {
         "discretised"
     }
@@ -327,7 +327,7 @@ fn main() {
         let world = env.world().clone();
         let inner = b.make_planner(method, n).expect("planner");
         let ws_site = || Arc::new(cisense_sim_host::planners::ws::WsSite::new(&site));
-        let mut planner: Box<dyn Planner> = match args.get(1).map(String::as_str) {
+        let mut planner: Box<dyn Planner + '_> = match args.get(1).map(String::as_str) {
             Some("ws-rounded") => Box::new(Discretised(inner, sc.clone())),
             Some("wsc") => Box::new(WsPlanner::new(ws_site()).coordinated()),
             Some("wsdc") => Box::new(WsdPlanner::coordinated_teacher(ws_site())),
@@ -335,8 +335,9 @@ fn main() {
             Some("wsdcn") => Box::new(WsdPlanner::intent_off_track_nearest_teacher(ws_site())),
             Some("wsdco") => Box::new(WsdPlanner::intent_off_track_teacher(ws_site())),
             Some("marl-sampled") => Box::new(MarlPlanner::new(
-                MarlModel::load(Path::new(&blob)).expect("blob"),
-                true,
+                PolicyWeights::Quantised(MarlModel::load(Path::new(&blob)).expect("blob").weights),
+                Acting::Sampled,
+                None,
             )),
             Some(m) if m.starts_with("marl-median") || m.starts_with("marl-mean") => {
                 let rule = if m.starts_with("marl-median") {

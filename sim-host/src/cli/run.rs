@@ -3,9 +3,8 @@ use crate::episode::{
     record::Recorder, run_episode_with, trace::TraceWriter, Env, EpisodeOptions, Sensing,
 };
 use crate::eval::methods::{Baselines, Method};
-use crate::planners::{by_name, NAMES};
+use crate::planners::marl::MarlModel;
 use crate::render::{episode::EpisodePicture, save};
-use crate::sensors::camera::Pose;
 use crate::world::Site;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::BufWriter;
@@ -15,9 +14,13 @@ use std::time::Instant;
 /// Arguments of `cisense run`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Planner: random | still | fc | ws | mcpp | pm (FC: `--robots` fixed cameras, no robots).
+    /// Planner: any method of `cisense eval` (random, still, fc, ws, mcpp, pm, marl, marl-raw,
+    /// …; FC: `--robots` fixed cameras, no robots).
     #[arg(long, default_value = "random")]
     planner: String,
+    /// Policy blob of the `marl` methods.
+    #[arg(long, default_value = super::eval::DEFAULT_POLICY)]
+    policy: PathBuf,
     /// Team size N (default: the scenario's `robots.count`).
     #[arg(long)]
     robots: Option<usize>,
@@ -50,36 +53,19 @@ pub fn run(a: Args) -> Result<(), String> {
     let t = Instant::now();
     let site = Site::generate(&scenario).map_err(|e| e.to_string())?;
     let site_ms = t.elapsed().as_secs_f64() * 1e3;
-    let mut fixed: Vec<Pose> = scenario
-        .fixed_cameras
-        .poses
-        .iter()
-        .map(|p| Pose {
-            x: p.x,
-            y: p.y,
-            theta: p.heading,
-        })
-        .collect();
-    // The classical baselines (fc, ws, mcpp, pm) come from the evaluation's method registry,
-    // which precomputes their routes; FC is "no robots, --robots fixed cameras".
-    let mut planner = match by_name(&a.planner) {
-        Some(p) => p,
-        None => {
-            let m = Method::parse(&a.planner).map_err(|_| {
-                format!(
-                    "unknown planner `{}` (known: {}, fc, ws, mcpp, pm)",
-                    a.planner,
-                    NAMES.join(", ")
-                )
-            })?;
-            let n = scenario.robots.count;
-            let base = Baselines::prepare(site.clone(), &[m], &[n]).map_err(|e| e.to_string())?;
-            let team = base.team(m, n);
-            scenario.robots.count = team.robots;
-            fixed = team.fixed_cameras;
-            base.make_planner(m, n).map_err(|e| e.to_string())?
-        }
-    };
+    // Every planner comes from the evaluation's method registry, which precomputes the
+    // baselines' routes; FC is "no robots, --robots fixed cameras".
+    let m = Method::parse(&a.planner).map_err(|e| e.to_string())?;
+    let n = scenario.robots.count;
+    let mut base = Baselines::prepare(site.clone(), &[m], &[n]).map_err(|e| e.to_string())?;
+    if m.needs_policy() {
+        let model = MarlModel::load(&a.policy).map_err(|e| e.to_string())?;
+        base.set_marl(model).map_err(|e| e.to_string())?;
+    }
+    let team = base.team(m, n);
+    scenario.robots.count = team.robots;
+    let fixed = team.fixed_cameras;
+    let mut planner = base.make_planner(m, n).map_err(|e| e.to_string())?;
     let mut env = Env::new(
         &scenario,
         site.clone(),

@@ -10,7 +10,7 @@
 //! routes and PM's speed profiles per team size.
 use super::EvalError;
 use crate::planners::fc::{self, FcPlanner, Placement};
-use crate::planners::marl::{MarlModel, MarlPlanner};
+use crate::planners::marl::{Acting, MarlModel, MarlPlanner, PolicyWeights};
 use crate::planners::mcpp::{self, McppPlan, McppPlanner};
 use crate::planners::pm::{self, PmPlan, PmPlanner};
 use crate::planners::shield;
@@ -19,6 +19,7 @@ use crate::planners::wsd::WsdPlanner;
 use crate::planners::{Planner, RandomPlanner, StillPlanner};
 use crate::sensors::camera::{Camera, Pose};
 use crate::world::Site;
+use cisense_runtime::policy::float::FloatWeights;
 use cisense_runtime::shield::Shield;
 use std::collections::BTreeMap;
 use std::fmt;
@@ -52,6 +53,14 @@ pub enum Method {
     Marl,
     /// The same policy without the shield: its greedy action executed as is (ablation row).
     MarlRaw,
+    /// The same quantised policy, actions sampled from its distribution (the reward analysis's
+    /// varied behaviour).
+    MarlSampled,
+    /// The runtime's f32 reference of the policy behind the shield (needs float weights: the
+    /// trainer's `compare` supplies them).
+    MarlFloat,
+    /// The f32 reference without the shield.
+    MarlFloatRaw,
 }
 
 impl Method {
@@ -68,6 +77,9 @@ impl Method {
         Method::Still,
         Method::Marl,
         Method::MarlRaw,
+        Method::MarlSampled,
+        Method::MarlFloat,
+        Method::MarlFloatRaw,
     ];
     /// The main suite's default methods.
     pub const MAIN: &'static [Method] = &[Method::Fc, Method::Ws, Method::Mcpp, Method::Pm];
@@ -86,6 +98,9 @@ impl Method {
             Method::Still => "still",
             Method::Marl => "marl",
             Method::MarlRaw => "marl-raw",
+            Method::MarlSampled => "marl-sampled",
+            Method::MarlFloat => "marl-float",
+            Method::MarlFloatRaw => "marl-float-raw",
         }
     }
 
@@ -103,12 +118,20 @@ impl Method {
             Method::Still => "Still",
             Method::Marl => "MARL",
             Method::MarlRaw => "MARL-raw",
+            Method::MarlSampled => "MARL-sampled",
+            Method::MarlFloat => "MARL-float",
+            Method::MarlFloatRaw => "MARL-float-raw",
         }
     }
 
-    /// Whether the method runs the learned policy (and so needs a policy blob).
+    /// Whether the method runs the quantised policy (and so needs a policy blob).
     pub fn needs_policy(self) -> bool {
-        matches!(self, Method::Marl | Method::MarlRaw)
+        matches!(self, Method::Marl | Method::MarlRaw | Method::MarlSampled)
+    }
+
+    /// Whether the method runs the f32 reference (and so needs float weights).
+    pub fn needs_float(self) -> bool {
+        matches!(self, Method::MarlFloat | Method::MarlFloatRaw)
     }
 
     /// Parses a name.
@@ -163,6 +186,7 @@ pub struct Baselines {
     mcpp: BTreeMap<usize, Arc<McppPlan>>,
     pm: BTreeMap<usize, Arc<PmPlan>>,
     marl: Option<MarlModel>,
+    float: Option<FloatWeights<Vec<f32>>>,
     shield: Option<Arc<Shield>>,
 }
 
@@ -184,6 +208,7 @@ impl Baselines {
             mcpp: BTreeMap::new(),
             pm: BTreeMap::new(),
             marl: None,
+            float: None,
             shield: None,
             site: site.clone(),
         };
@@ -216,16 +241,31 @@ impl Baselines {
         Ok(b)
     }
 
-    /// Sets the policy the `marl` methods run (checked against the site's scenario) and
-    /// builds the site's wall shield for `marl`.
+    /// Sets the blob the quantised `marl` methods run (checked against the site's scenario).
     pub fn set_marl(&mut self, model: MarlModel) -> Result<(), EvalError> {
         model
             .check(&self.site.scenario)
             .map_err(|e| EvalError::Plan(e.to_string()))?;
-        let shield = shield::for_site(&self.site.map.grid, &self.site.scenario)
-            .map_err(|e| EvalError::Plan(format!("wall shield: {e}")))?;
         self.marl = Some(model);
-        self.shield = Some(Arc::new(shield));
+        self.build_shield()
+    }
+
+    /// Sets the f32 weights the `marl-float` methods run.
+    pub fn set_float(&mut self, weights: FloatWeights<Vec<f32>>) -> Result<(), EvalError> {
+        weights
+            .check()
+            .map_err(|e| EvalError::Plan(format!("float weights: {e:?}")))?;
+        self.float = Some(weights);
+        self.build_shield()
+    }
+
+    /// The site's wall shield (built once, for the `marl` methods).
+    fn build_shield(&mut self) -> Result<(), EvalError> {
+        if self.shield.is_none() {
+            let shield = shield::for_site(&self.site.map.grid, &self.site.scenario)
+                .map_err(|e| EvalError::Plan(format!("wall shield: {e}")))?;
+            self.shield = Some(Arc::new(shield));
+        }
         Ok(())
     }
 
@@ -252,10 +292,30 @@ impl Baselines {
         }
     }
 
-    /// A fresh planner of `method` for team size `n`.
-    pub fn make_planner(&self, method: Method, n: usize) -> Result<Box<dyn Planner>, EvalError> {
+    /// A fresh planner of `method` for team size `n` (borrowing what was prepared).
+    pub fn make_planner(
+        &self,
+        method: Method,
+        n: usize,
+    ) -> Result<Box<dyn Planner + '_>, EvalError> {
         let missing = || EvalError::Plan(format!("{method} was not prepared for {n} robots"));
         let map = self.site.map.clone();
+        let blob = || {
+            self.marl
+                .map(|m| PolicyWeights::Quantised(m.weights))
+                .ok_or_else(|| EvalError::Plan(format!("{method} needs a policy blob (--policy)")))
+        };
+        let float = || {
+            self.float
+                .as_ref()
+                .map(PolicyWeights::Float)
+                .ok_or_else(|| {
+                    EvalError::Plan(format!(
+                        "{method} needs the policy's float weights (cisense-train compare)"
+                    ))
+                })
+        };
+        let marl = |w, acting| Box::new(MarlPlanner::new(w, acting, self.shield.clone()));
         Ok(match method {
             Method::Fc => Box::new(FcPlanner::default()),
             Method::Ws => Box::new(WsPlanner::new(self.ws.clone().ok_or_else(missing)?)),
@@ -276,19 +336,11 @@ impl Baselines {
             )),
             Method::Random => Box::new(RandomPlanner::default()),
             Method::Still => Box::new(StillPlanner),
-            Method::Marl => {
-                let need = || EvalError::Plan("marl needs a policy blob (--policy)".into());
-                Box::new(MarlPlanner::shielded(
-                    self.marl.ok_or_else(need)?,
-                    self.shield.clone().ok_or_else(need)?,
-                ))
-            }
-            Method::MarlRaw => Box::new(MarlPlanner::new(
-                self.marl.ok_or_else(|| {
-                    EvalError::Plan("marl-raw needs a policy blob (--policy)".into())
-                })?,
-                false,
-            )),
+            Method::Marl => marl(blob()?, Acting::Shielded),
+            Method::MarlRaw => marl(blob()?, Acting::Greedy),
+            Method::MarlSampled => marl(blob()?, Acting::Sampled),
+            Method::MarlFloat => marl(float()?, Acting::Shielded),
+            Method::MarlFloatRaw => marl(float()?, Acting::Greedy),
         })
     }
 

@@ -25,6 +25,7 @@
 pub mod methods;
 pub mod output;
 pub mod plot;
+pub mod summary;
 
 use crate::episode::{run_episode, Env, EpisodeOptions, Sensing};
 use crate::planners::marl::MarlModel;
@@ -233,48 +234,72 @@ pub fn run_suite(
     threads: usize,
     progress: &(dyn Fn() + Sync),
 ) -> Result<(Vec<Row>, Vec<Timing>), EvalError> {
-    let methods = cfg.parsed_methods()?;
-    let site = Site::generate(scenario).map_err(|e| EvalError::World(e.to_string()))?;
-    let pool = rayon::ThreadPoolBuilder::new()
+    thread_pool(threads)?.install(|| {
+        let base = prepare(scenario, cfg)?;
+        run_prepared(scenario, cfg, &base, shard, progress)
+    })
+}
+
+/// A rayon pool of `threads` threads (0 = all cores).
+pub fn thread_pool(threads: usize) -> Result<rayon::ThreadPool, EvalError> {
+    rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
-        .map_err(|e| EvalError::Usage(format!("cannot start {threads} threads: {e}")))?;
-    pool.install(|| {
-        site.warm_routes();
-        let mut base = Baselines::prepare(site.clone(), &methods, &cfg.robots)?;
-        if methods.iter().any(|m| m.needs_policy()) {
-            let p = cfg
-                .policy
-                .as_ref()
-                .ok_or_else(|| EvalError::Usage("method marl needs --policy".into()))?;
-            let model = MarlModel::load(std::path::Path::new(&p.path))
-                .map_err(|e| EvalError::Plan(e.to_string()))?;
-            if blake3::hash(model.bytes).to_hex().as_str() != p.digest {
-                return Err(EvalError::Plan(format!(
-                    "policy blob {} changed during the run",
-                    p.path
-                )));
-            }
-            base.set_marl(model)?;
+        .map_err(|e| EvalError::Usage(format!("cannot start {threads} threads: {e}")))
+}
+
+/// The site of `scenario` with every human route computed, and what `cfg`'s methods need on
+/// it (the policy blob from `cfg.policy`, checked against its digest).
+pub fn prepare(scenario: &Scenario, cfg: &SuiteConfig) -> Result<Baselines, EvalError> {
+    let methods = cfg.parsed_methods()?;
+    let site = Site::generate(scenario).map_err(|e| EvalError::World(e.to_string()))?;
+    site.warm_routes();
+    let mut base = Baselines::prepare(site, &methods, &cfg.robots)?;
+    if methods.iter().any(|m| m.needs_policy()) {
+        let p = cfg
+            .policy
+            .as_ref()
+            .ok_or_else(|| EvalError::Usage("method marl needs --policy".into()))?;
+        let model = MarlModel::load(std::path::Path::new(&p.path))
+            .map_err(|e| EvalError::Plan(e.to_string()))?;
+        if blake3::hash(model.bytes).to_hex().as_str() != p.digest {
+            return Err(EvalError::Plan(format!(
+                "policy blob {} changed during the run",
+                p.path
+            )));
         }
-        let indices: Vec<usize> = (0..cfg.episodes()).filter(|&i| shard.has(i)).collect();
-        let results: Vec<Result<(Row, Timing), EvalError>> = indices
-            .par_iter()
-            .map(|&i| {
-                let r = episode(scenario, cfg, &methods, &base, i);
-                progress();
-                r
-            })
-            .collect();
-        let mut rows = Vec::with_capacity(results.len());
-        let mut times = Vec::with_capacity(results.len());
-        for r in results {
-            let (row, t) = r?;
-            rows.push(row);
-            times.push(t);
-        }
-        Ok((rows, times))
-    })
+        base.set_marl(model)?;
+    }
+    Ok(base)
+}
+
+/// Runs the episodes of `cfg` in `shard` over prepared baselines, on the current rayon pool
+/// (the harness behind `cisense eval` and the trainer's `compare`).
+pub fn run_prepared(
+    scenario: &Scenario,
+    cfg: &SuiteConfig,
+    base: &Baselines,
+    shard: Shard,
+    progress: &(dyn Fn() + Sync),
+) -> Result<(Vec<Row>, Vec<Timing>), EvalError> {
+    let methods = cfg.parsed_methods()?;
+    let indices: Vec<usize> = (0..cfg.episodes()).filter(|&i| shard.has(i)).collect();
+    let results: Vec<Result<(Row, Timing), EvalError>> = indices
+        .par_iter()
+        .map(|&i| {
+            let r = episode(scenario, cfg, &methods, base, i);
+            progress();
+            r
+        })
+        .collect();
+    let mut rows = Vec::with_capacity(results.len());
+    let mut times = Vec::with_capacity(results.len());
+    for r in results {
+        let (row, t) = r?;
+        rows.push(row);
+        times.push(t);
+    }
+    Ok((rows, times))
 }
 
 /// Runs episode `index`.

@@ -1,7 +1,7 @@
 //! The main-results figure (the paper's Fig. "Cooperative informative sensing performance"):
 //! three panels — tracking, occupancy, flow — with team size on x and one bar per method,
 //! error bars at ± one standard deviation.
-use super::output::{Stat, TASKS};
+use super::summary::{Stat, TASKS};
 use super::SuiteConfig;
 use crate::render::{de, zone_colour, Picture};
 use plotters::coord::Shift;

@@ -1,5 +1,6 @@
 //! Harness tests on synthetic rows and on a tiny real suite.
 use super::output::*;
+use super::summary::*;
 use super::*;
 
 fn cfg(methods: &[&str], robots: &[usize], scenarios: usize) -> SuiteConfig {

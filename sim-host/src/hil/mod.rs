@@ -725,17 +725,8 @@ pub fn run_hil(
     opts: &EpisodeOptions,
 ) -> Result<HilReport, RunError> {
     let target = transport.name().to_string();
-    // The scenario's fixed cameras, as `cisense run` places them.
-    let fixed: Vec<crate::sensors::camera::Pose> = scenario
-        .fixed_cameras
-        .poses
-        .iter()
-        .map(|p| crate::sensors::camera::Pose {
-            x: p.x,
-            y: p.y,
-            theta: p.heading,
-        })
-        .collect();
+    // The scenario's fixed cameras, as `cisense run` and `cisense eval` place them.
+    let fixed = crate::planners::fc::scenario_cameras(scenario, &site.map);
     let mk = || {
         Env::new(scenario, site.clone(), seed, fixed.clone(), Sensing::Team)
             .map_err(|e| RunError::Transport(HilError::Setup(e.to_string())))

@@ -1,19 +1,24 @@
-//! MARL: the runtime's quantised policy — the very code a robot runs — as a planner.
+//! MARL: the learned policy as a planner — the one planner for every use of it (evaluation,
+//! validation during training, the quantised-vs-float comparison, the HIL reference).
 //!
-//! Each robot has its own [`Policy`] (its own recurrent state). A step is the robots' two
+//! Over the runtime's quantised [`Policy`] (the very code a robot runs) or its f32 reference
+//! ([`PolicyWeights`]), each robot has its own recurrent state. A step is the robots' two
 //! phases: every robot `observe`s its frame and broadcasts its [`Message`]; then every robot
-//! `act`s on the team's messages. Commands are the discrete 3 × 3 action set. Actions are
-//! greedy by default; `sampled` draws from the policy's distribution with the episode's
-//! `"planner.marl"` stream (for the reward-analysis experiments).
+//! `act`s on the team's messages. Commands are the discrete 3 × 3 action set; [`Acting`] says
+//! whether the greedy action is executed as is, behind the wall shield, or sampled.
 //!
 //! A blob is loaded once per path and kept for the life of the process (the policies borrow
 //! it, as on a robot where the weights live in flash): [`MarlModel::load`].
 use super::{Command, EpisodeContext, Observation, Planner};
 use crate::scenario::rng::{stream, Rng};
 use crate::scenario::Scenario;
-use cisense_runtime::policy::{BlobError, Policy, Weights};
+use cisense_runtime::policy::arch::D;
+use cisense_runtime::policy::float::{
+    argmax_f32, FloatLogits, FloatMessage, FloatPolicy, FloatWeights,
+};
+use cisense_runtime::policy::{BlobError, Policy, QLogits, Weights};
 use cisense_runtime::shield::Shield;
-use cisense_runtime::{Action, Message};
+use cisense_runtime::{Action, Frame, Message};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -111,69 +116,163 @@ impl MarlModel {
     }
 }
 
-/// The MARL planner: one runtime policy per robot.
-pub struct MarlPlanner {
-    model: MarlModel,
-    policies: Vec<Policy<'static>>,
-    messages: Vec<Message>,
-    sampled: bool,
-    rng: Rng,
-    /// The wall shield greedy actions go through (the runtime's, built for the site).
+/// The weights a [`MarlPlanner`] runs, borrowed (as on a robot, where they live in flash).
+#[derive(Clone, Copy, Debug)]
+pub enum PolicyWeights<'w> {
+    /// The runtime's quantised policy: the code a robot runs.
+    Quantised(&'w Weights<'w>),
+    /// The runtime's f32 reference of the same network (the trainer's; validation and the
+    /// quantised-vs-float comparison).
+    Float(&'w FloatWeights<Vec<f32>>),
+}
+
+/// How a [`MarlPlanner`] turns each robot's logits into its action.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Acting {
+    /// The greedy action, executed as is.
+    Greedy,
+    /// The greedy action through the wall shield: kept unless it would run the robot into a
+    /// wall, else the most likely safe action.
+    Shielded,
+    /// Sampled from the policy's distribution (stream `"planner.marl"` of the episode seed;
+    /// quantised weights only: the runtime's `Policy::act_sampled`).
+    Sampled,
+}
+
+/// The MARL planner: one policy per robot, the robots' two phases per step (every robot
+/// observes its frame and broadcasts its message; then every robot acts on the team's
+/// messages), discrete commands.
+pub struct MarlPlanner<'w> {
+    weights: PolicyWeights<'w>,
+    acting: Acting,
     shield: Option<Arc<Shield>>,
+    quantised: Vec<Policy<'w>>,
+    messages: Vec<Message>,
+    float: Vec<([f32; D], [f32; D])>,
+    rng: Rng,
 }
 
-impl MarlPlanner {
-    /// A planner over `model`; greedy unless `sampled`.
-    pub fn new(model: MarlModel, sampled: bool) -> MarlPlanner {
+impl<'w> MarlPlanner<'w> {
+    /// A planner over `weights`. `Acting::Shielded` needs `shield`; without it the planner
+    /// acts greedily.
+    pub fn new(weights: PolicyWeights<'w>, acting: Acting, shield: Option<Arc<Shield>>) -> Self {
         MarlPlanner {
-            model,
-            policies: Vec::new(),
+            weights,
+            acting,
+            shield: if acting == Acting::Shielded {
+                shield
+            } else {
+                None
+            },
+            quantised: Vec::new(),
             messages: Vec::new(),
-            sampled,
+            float: Vec::new(),
             rng: stream(0, "planner.marl"),
-            shield: None,
-        }
-    }
-
-    /// The greedy planner behind the wall shield ([`super::shield`], the runtime's
-    /// `cisense_runtime::shield` for the site): each robot's greedy action unless it would run
-    /// the robot into a wall, then the most likely safe one.
-    pub fn shielded(model: MarlModel, shield: Arc<Shield>) -> MarlPlanner {
-        MarlPlanner {
-            shield: Some(shield),
-            ..MarlPlanner::new(model, false)
         }
     }
 }
 
-impl Planner for MarlPlanner {
+impl Planner for MarlPlanner<'_> {
     fn name(&self) -> &str {
-        "marl"
+        match (self.weights, self.acting) {
+            (PolicyWeights::Quantised(_), Acting::Shielded) => "marl",
+            (PolicyWeights::Quantised(_), Acting::Greedy) => "marl-raw",
+            (PolicyWeights::Quantised(_), Acting::Sampled) => "marl-sampled",
+            (PolicyWeights::Float(_), Acting::Shielded) => "marl-float",
+            (PolicyWeights::Float(_), _) => "marl-float-raw",
+        }
     }
 
     fn reset(&mut self, ctx: &EpisodeContext) {
-        let w = self.model.weights;
-        self.policies = (0..ctx.robots.len()).map(|_| Policy::new(w)).collect();
+        let n = ctx.robots.len();
+        match self.weights {
+            PolicyWeights::Quantised(w) => {
+                self.quantised = (0..n).map(|_| Policy::new(w)).collect();
+            }
+            PolicyWeights::Float(_) => self.float = vec![([0.0; D], [0.0; D]); n],
+        }
         self.messages.clear();
         self.rng = stream(ctx.seed, "planner.marl");
     }
 
     fn act(&mut self, obs: &Observation, out: &mut [Command]) {
-        // Phase 1: every robot observes and broadcasts.
+        match self.weights {
+            PolicyWeights::Quantised(_) => self.act_quantised(obs, out),
+            PolicyWeights::Float(fw) => {
+                let (state, logits) = float_team_step(fw, &self.float, obs.frames);
+                self.float = state;
+                for ((c, l), f) in out.iter_mut().zip(&logits).zip(obs.frames) {
+                    let a = match &self.shield {
+                        // Ranked on the quantised heads' 2⁻¹² grid, as the robot ranks them.
+                        Some(sh) => {
+                            let q = |v: &f32| (v * 4096.0).round() as i32;
+                            sh.choose(
+                                f,
+                                &QLogits {
+                                    speed: l.speed.each_ref().map(q),
+                                    turn: l.turn.each_ref().map(q),
+                                },
+                            )
+                        }
+                        None => Action::new(argmax_f32(&l.speed), argmax_f32(&l.turn))
+                            .unwrap_or(Action::STILL),
+                    };
+                    *c = Command::Discrete(a);
+                }
+            }
+        }
+    }
+}
+
+impl MarlPlanner<'_> {
+    fn act_quantised(&mut self, obs: &Observation, out: &mut [Command]) {
         self.messages.clear();
-        for (p, f) in self.policies.iter_mut().zip(obs.frames) {
+        for (p, f) in self.quantised.iter_mut().zip(obs.frames) {
             self.messages.push(p.observe(f));
         }
-        // Phase 2: every robot acts on the team's messages.
-        for ((p, c), f) in self.policies.iter_mut().zip(out.iter_mut()).zip(obs.frames) {
-            let a = match (&self.shield, self.sampled) {
-                (_, true) => p.act_sampled(&self.messages, &mut self.rng),
-                (Some(sh), false) => p.act_logits(&self.messages).map(|l| sh.choose(f, &l)),
-                (None, false) => p.act(&self.messages),
+        for ((p, c), f) in self
+            .quantised
+            .iter_mut()
+            .zip(out.iter_mut())
+            .zip(obs.frames)
+        {
+            let a = match (&self.shield, self.acting) {
+                (_, Acting::Sampled) => p.act_sampled(&self.messages, &mut self.rng),
+                (Some(sh), _) => p.act_logits(&self.messages).map(|l| sh.choose(f, &l)),
+                (None, _) => p.act(&self.messages),
             };
             *c = Command::Discrete(a.unwrap_or(Action::STILL));
         }
     }
+}
+
+/// The deployed two-phase step of a team in f32 (every robot observes, then every robot acts
+/// on the team's messages) from the robots' recurrent states `(h_ego, h_int)`: the new states
+/// and each robot's logits. The trainer's rollout steps its policy with this function too.
+pub fn float_team_step<T: AsRef<[f32]>>(
+    fw: &FloatWeights<T>,
+    state: &[([f32; D], [f32; D])],
+    frames: &[Frame],
+) -> (Vec<([f32; D], [f32; D])>, Vec<FloatLogits>) {
+    let mut pols: Vec<FloatPolicy<'_, T>> = state
+        .iter()
+        .map(|(e, i)| {
+            let mut p = FloatPolicy::new(fw);
+            p.set_state(*e, *i);
+            p
+        })
+        .collect();
+    let msgs: Vec<FloatMessage> = pols
+        .iter_mut()
+        .zip(frames)
+        .map(|(p, f)| p.observe(f))
+        .collect();
+    let logits = pols
+        .iter_mut()
+        .map(|p| p.act(&msgs).unwrap_or_default())
+        .collect();
+    let st = pols.iter().map(|p| (*p.h_ego(), *p.h_int())).collect();
+    (st, logits)
 }
 
 #[cfg(test)]
@@ -196,7 +295,13 @@ mod tests {
         let run = |sampled| {
             let mut env = Env::new(&scenario, site.clone(), 5, vec![], Sensing::Team).unwrap();
             let start: Vec<_> = env.world().robots().iter().map(|r| (r.x, r.y)).collect();
-            let r = run_episode(&mut env, &mut MarlPlanner::new(model, sampled), &opts).unwrap();
+            let acting = if sampled {
+                Acting::Sampled
+            } else {
+                Acting::Greedy
+            };
+            let mut p = MarlPlanner::new(PolicyWeights::Quantised(model.weights), acting, None);
+            let r = run_episode(&mut env, &mut p, &opts).unwrap();
             let moved = env
                 .world()
                 .robots()
@@ -238,9 +343,10 @@ mod tests {
             .unwrap();
             n
         };
-        let raw = contacts(&mut MarlPlanner::new(model, false));
+        let w = PolicyWeights::Quantised(model.weights);
+        let raw = contacts(&mut MarlPlanner::new(w, Acting::Greedy, None));
         let shield = Arc::new(super::super::shield::for_site(&site.map.grid, &scenario).unwrap());
-        let shielded = contacts(&mut MarlPlanner::shielded(model, shield));
+        let shielded = contacts(&mut MarlPlanner::new(w, Acting::Shielded, Some(shield)));
         assert!(
             raw >= 20,
             "the random policy should hit walls unshielded ({raw})"

@@ -16,7 +16,9 @@
 //! * Planners never see ground truth about humans; `Observation::robots` (true robot poses) is
 //!   for centralised baselines, which would have localisation anyway.
 //!
-//! To add a planner: a module here (`pub mod fc;` …) and a line in [`by_name`].
+//! To add a planner: a module here (`pub mod fc;` …) and a method in the one registry,
+//! `crate::eval::methods` (its name, team and constructor), which `cisense eval`, `cisense run`,
+//! HIL and the trainer's `compare` all read.
 pub mod fc;
 pub mod marl;
 pub mod mcpp;
@@ -90,17 +92,5 @@ impl Planner for StillPlanner {
     fn reset(&mut self, _ctx: &EpisodeContext) {}
     fn act(&mut self, _obs: &Observation, out: &mut [Command]) {
         out.fill(Command::STILL);
-    }
-}
-
-/// Names accepted by [`by_name`].
-pub const NAMES: &[&str] = &["random", "still"];
-
-/// A planner by name, or `None`.
-pub fn by_name(name: &str) -> Option<Box<dyn Planner>> {
-    match name {
-        "random" => Some(Box::new(RandomPlanner::default())),
-        "still" => Some(Box::new(StillPlanner)),
-        _ => None,
     }
 }

@@ -45,6 +45,13 @@ impl Command {
     pub const STILL: Command = Command::Discrete(Action::STILL);
 }
 
+/// Index of the value nearest `x` (the first on ties; 0 for none or a NaN `x`).
+pub fn nearest_index(values: &[f64], x: f64) -> usize {
+    (0..values.len())
+        .min_by(|&a, &b| (values[a] - x).abs().total_cmp(&(values[b] - x).abs()))
+        .unwrap_or(0)
+}
+
 /// One robot's true state.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct RobotState {
@@ -123,6 +130,20 @@ impl Kinematics {
         let v = if v.is_finite() { v } else { 0.0 };
         let d = if d.is_finite() { d } else { 0.0 };
         (v.clamp(0.0, self.max_speed), d.clamp(lo, hi))
+    }
+
+    /// The discrete action nearest a command: the nearest speed and the nearest turn rate of
+    /// the action set (the first on ties); a discrete command is itself. Behaviour cloning
+    /// labels a continuous teacher with it.
+    pub fn nearest_action(&self, c: &Command) -> Action {
+        match c {
+            Command::Discrete(a) => *a,
+            Command::Continuous { v_cmd, delta_cmd } => Action::new(
+                nearest_index(&self.speeds, *v_cmd) as u8,
+                nearest_index(&self.turn_rates, *delta_cmd) as u8,
+            )
+            .unwrap_or(Action::STILL),
+        }
     }
 
     /// One step of the unicycle under `(v_cmd, δ_cmd)` (already resolved), with wall contact.
