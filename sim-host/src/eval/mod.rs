@@ -24,6 +24,7 @@
 //! `main_results.png`, `main_results.svg`; `manifest.json` always.
 pub mod methods;
 pub mod output;
+#[cfg(feature = "figures")]
 pub mod plot;
 pub mod summary;
 

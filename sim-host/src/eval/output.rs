@@ -232,6 +232,7 @@ pub fn write_outputs(
         write_atomic(dir, "summary.csv", sc.as_bytes())?;
         write_atomic(dir, "summary.md", summary_md(cfg, &stats).as_bytes())?;
         summary_blake3 = Some(hash(&sc));
+        #[cfg(feature = "figures")]
         for ext in ["png", "svg"] {
             let name = format!("main_results.{ext}");
             let tmp = dir.join(format!(".main_results.tmp-{}.{ext}", std::process::id()));

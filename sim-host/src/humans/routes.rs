@@ -40,31 +40,9 @@ pub fn main_region(grid: &Grid, clearance: f64) -> Vec<bool> {
         queue.push_back(s);
         while let Some(i) = queue.pop_front() {
             size += 1;
-            let (ix, iy) = ((i % grid.nx) as i64, (i / grid.nx) as i64);
-            for (dx, dy) in [
-                (1, 0),
-                (-1, 0),
-                (0, 1),
-                (0, -1),
-                (1, 1),
-                (1, -1),
-                (-1, 1),
-                (-1, -1),
-            ] {
-                let (jx, jy) = (ix + dx, iy + dy);
-                if !grid.free_cell(jx, jy) {
+            for (j, _) in grid.neighbours(i, |j| passable(grid, j, clearance)) {
+                if label[j] != u32::MAX {
                     continue;
-                }
-                let j = jy as usize * grid.nx + jx as usize;
-                if label[j] != u32::MAX || !passable(grid, j, clearance) {
-                    continue;
-                }
-                if dx != 0 && dy != 0 {
-                    let a = iy as usize * grid.nx + jx as usize;
-                    let b = jy as usize * grid.nx + ix as usize;
-                    if !passable(grid, a, clearance) || !passable(grid, b, clearance) {
-                        continue;
-                    }
                 }
                 label[j] = next;
                 queue.push_back(j);

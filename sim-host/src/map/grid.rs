@@ -17,6 +17,18 @@ pub struct Grid {
     wall_dist: Vec<f32>,
 }
 
+/// The 8 neighbour offsets, in the order every grid search visits them.
+const NEIGHBOURS: [(i64, i64); 8] = [
+    (1, 0),
+    (-1, 0),
+    (0, 1),
+    (0, -1),
+    (1, 1),
+    (1, -1),
+    (-1, 1),
+    (-1, -1),
+];
+
 impl Grid {
     /// A grid from a free mask (`free[iy*nx+ix]`); computes the distance field.
     pub fn from_free(nx: usize, ny: usize, cell: f64, free: Vec<bool>) -> Grid {
@@ -55,6 +67,31 @@ impl Grid {
         let ix = idx % self.nx;
         let iy = idx / self.nx;
         ((ix as f64 + 0.5) * self.cell, (iy as f64 + 0.5) * self.cell)
+    }
+
+    /// The 8-connected neighbours of cell `i` that `passable` admits, as `(index, diagonal)`,
+    /// in one fixed order, with A*'s no-corner-cutting rule: a diagonal step also needs both
+    /// orthogonal cells it passes admitted. Every grid search (A*, the route regions, the
+    /// navigation fields and their descent) walks the grid through this one iterator.
+    pub fn neighbours<'a>(
+        &'a self,
+        i: usize,
+        passable: impl Fn(usize) -> bool + 'a,
+    ) -> impl Iterator<Item = (usize, bool)> + 'a {
+        let (nx, ny) = (self.nx as i64, self.ny as i64);
+        let (ix, iy) = ((i % self.nx) as i64, (i / self.nx) as i64);
+        let at = move |x: i64, y: i64| (y * nx + x) as usize;
+        NEIGHBOURS.into_iter().filter_map(move |(dx, dy)| {
+            let (jx, jy) = (ix + dx, iy + dy);
+            if jx < 0 || jy < 0 || jx >= nx || jy >= ny || !passable(at(jx, jy)) {
+                return None;
+            }
+            let diagonal = dx != 0 && dy != 0;
+            if diagonal && !(passable(at(jx, iy)) && passable(at(ix, jy))) {
+                return None;
+            }
+            Some((at(jx, jy), diagonal))
+        })
     }
 
     /// Whether a cell (by index) is free.

@@ -72,7 +72,6 @@ impl AStar {
             self.generation = 1;
         }
         let gen = self.generation;
-        let nx = grid.nx as i64;
         let (tx, ty) = ((t % grid.nx) as f64, (t / grid.nx) as f64);
         let h = |i: usize| {
             let dx = ((i % grid.nx) as f64 - tx).abs();
@@ -99,37 +98,9 @@ impl AStar {
             if i == t {
                 return Some(self.unwind(grid, s, t));
             }
-            let (ix, iy) = ((i % grid.nx) as i64, (i / grid.nx) as i64);
-            for (dx, dy) in [
-                (1, 0),
-                (-1, 0),
-                (0, 1),
-                (0, -1),
-                (1, 1),
-                (1, -1),
-                (-1, 1),
-                (-1, -1),
-            ] {
-                let (jx, jy) = (ix + dx, iy + dy);
-                if !grid.free_cell(jx, jy) {
+            for (j, diagonal) in grid.neighbours(i, |j| grid.free_at(j) && passable(j)) {
+                if self.closed[j] == gen {
                     continue;
-                }
-                let j = (jy * nx + jx) as usize;
-                if !passable(j) || self.closed[j] == gen {
-                    continue;
-                }
-                let diagonal = dx != 0 && dy != 0;
-                if diagonal {
-                    // No corner cutting: both orthogonal neighbours must be passable.
-                    let a = (iy * nx + jx) as usize;
-                    let b = (jy * nx + ix) as usize;
-                    if !grid.free_cell(jx, iy)
-                        || !grid.free_cell(ix, jy)
-                        || !passable(a)
-                        || !passable(b)
-                    {
-                        continue;
-                    }
                 }
                 let ng = g + if diagonal { SQRT2 } else { 1.0 };
                 if self.stamp[j] != gen || ng < self.g[j] {

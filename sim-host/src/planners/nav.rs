@@ -75,7 +75,6 @@ impl PartialOrd for Item {
 #[derive(Clone, Debug)]
 pub struct Field {
     dist: Vec<f32>,
-    nx: usize,
     clearance: f64,
 }
 
@@ -107,31 +106,12 @@ impl Field {
                 });
             }
         }
-        let nx = grid.nx as i64;
-        let ny = grid.ny as i64;
         while let Some(Item { d, idx }) = heap.pop() {
             let i = idx as usize;
             if d > dist[i] {
                 continue;
             }
-            let (ix, iy) = ((i % grid.nx) as i64, (i / grid.nx) as i64);
-            for (dx, dy) in NEIGHBOURS {
-                let (jx, jy) = (ix + dx, iy + dy);
-                if jx < 0 || jy < 0 || jx >= nx || jy >= ny {
-                    continue;
-                }
-                let j = (jy * nx + jx) as usize;
-                if !passable(grid, j, clearance) {
-                    continue;
-                }
-                let diag = dx != 0 && dy != 0;
-                if diag {
-                    let a = (iy * nx + jx) as usize;
-                    let b = (jy * nx + ix) as usize;
-                    if !passable(grid, a, clearance) || !passable(grid, b, clearance) {
-                        continue;
-                    }
-                }
+            for (j, diag) in grid.neighbours(i, |j| passable(grid, j, clearance)) {
                 let step = if diag { std::f32::consts::SQRT_2 } else { 1.0 };
                 let nd = d + step * grid.cell as f32 * wall_penalty(grid, j);
                 if nd < dist[j] {
@@ -143,11 +123,7 @@ impl Field {
                 }
             }
         }
-        Field {
-            dist,
-            nx: grid.nx,
-            clearance,
-        }
+        Field { dist, clearance }
     }
 
     /// Field value (weighted metres) of a cell; infinite when unreachable.
@@ -193,29 +169,14 @@ impl Field {
     pub fn descend(&self, grid: &Grid, p: (f64, f64)) -> Option<Vec<(f64, f64)>> {
         let mut i = self.entry(grid, p)?;
         let mut out = vec![p];
-        let nx = self.nx as i64;
-        let ny = (self.dist.len() / self.nx) as i64;
         let limit = self.dist.len();
         for _ in 0..limit {
             if self.dist[i] == 0.0 {
                 break;
             }
             out.push(grid.centre(i));
-            let (ix, iy) = ((i % self.nx) as i64, (i / self.nx) as i64);
             let mut best = (self.dist[i], i);
-            for (dx, dy) in NEIGHBOURS {
-                let (jx, jy) = (ix + dx, iy + dy);
-                if jx < 0 || jy < 0 || jx >= nx || jy >= ny {
-                    continue;
-                }
-                let j = (jy * nx + jx) as usize;
-                if dx != 0 && dy != 0 {
-                    let a = (iy * nx + jx) as usize;
-                    let b = (jy * nx + ix) as usize;
-                    if !self.dist[a].is_finite() || !self.dist[b].is_finite() {
-                        continue;
-                    }
-                }
+            for (j, _) in grid.neighbours(i, |j| self.dist[j].is_finite()) {
                 if self.dist[j] < best.0 {
                     best = (self.dist[j], j);
                 }
@@ -234,17 +195,6 @@ impl Field {
         self.clearance
     }
 }
-
-const NEIGHBOURS: [(i64, i64); 8] = [
-    (1, 0),
-    (-1, 0),
-    (0, 1),
-    (0, -1),
-    (1, 1),
-    (1, -1),
-    (-1, 1),
-    (-1, -1),
-];
 
 /// Removes collinear and near-duplicate vertices (keeps the shape exactly).
 pub fn simplify(path: &[(f64, f64)]) -> Vec<(f64, f64)> {
