@@ -7,8 +7,8 @@
 //!   `shutdown` — each answered with a typed value or a [`HilError`] that names the robot, the
 //!   step and the request. Three implementations:
 //!   * [`InProcess`] — the runtime's [`Policy`](cisense_runtime::policy::Policy) per robot and a
-//!     [`TeamBelief`](cisense_runtime::TeamBelief), called directly, no bytes (the reference:
-//!     the same calls `MarlPlanner` and the episode runner make);
+//!     [`TeamBelief`](cisense_runtime::TeamBelief), called directly, no bytes (a check of the
+//!     HIL plumbing without processes: `cisense hil --target inprocess`);
 //!   * [`StreamTransport::child_process`] — the `cisense-robot` program (a std program
 //!     around the runtime's wire [`Node`](cisense_runtime::wire::node::Node)), COBS + CRC-32
 //!     frames over its stdin/stdout;
@@ -23,6 +23,8 @@
 //!   team's messages; every robot `act`s on them) through a transport, recording each step's
 //!   messages and actions. The episode runner's observer sends each step's team detections
 //!   through the same transport's `belief` ([`run_transported`]).
+//! * **The reference** ([`run_reference`]): the policy exactly as `cisense eval` runs it — the
+//!   one `MarlPlanner` and the environment's own team belief — with each step recorded.
 //! * **The comparison** ([`compare`], [`run_hil`]): the in-process reference and the
 //!   transported run side by side, step by step — messages (every bit of `h_ego`), actions,
 //!   belief estimates (position bits, last-seen steps, occupancy, flow, reward bits) — with the
@@ -51,7 +53,7 @@ pub use inprocess::InProcess;
 pub use stream::{StreamTransport, TransportConfig};
 
 use crate::episode::{run_episode_with, Env, EpisodeError, EpisodeOptions, EpisodeResult, Sensing};
-use crate::planners::marl::MarlModel;
+use crate::planners::marl::{Acting, MarlModel, MarlPlanner, PolicyWeights};
 use crate::planners::{Command, EpisodeContext, Observation, Planner};
 use crate::scenario::Scenario;
 use crate::world::{Site, World};
@@ -537,41 +539,86 @@ pub fn run_transported(
     })
 }
 
-/// Runs the in-process reference: the runtime policies called directly (as `MarlPlanner`,
-/// behind `shield` as `MarlPlanner::shielded` when given) and the episode runner's own team
-/// belief.
+/// Runs the in-process reference: the learned policy as `cisense eval` runs it (the one
+/// [`MarlPlanner`], quantised, behind `shield` when given) and the episode's own team belief,
+/// with each step's messages, actions and belief estimates recorded.
 pub fn run_reference(
     env: &mut Env,
     model: MarlModel,
     shield: Option<Arc<Shield>>,
     opts: &EpisodeOptions,
 ) -> Result<TransportedRun, RunError> {
-    let mut session = Session::new(Box::new(InProcess::new(model.weights)));
-    session.reset = Some(reset_for(env.world())?);
-    session.shield = shield;
-    let session = Arc::new(Mutex::new(session));
-    let mut planner = HilPlanner::new(session.clone());
-    let t0 = Instant::now();
-    let obs_session = session.clone();
-    let mut observer = |_w: &World, v: &crate::episode::StepView| {
-        let mut s = lock(&obs_session);
-        let step = v.output.step;
-        s.record(step).belief = Some(BeliefEstimates::of(v.belief, step, v.reward));
+    let acting = if shield.is_some() {
+        Acting::Shielded
+    } else {
+        Acting::Greedy
     };
-    let result = run_episode_with(env, &mut planner, opts, &mut observer);
-    drop(planner);
-    let mut s = lock(&session);
-    if let Some(e) = s.error.take() {
-        return Err(RunError::Transport(e));
-    }
-    let result = result.map_err(RunError::Episode)?;
+    let mut planner = Recording {
+        inner: MarlPlanner::new(PolicyWeights::Quantised(model.weights), acting, shield),
+        records: Vec::new(),
+    };
+    let t0 = Instant::now();
+    let mut beliefs = Vec::new();
+    let mut observer = |_w: &World, v: &crate::episode::StepView| {
+        let step = v.output.step;
+        beliefs.push(BeliefEstimates::of(v.belief, step, v.reward));
+    };
+    let result =
+        run_episode_with(env, &mut planner, opts, &mut observer).map_err(RunError::Episode)?;
+    let mut acted = planner.records.into_iter().peekable();
+    let records = beliefs
+        .into_iter()
+        .map(|b| match acted.next_if(|r| r.step == b.step) {
+            Some(r) => StepRecord {
+                belief: Some(b),
+                ..r
+            },
+            None => StepRecord {
+                step: b.step,
+                belief: Some(b),
+                ..Default::default()
+            },
+        })
+        .collect();
     Ok(TransportedRun {
         result,
-        records: std::mem::take(&mut s.records),
+        records,
         rtts_us: Vec::new(),
         rtt_ops: Vec::new(),
         wall: t0.elapsed(),
     })
+}
+
+/// The MARL planner with each step's messages and actions recorded (the reference side of
+/// the comparison).
+struct Recording<'w> {
+    inner: MarlPlanner<'w>,
+    records: Vec<StepRecord>,
+}
+
+impl Planner for Recording<'_> {
+    fn name(&self) -> &str {
+        self.inner.name()
+    }
+    fn reset(&mut self, ctx: &EpisodeContext) {
+        self.records.clear();
+        self.inner.reset(ctx);
+    }
+    fn act(&mut self, obs: &Observation, out: &mut [Command]) {
+        self.inner.act(obs, out);
+        self.records.push(StepRecord {
+            step: obs.step,
+            messages: self.inner.messages().to_vec(),
+            actions: out
+                .iter()
+                .map(|c| match c {
+                    Command::Discrete(a) => *a,
+                    Command::Continuous { .. } => Action::STILL,
+                })
+                .collect(),
+            belief: None,
+        });
+    }
 }
 
 /// Where two runs first differ.

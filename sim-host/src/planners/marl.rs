@@ -225,6 +225,11 @@ impl Planner for MarlPlanner<'_> {
 }
 
 impl MarlPlanner<'_> {
+    /// The team's messages of the latest step (quantised weights; empty for the f32 path).
+    pub fn messages(&self) -> &[Message] {
+        &self.messages
+    }
+
     fn act_quantised(&mut self, obs: &Observation, out: &mut [Command]) {
         self.messages.clear();
         for (p, f) in self.quantised.iter_mut().zip(obs.frames) {
