@@ -39,6 +39,7 @@
 //!
 //! No heap, no panics on any input (the decoder is fuzzed: `fuzz/fuzz_targets/wire_decode.rs`),
 //! and the same value encodes to the same bytes on every target.
+pub mod check;
 pub mod cobs;
 pub mod demo;
 pub mod node;

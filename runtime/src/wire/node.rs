@@ -412,32 +412,18 @@ fn zone_variant(e: ZoneMapError) -> u32 {
     }
 }
 
-fn positive(v: f32) -> bool {
-    v.is_finite() && v > 0.0
-}
-
 fn check_reset(r: &Reset) -> Result<Episode, ErrorReply> {
     let e = |v: u32, a: u32| err(ErrorClass::Reset, code(v, a));
     if r.version != PROTOCOL_VERSION {
         return Err(e(1, u32::from(r.version)));
     }
     let l = &r.limits;
-    let finite_ok = positive(l.width)
-        && positive(l.height)
-        && l.margin.is_finite()
-        && l.margin >= 0.0
-        && positive(l.max_robot_speed)
-        && positive(l.max_human_speed)
-        && positive(l.lidar_range)
-        && positive(l.max_abs_heading);
-    if !finite_ok {
-        return Err(e(2, 0));
-    }
-    if l.robots == 0 || usize::from(l.robots) > MAX_ROBOTS {
-        return Err(e(3, u32::from(l.robots)));
-    }
-    if usize::from(l.humans) > MAX_HUMANS {
-        return Err(e(4, u32::from(l.humans)));
+    // The shared rule (`check.rs`), also applied by the host to a scenario before it runs.
+    match super::check::check_limits(l) {
+        Ok(()) => {}
+        Err(f) if f.is_float_limit() => return Err(e(2, 0)),
+        Err(super::check::ResetField::Robots) => return Err(e(3, u32::from(l.robots))),
+        Err(_) => return Err(e(4, u32::from(l.humans))),
     }
     if r.robot >= l.robots && r.robot != TEAM {
         return Err(e(5, u32::from(r.robot)));
@@ -445,9 +431,7 @@ fn check_reset(r: &Reset) -> Result<Episode, ErrorReply> {
     if r.initial.len() != usize::from(l.humans) {
         return Err(e(6, r.initial.len() as u32));
     }
-    let c = &r.config;
-    let clip_ok = |v: f32| v.is_finite() && v >= 0.0;
-    if !(clip_ok(c.r_max_tracking) && clip_ok(c.r_max_occupancy) && clip_ok(c.r_max_flow)) {
+    if super::check::check_belief_config(&r.config).is_err() {
         return Err(e(7, 0));
     }
     let zones = ZoneMap::new(r.zones, &r.rects).map_err(|z| e(0x10 + zone_variant(z), 0))?;
