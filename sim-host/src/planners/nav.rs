@@ -528,17 +528,29 @@ impl Follower {
             let q = (p1.0 + stop * th.cos(), p1.1 + stop * th.sin());
             stop <= 0.0 || grid.clear_fraction(p1, q, lim.radius) >= 1.0
         };
+        // Bounded: 0.25 m/s steps (at most 8 within the paper's limits), then halving the gap
+        // to `v_lo` (a 0.25 decrement no longer changes a huge f64), then `v_lo` itself.
+        let mut tries = 0u32;
         loop {
             if safe(v, theta1) {
                 break;
             }
-            if v <= v_lo + 1e-9 {
+            if v <= v_lo + 1e-9 || tries >= SPEED_TRIES {
+                if tries >= SPEED_TRIES {
+                    v = v_lo;
+                }
                 if v_lo > 0.0 {
                     delta = 0.0;
                 }
                 break;
             }
-            v = (v - 0.25).max(v_lo);
+            tries += 1;
+            let next = if tries <= SPEED_STEPS {
+                (v - 0.25).max(v_lo)
+            } else {
+                v_lo + 0.5 * (v - v_lo)
+            };
+            v = if next < v { next } else { v_lo };
         }
         Steer { v, delta }
     }
@@ -559,15 +571,38 @@ impl Follower {
 
 /// Distance covered while braking from `v` at `accel` with the paper's update (the current
 /// speed moves the robot, then the speed changes).
+///
+/// Steps one by one (the bits the episode digests pin) when braking takes at most
+/// [`BRAKE_STEPS`] steps, else the closed form of the same sum (a decrement that no longer
+/// changes a huge `f64` cannot stall it).
 pub fn stopping_distance(v: f64, accel: f64, dt: f64) -> f64 {
+    let dv = accel * dt;
+    if !(v > 1e-9) {
+        return 0.0;
+    }
+    if !(dv > 0.0) || !v.is_finite() {
+        return f64::INFINITY;
+    }
+    let k = (v / dv).ceil();
+    if k > BRAKE_STEPS {
+        // Σ_{i<k} (v − i·dv)·dt over the k steps that start with a positive speed.
+        return dt * (k * v - dv * k * (k - 1.0) / 2.0);
+    }
     let mut d = 0.0;
     let mut u = v;
     while u > 1e-9 {
         d += u * dt;
-        u = (u - accel * dt).max(0.0);
+        u = (u - dv).max(0.0);
     }
     d
 }
+
+/// Braking steps above which [`stopping_distance`] uses its closed form.
+pub const BRAKE_STEPS: f64 = 4096.0;
+/// Linear 0.25 m/s speed reductions the steer tries before halving.
+const SPEED_STEPS: u32 = 64;
+/// All speed reductions the steer tries before commanding `v_lo`.
+const SPEED_TRIES: u32 = 128;
 
 fn track_step(track: &Track) -> f64 {
     if track.len() < 2 {

@@ -43,8 +43,10 @@ pub struct MapConfig {
     /// Number of zones (groups of overlapping rooms).
     pub zones: usize,
     /// Room width range `[min, max]`, metres.
+    #[serde(deserialize_with = "crate::scenario::validate::exact")]
     pub room_width: [f64; 2],
     /// Room height range `[min, max]`, metres.
+    #[serde(deserialize_with = "crate::scenario::validate::exact")]
     pub room_height: [f64; 2],
     /// Corridor width, metres.
     pub corridor_width: f64,
@@ -61,6 +63,7 @@ pub struct HumanConfig {
     /// Number of humans, M.
     pub count: usize,
     /// Walking speed range `[min, max]`, m/s, drawn uniformly per leg.
+    #[serde(deserialize_with = "crate::scenario::validate::exact")]
     pub speed: [f64; 2],
     /// Median dwell time at a goal, seconds (log-normal μ = ln median).
     pub dwell_median: f64,
@@ -91,8 +94,10 @@ pub struct RobotConfig {
     /// Number of robots, N.
     pub count: usize,
     /// Speed commands, m/s (the speed head's three choices).
+    #[serde(deserialize_with = "crate::scenario::validate::exact")]
     pub speeds: [f64; 3],
     /// Turn-rate commands, rad/s (the turn head's three choices).
+    #[serde(deserialize_with = "crate::scenario::validate::exact")]
     pub turn_rates: [f64; 3],
     /// Largest speed, m/s.
     pub max_speed: f64,
@@ -189,6 +194,7 @@ pub struct FixedCameraConfig {
     /// Number of fixed cameras placed greedily (ignored when `poses` is given).
     pub count: usize,
     /// Explicit poses instead of greedy placement.
+    #[serde(deserialize_with = "crate::scenario::validate::capped_poses")]
     pub poses: Vec<CameraPose>,
     /// Candidate headings per free cell in greedy placement.
     pub headings: usize,
@@ -363,6 +369,16 @@ fn range(v: [f64; 2], key: &'static str) -> Result<(), ScenarioError> {
 impl Scenario {
     /// Parses and validates TOML text; `path` names it in errors.
     pub fn from_toml(text: &str, path: &str) -> Result<Self, ScenarioError> {
+        let max = crate::scenario::validate::MAX_FILE_BYTES;
+        if text.len() > max {
+            return Err(ScenarioError::Parse {
+                path: path.to_string(),
+                message: format!(
+                    "{} bytes, larger than any scenario needs (at most {max}); refused before parsing",
+                    text.len()
+                ),
+            });
+        }
         let s: Scenario = toml::from_str(text).map_err(|e| ScenarioError::Parse {
             path: path.to_string(),
             message: e.to_string(),
@@ -374,6 +390,18 @@ impl Scenario {
     /// Reads, parses and validates a scenario file.
     pub fn load(path: &Path) -> Result<Self, ScenarioError> {
         let p = path.display().to_string();
+        let max = crate::scenario::validate::MAX_FILE_BYTES as u64;
+        if let Ok(meta) = std::fs::metadata(path) {
+            if meta.len() > max {
+                return Err(ScenarioError::Parse {
+                    path: p,
+                    message: format!(
+                        "{} bytes, larger than any scenario needs (at most {max}); refused before reading",
+                        meta.len()
+                    ),
+                });
+            }
+        }
         let text = std::fs::read_to_string(path).map_err(|e| ScenarioError::Io {
             path: p.clone(),
             message: e.to_string(),
@@ -526,11 +554,13 @@ impl Scenario {
         positive(self.belief.r_max_occupancy, "belief.r_max_occupancy")?;
         positive(self.belief.r_max_flow, "belief.r_max_flow")?;
         let f = &self.fixed_cameras;
-        check(
-            f.count <= 64 && f.poses.len() <= 64,
-            "fixed_cameras.count",
-            || "at most 64 cameras".into(),
-        )?;
+        let most = crate::scenario::validate::MAX_FIXED_CAMERAS;
+        check(f.count <= most, "fixed_cameras.count", || {
+            format!("at most {most} cameras, got {}", f.count)
+        })?;
+        check(f.poses.len() <= most, "fixed_cameras.poses", || {
+            format!("at most {most} cameras, got {}", f.poses.len())
+        })?;
         check(
             f.headings >= 1 && f.headings <= 64,
             "fixed_cameras.headings",
@@ -548,6 +578,9 @@ impl Scenario {
                 || format!("pose {p:?} lies outside the building or is not finite"),
             )?;
         }
+        crate::scenario::validate::consistency(self)?;
+        crate::scenario::validate::robot_rule(self)?;
+        crate::scenario::validate::resources(self)?;
         Ok(())
     }
 

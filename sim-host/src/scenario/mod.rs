@@ -5,5 +5,6 @@
 //! key (`humans.speed`, …). Nothing else in the host holds a physical constant.
 mod config;
 pub mod rng;
+pub mod validate;
 
 pub use config::*;
