@@ -1,7 +1,7 @@
 //! `cisense eval` and `cisense merge`: the evaluation suites and the shard merger.
 use crate::eval::methods::Method;
 use crate::eval::output::{merge, prepare_dir, write_outputs};
-use crate::eval::{run_suite, PolicyRef, Shard, SuiteConfig, EVAL_SEED_MIN};
+use crate::eval::{check, run_suite, PolicyRef, Shard, SuiteConfig, EVAL_SEED_MIN};
 
 /// The shipped policy (trained with 5 robots, used zero-shot for other team sizes).
 pub const DEFAULT_POLICY: &str = "weights/policies/marl-n5.cisw";
@@ -128,6 +128,17 @@ pub fn run(a: Args) -> Result<(), String> {
             a.seed_base
         ));
     }
+    check::check_seeds(a.seed_base, a.scenarios).map_err(|e| format!("--seed-base: {e}"))?;
+    check::episodes(methods.len(), robots.len(), a.scenarios)
+        .map_err(|e| format!("--scenarios: {e}"))?;
+    if let Some(t) = a.steps {
+        if t == 0 || t > check::MAX_HORIZON {
+            return Err(format!(
+                "--steps {t} is outside 1..={} (the scenario's horizon bound)",
+                check::MAX_HORIZON
+            ));
+        }
+    }
     let shard = match &a.shard {
         Some(s) => Shard::parse(s).map_err(|e| e.to_string())?,
         None => Shard::ALL,
@@ -147,6 +158,7 @@ pub fn run(a: Args) -> Result<(), String> {
     if cfg.horizon == 0 {
         return Err("--steps must be at least 1".into());
     }
+    check::check_config(&cfg).map_err(|e| format!("eval: {e}"))?;
     let total = cfg.episodes();
     let mine = (0..total).filter(|&i| shard.has(i)).count();
     if mine == 0 {

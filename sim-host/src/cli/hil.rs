@@ -83,6 +83,14 @@ fn default_policy() -> PathBuf {
 }
 
 pub fn run(a: Args) -> Result<(), String> {
+    let most = cisense_runtime::config::MAX_ROBOTS;
+    if a.robots == 0 || a.robots > most {
+        return Err(format!(
+            "--robots {} is outside 1..={most} (a host-in-the-loop run needs robots)",
+            a.robots
+        ));
+    }
+    super::check_steps(Some(a.steps))?;
     let mut scenario = super::load_scenario(a.scenario.as_deref())?;
     scenario.robots.count = a.robots;
     scenario.validate().map_err(|e| e.to_string())?;

@@ -69,3 +69,14 @@ pub fn load_scenario(path: Option<&std::path::Path>) -> Result<crate::scenario::
         None => Ok(crate::scenario::Scenario::default()),
     }
 }
+
+/// `--steps` within the scenario's horizon bound (`episode.horizon` ≤ 1 000 000).
+pub fn check_steps(steps: Option<u32>) -> Result<(), String> {
+    let most = crate::eval::check::MAX_HORIZON;
+    match steps {
+        Some(t) if t == 0 || t > most => Err(format!(
+            "--steps {t} is outside 1..={most} (the horizon bound of `episode.horizon`)"
+        )),
+        _ => Ok(()),
+    }
+}

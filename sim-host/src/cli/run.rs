@@ -45,6 +45,7 @@ pub fn run(a: Args) -> Result<(), String> {
         scenario.robots.count = n;
     }
     scenario.validate().map_err(|e| e.to_string())?;
+    super::check_steps(a.steps)?;
     let t = Instant::now();
     let site = Site::generate(&scenario).map_err(|e| e.to_string())?;
     let site_ms = t.elapsed().as_secs_f64() * 1e3;

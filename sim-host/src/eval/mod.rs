@@ -22,6 +22,7 @@
 //! refuses anything incomplete or altered): `episodes.csv`, `timings.csv` (wall times — the one
 //! output that is not reproducible), and for a complete run `summary.csv`, `summary.md`,
 //! `main_results.png`, `main_results.svg`; `manifest.json` always.
+pub mod check;
 pub mod methods;
 pub mod output;
 pub mod plot;
@@ -97,11 +98,16 @@ impl Shard {
 
     /// Parses `k/N`.
     pub fn parse(s: &str) -> Result<Shard, EvalError> {
-        let bad = || EvalError::Usage(format!("--shard must be k/N with 1 ≤ k ≤ N, got `{s}`"));
+        let bad = || {
+            EvalError::Usage(format!(
+                "--shard must be k/N with 1 ≤ k ≤ N ≤ {}, got `{s}`",
+                check::MAX_SHARDS
+            ))
+        };
         let (k, n) = s.split_once('/').ok_or_else(bad)?;
         let k: usize = k.trim().parse().map_err(|_| bad())?;
         let n: usize = n.trim().parse().map_err(|_| bad())?;
-        if k == 0 || n == 0 || k > n {
+        if k == 0 || n == 0 || k > n || n > check::MAX_SHARDS {
             return Err(bad());
         }
         Ok(Shard { index: k, count: n })
@@ -109,7 +115,8 @@ impl Shard {
 
     /// Whether episode `i` belongs to this shard.
     pub fn has(&self, i: usize) -> bool {
-        i % self.count == self.index - 1
+        // A forged 0/0 or k > N (refused by `check::check_shard`) selects nothing, never panics.
+        self.count != 0 && i % self.count == self.index.wrapping_sub(1)
     }
 }
 

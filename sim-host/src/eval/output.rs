@@ -429,6 +429,10 @@ pub fn read_shard(dir: &Path) -> Result<ShardData, EvalError> {
             "{what}: manifest config digest does not match its config"
         )));
     }
+    super::check::check_manifest(&manifest, &what)?;
+    for name in ["episodes.csv", "timings.csv"] {
+        super::check::check_file_size(&dir.join(name), manifest.rows, &what)?;
+    }
     let ep = read("episodes.csv")?;
     if hash(&ep) != manifest.episodes_blake3 {
         return Err(EvalError::Shard(format!(
@@ -449,6 +453,10 @@ pub fn read_shard(dir: &Path) -> Result<ShardData, EvalError> {
         )));
     }
     let cfg = &manifest.config;
+    for (r, t) in rows.iter().zip(&timings) {
+        super::check::check_row(cfg, r, &what)?;
+        super::check::check_timing(r, t, &what)?;
+    }
     let expected: Vec<usize> = (0..cfg.episodes())
         .filter(|&i| manifest.shard.has(i))
         .collect();
@@ -482,6 +490,13 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Manifest, EvalError> {
         .collect::<Result<_, _>>()?;
     let first = &shards[0].manifest;
     let count = first.shard.count;
+    if count > dirs.len() + 64 {
+        // Bounded work and message whatever `count` a manifest claims (≤ MAX_SHARDS).
+        return Err(EvalError::Shard(format!(
+            "missing shards: {} directories given for a suite cut into {count} shards",
+            dirs.len()
+        )));
+    }
     let mut seen = vec![None::<&Path>; count];
     for (s, d) in shards.iter().zip(dirs) {
         let m = &s.manifest;
@@ -498,6 +513,13 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Manifest, EvalError> {
                 d.display(),
                 m.shard.index,
                 m.shard.count
+            )));
+        }
+        if m.config != first.config || m.seeds != first.seeds {
+            return Err(EvalError::Shard(format!(
+                "{} was run with a different configuration than {}",
+                d.display(),
+                dirs[0].display()
             )));
         }
         if let Some(prev) = seen[m.shard.index - 1] {

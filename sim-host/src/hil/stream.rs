@@ -276,6 +276,12 @@ impl Link {
     }
 }
 
+/// How long dropping a link waits for its reader threads once the child is gone. A child
+/// that left a process of its own holding the pipes open (a wrapper script whose program never
+/// answers) keeps them blocked in `read`; they are then left behind, detached, instead of
+/// holding the host past its timeout.
+const READER_GRACE: Duration = Duration::from_millis(200);
+
 impl Drop for Link {
     fn drop(&mut self) {
         self.stdin = None;
@@ -283,8 +289,14 @@ impl Drop for Link {
             let _ = self.child.kill();
             let _ = self.child.wait();
         }
+        let t0 = Instant::now();
+        while self.threads.iter().any(|t| !t.is_finished()) && t0.elapsed() < READER_GRACE {
+            std::thread::sleep(Duration::from_millis(2));
+        }
         for t in self.threads.drain(..) {
-            let _ = t.join();
+            if t.is_finished() {
+                let _ = t.join();
+            }
         }
     }
 }

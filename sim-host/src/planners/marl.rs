@@ -103,6 +103,14 @@ impl MarlModel {
                 bad.push(format!("{name}: blob {a}, scenario {b}"));
             }
         }
+        // Detected human speeds are normalised by the blob's `max_human_speed`: a scenario
+        // whose humans walk faster feeds the policy features it was never trained on.
+        if f64::from(n.max_human_speed) + 1e-3 < s.humans.speed[1] {
+            bad.push(format!(
+                "humans.speed: blob's max_human_speed {}, scenario's humans walk up to {}",
+                n.max_human_speed, s.humans.speed[1]
+            ));
+        }
         if bad.is_empty() {
             Ok(())
         } else {

@@ -1,0 +1,228 @@
+//! The checks of a suite configuration, a shard manifest and a shard's rows, shared by
+//! `cisense eval` (before anything runs) and `cisense merge` (before anything is written).
+//!
+//! A manifest is input like any other: `merge` relies on its `config` (methods, team sizes,
+//! scenarios, seeds, horizon), its `shard`, its row counts and its `seeds`, so every one of
+//! them is checked here, and every row is checked against the configuration (method, team
+//! size, scenario and seed of its index), not only against the CSV's digest, which a forger
+//! recomputes.
+use super::methods::Method;
+use super::output::Manifest;
+use super::{EvalError, Row, Shard, SuiteConfig, Timing, EVAL_SEED_MIN};
+
+/// Most episodes one suite may hold (the main suite has 6 × 3 × 250 = 4 500); a row is ≈ 200
+/// bytes of CSV, so this bounds a merge's memory to ≈ 2 GiB.
+pub const MAX_EPISODES: usize = 10_000_000;
+/// Most steps per episode (the scenario's `episode.horizon` bound).
+pub const MAX_HORIZON: u32 = 1_000_000;
+/// Most shards a suite may be cut into.
+pub const MAX_SHARDS: usize = MAX_EPISODES;
+
+/// Checks a shard against its suite: `1 ≤ index ≤ count ≤ MAX_SHARDS`.
+pub fn check_shard(s: Shard, what: &str) -> Result<(), EvalError> {
+    if s.count == 0 || s.count > MAX_SHARDS || s.index == 0 || s.index > s.count {
+        return Err(EvalError::Shard(format!(
+            "{what}: shard {}/{} is not k/N with 1 ≤ k ≤ N ≤ {MAX_SHARDS}",
+            s.index, s.count
+        )));
+    }
+    Ok(())
+}
+
+/// Episodes of a configuration, with checked arithmetic and the [`MAX_EPISODES`] bound.
+pub fn episodes(methods: usize, robots: usize, scenarios: usize) -> Result<usize, String> {
+    let n = methods
+        .checked_mul(robots)
+        .and_then(|x| x.checked_mul(scenarios))
+        .filter(|&n| n <= MAX_EPISODES);
+    n.ok_or_else(|| {
+        format!(
+            "{methods} methods × {robots} team sizes × {scenarios} scenarios is above the \
+             {MAX_EPISODES} episodes one suite may hold (estimated {:.3e} episodes, ≈ {:.3e} \
+             bytes of rows); split it into several suites",
+            methods as f64 * robots as f64 * scenarios as f64,
+            methods as f64 * robots as f64 * scenarios as f64 * 200.0
+        )
+    })
+}
+
+/// Checks a suite configuration: known methods, team sizes in 1..=`MAX_ROBOTS`, no
+/// duplicates, at least one scenario, bounded episodes, evaluation seeds that do not wrap
+/// around into the training range, a bounded horizon.
+pub fn check_config(cfg: &SuiteConfig) -> Result<(), String> {
+    let bad = |m: String| m;
+    if cfg.suite != "main" {
+        return Err(bad(format!("unknown suite `{}`", cfg.suite)));
+    }
+    if cfg.methods.is_empty() {
+        return Err(bad("no methods".into()));
+    }
+    for (i, m) in cfg.methods.iter().enumerate() {
+        let parsed = Method::parse(m).map_err(|e| bad(e.to_string()))?;
+        if parsed.name() != m {
+            return Err(bad(format!("method `{m}` is not a canonical name")));
+        }
+        if cfg.methods[..i].contains(m) {
+            return Err(bad(format!("method `{m}` listed twice")));
+        }
+    }
+    if cfg.robots.is_empty() {
+        return Err(bad("no team sizes".into()));
+    }
+    let most = cisense_runtime::config::MAX_ROBOTS;
+    for (i, &n) in cfg.robots.iter().enumerate() {
+        if n == 0 || n > most {
+            return Err(bad(format!("team size {n} is outside 1..={most}")));
+        }
+        if cfg.robots[..i].contains(&n) {
+            return Err(bad(format!("team size {n} listed twice")));
+        }
+    }
+    if cfg.scenarios == 0 {
+        return Err(bad("no scenarios".into()));
+    }
+    episodes(cfg.methods.len(), cfg.robots.len(), cfg.scenarios).map_err(bad)?;
+    check_seeds(cfg.seed_base, cfg.scenarios).map_err(bad)?;
+    if cfg.horizon == 0 || cfg.horizon > MAX_HORIZON {
+        return Err(bad(format!(
+            "horizon {} is outside 1..={MAX_HORIZON}",
+            cfg.horizon
+        )));
+    }
+    if cfg
+        .methods
+        .iter()
+        .any(|m| Method::parse(m).is_ok_and(|m| m.needs_policy()))
+        && cfg.policy.is_none()
+    {
+        return Err(bad("method marl without a policy".into()));
+    }
+    Ok(())
+}
+
+/// Evaluation seeds `[seed_base, seed_base + scenarios)` must lie at or above
+/// [`EVAL_SEED_MIN`] and must not wrap around `u64` (into the training seeds).
+pub fn check_seeds(seed_base: u64, scenarios: usize) -> Result<u64, String> {
+    if seed_base < EVAL_SEED_MIN {
+        return Err(format!(
+            "seed base {seed_base} lies in the training range; evaluation seeds start at {EVAL_SEED_MIN}"
+        ));
+    }
+    u64::try_from(scenarios)
+        .ok()
+        .and_then(|s| seed_base.checked_add(s))
+        .ok_or_else(|| {
+            format!(
+                "seed base {seed_base} + {scenarios} scenarios passes u64::MAX and would wrap \
+                 around into the training seeds; the largest seed base for {scenarios} \
+                 scenarios is {}",
+                u64::MAX - scenarios as u64
+            )
+        })
+}
+
+/// Checks what a manifest says about itself, before any of its rows are read.
+pub fn check_manifest(m: &Manifest, what: &str) -> Result<(), EvalError> {
+    check_config(&m.config)
+        .map_err(|e| EvalError::Shard(format!("{what}: manifest configuration: {e}")))?;
+    check_shard(m.shard, what)?;
+    let cfg = &m.config;
+    let end = check_seeds(cfg.seed_base, cfg.scenarios)
+        .map_err(|e| EvalError::Shard(format!("{what}: {e}")))?;
+    if m.seeds != [cfg.seed_base, end] {
+        return Err(EvalError::Shard(format!(
+            "{what}: manifest seeds {:?} differ from the configuration's [{}, {end}]",
+            m.seeds, cfg.seed_base
+        )));
+    }
+    let total = cfg.episodes();
+    let mine = shard_len(total, m.shard);
+    if m.rows != mine || m.timing_rows != mine {
+        return Err(EvalError::Shard(format!(
+            "{what}: manifest claims {} rows and {} timings, shard {}/{} of {total} episodes holds {mine}",
+            m.rows, m.timing_rows, m.shard.index, m.shard.count
+        )));
+    }
+    Ok(())
+}
+
+/// Episodes of shard `s` among `total`.
+pub fn shard_len(total: usize, s: Shard) -> usize {
+    let k = s.index - 1;
+    if k >= total {
+        0
+    } else {
+        (total - 1 - k) / s.count + 1
+    }
+}
+
+/// Checks one row against the configuration: its index's method, team size, scenario and
+/// seed; mobile robots and fixed cameras plausible for the method.
+pub fn check_row(cfg: &SuiteConfig, r: &Row, what: &str) -> Result<(), EvalError> {
+    let bad = |m: String| {
+        EvalError::Shard(format!(
+            "{what}: row of episode {}: {m} (not a row this configuration produces)",
+            r.index
+        ))
+    };
+    if r.index >= cfg.episodes() {
+        return Err(bad(format!("index beyond the {} episodes", cfg.episodes())));
+    }
+    let (mi, ri, si) = cfg.episode(r.index);
+    let method = &cfg.methods[mi];
+    let n = cfg.robots[ri];
+    let seed = cfg.seed_base + si as u64;
+    if &r.method != method {
+        return Err(bad(format!("method `{}`, expected `{method}`", r.method)));
+    }
+    if r.robots != n {
+        return Err(bad(format!("team size {}, expected {n}", r.robots)));
+    }
+    if r.scenario != si || r.seed != seed {
+        return Err(bad(format!(
+            "scenario {} seed {}, expected scenario {si} seed {seed}",
+            r.scenario, r.seed
+        )));
+    }
+    let most = crate::scenario::validate::MAX_FIXED_CAMERAS + cisense_runtime::config::MAX_ROBOTS;
+    if r.mobile > n || r.fixed_cameras > most {
+        return Err(bad(format!(
+            "{} mobile robots and {} fixed cameras for a team of {n}",
+            r.mobile, r.fixed_cameras
+        )));
+    }
+    if r.digest.is_empty() {
+        return Err(bad("no episode digest".into()));
+    }
+    Ok(())
+}
+
+/// Checks one timing against its row.
+pub fn check_timing(r: &Row, t: &Timing, what: &str) -> Result<(), EvalError> {
+    if t.index != r.index || t.method != r.method || t.robots != r.robots || t.seed != r.seed {
+        return Err(EvalError::Shard(format!(
+            "{what}: timing of episode {} does not match its row",
+            t.index
+        )));
+    }
+    if !(t.wall_ms.is_finite() && t.wall_ms >= 0.0) {
+        return Err(EvalError::Shard(format!(
+            "{what}: timing of episode {}: wall_ms {} is not a duration",
+            t.index, t.wall_ms
+        )));
+    }
+    Ok(())
+}
+
+/// Refuses a shard CSV larger than its manifest's rows can need (1 KiB a row), before reading.
+pub fn check_file_size(path: &std::path::Path, rows: usize, what: &str) -> Result<(), EvalError> {
+    let most = (rows as u64 + 1).saturating_mul(1024);
+    match std::fs::metadata(path) {
+        Ok(m) if m.len() > most => Err(EvalError::Shard(format!(
+            "{what}: {} is {} bytes, more than its manifest's {rows} rows can need ({most}); refused before reading",
+            path.display(),
+            m.len()
+        ))),
+        _ => Ok(()),
+    }
+}
