@@ -226,3 +226,218 @@ pub fn check_file_size(path: &std::path::Path, rows: usize, what: &str) -> Resul
         _ => Ok(()),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::super::output::{merge, prepare_dir, write_outputs, Manifest};
+    use super::super::round6;
+    use super::*;
+    use std::path::{Path, PathBuf};
+
+    fn cfg(methods: &[&str], robots: &[usize], scenarios: usize) -> SuiteConfig {
+        SuiteConfig {
+            policy: None,
+            suite: "main".into(),
+            methods: methods.iter().map(|s| s.to_string()).collect(),
+            robots: robots.to_vec(),
+            scenarios,
+            seed_base: EVAL_SEED_MIN,
+            horizon: 20,
+            scenario_digest: crate::scenario::Scenario::default().digest(),
+            version: "test".into(),
+        }
+    }
+
+    fn rows(c: &SuiteConfig) -> (Vec<Row>, Vec<Timing>) {
+        let rows: Vec<Row> = (0..c.episodes())
+            .map(|i| {
+                let (m, r, s) = c.episode(i);
+                Row {
+                    index: i,
+                    method: c.methods[m].clone(),
+                    robots: c.robots[r],
+                    mobile: c.robots[r],
+                    fixed_cameras: 0,
+                    scenario: s,
+                    seed: c.seed_base + s as u64,
+                    tracking_error: round6(1.0 + i as f64 / 7.0),
+                    occupancy_error: 2.0,
+                    flow_error: 0.5,
+                    reward_tracking: 1.0,
+                    reward_occupancy: 2.0,
+                    reward_flow: 3.0,
+                    digest: format!("{i:064x}"),
+                }
+            })
+            .collect();
+        let t = rows
+            .iter()
+            .map(|r| Timing {
+                index: r.index,
+                method: r.method.clone(),
+                robots: r.robots,
+                seed: r.seed,
+                wall_ms: 1.0,
+            })
+            .collect();
+        (rows, t)
+    }
+
+    /// Three honest shards of a 2 × 1 × 3 suite.
+    fn shards(root: &Path) -> (SuiteConfig, Vec<PathBuf>) {
+        let c = cfg(&["ws", "mcpp"], &[3], 3);
+        let (r, t) = rows(&c);
+        let mut dirs = Vec::new();
+        for k in 1..=3 {
+            let sh = Shard { index: k, count: 3 };
+            let d = root.join(format!("s{k}"));
+            prepare_dir(&d).unwrap();
+            let rr: Vec<Row> = r.iter().filter(|x| sh.has(x.index)).cloned().collect();
+            let tt: Vec<Timing> = t.iter().filter(|x| sh.has(x.index)).cloned().collect();
+            write_outputs(&d, &c, sh, &rr, &tt, vec![]).unwrap();
+            dirs.push(d);
+        }
+        (c, dirs)
+    }
+
+    fn edit_manifest(d: &Path, f: impl FnOnce(&mut Manifest)) {
+        let p = d.join("manifest.json");
+        let mut m: Manifest = serde_json::from_str(&std::fs::read_to_string(&p).unwrap()).unwrap();
+        f(&mut m);
+        m.config_digest = m.config.digest();
+        std::fs::write(&p, serde_json::to_string_pretty(&m).unwrap()).unwrap();
+    }
+
+    /// Rewrites a shard's episodes.csv with `f` applied to its rows, and its manifest's digest
+    /// to match (what a forger does).
+    fn forge_rows(d: &Path, f: impl Fn(&mut Row)) {
+        let p = d.join("episodes.csv");
+        let mut r =
+            super::super::output::parse_episodes(&std::fs::read_to_string(&p).unwrap(), "x")
+                .unwrap();
+        r.iter_mut().for_each(f);
+        let text = super::super::output::episodes_csv(&r);
+        std::fs::write(&p, &text).unwrap();
+        edit_manifest(d, |m| {
+            m.episodes_blake3 = blake3::hash(text.as_bytes()).to_hex().to_string()
+        });
+    }
+
+    fn refused(dirs: &[PathBuf], out: &Path, needle: &str) {
+        let e = merge(dirs, out).unwrap_err().to_string();
+        assert!(e.contains(needle), "expected `{needle}` in: {e}");
+        assert!(!out.join("manifest.json").exists() && !out.join("episodes.csv").exists());
+    }
+
+    #[test]
+    fn forged_shards_are_typed_errors_and_nothing_is_written() {
+        let tmp = tempfile::tempdir().unwrap();
+        let out = tmp.path().join("merged");
+        type Forge = Box<dyn Fn(&Path)>;
+        let cases: Vec<(&str, Forge, &str)> = vec![
+            (
+                "count 0",
+                Box::new(|d| edit_manifest(d, |m| m.shard.count = 0)),
+                "is not k/N",
+            ),
+            (
+                "index 0",
+                Box::new(|d| edit_manifest(d, |m| m.shard.index = 0)),
+                "is not k/N",
+            ),
+            (
+                "index > count",
+                Box::new(|d| edit_manifest(d, |m| m.shard.index = 9)),
+                "is not k/N",
+            ),
+            (
+                "huge count",
+                Box::new(|d| edit_manifest(d, |m| m.shard.count = usize::MAX)),
+                "is not k/N",
+            ),
+            (
+                "huge suite",
+                Box::new(|d| edit_manifest(d, |m| m.config.scenarios = usize::MAX / 2)),
+                "episodes one suite may hold",
+            ),
+            (
+                "seed wrap",
+                Box::new(|d| edit_manifest(d, |m| m.config.seed_base = u64::MAX - 1)),
+                "wrap",
+            ),
+            (
+                "training seeds",
+                Box::new(|d| edit_manifest(d, |m| m.config.seed_base = 5)),
+                "training range",
+            ),
+            (
+                "seeds field",
+                Box::new(|d| edit_manifest(d, |m| m.seeds = [0, 1])),
+                "seeds",
+            ),
+            (
+                "rows field",
+                Box::new(|d| edit_manifest(d, |m| m.rows = 1000)),
+                "claims",
+            ),
+            (
+                "unknown method in config",
+                Box::new(|d| edit_manifest(d, |m| m.config.methods[0] = "nope".into())),
+                "unknown method",
+            ),
+            (
+                "team size 0 in config",
+                Box::new(|d| edit_manifest(d, |m| m.config.robots = vec![0])),
+                "team size 0",
+            ),
+            (
+                "horizon",
+                Box::new(|d| edit_manifest(d, |m| m.config.horizon = u32::MAX)),
+                "horizon",
+            ),
+            (
+                "row method",
+                Box::new(|d| forge_rows(d, |r| r.method = "fc".into())),
+                "method `fc`",
+            ),
+            (
+                "row team size",
+                Box::new(|d| forge_rows(d, |r| r.robots = 7)),
+                "team size 7",
+            ),
+            (
+                "row seed",
+                Box::new(|d| forge_rows(d, |r| r.seed += 1000)),
+                "seed",
+            ),
+            (
+                "row scenario",
+                Box::new(|d| forge_rows(d, |r| r.scenario = 99)),
+                "scenario 99",
+            ),
+        ];
+        for (name, forge, needle) in cases {
+            let root = tmp.path().join(name.replace(' ', "_"));
+            let (_, dirs) = shards(&root);
+            forge(&dirs[1]);
+            eprintln!("{name}");
+            refused(&dirs, &out, needle);
+        }
+        // The honest shards merge.
+        let (_, dirs) = shards(&tmp.path().join("honest"));
+        merge(&dirs, &out).unwrap();
+    }
+
+    #[test]
+    fn seeds_and_sizes_are_checked_arithmetic() {
+        assert!(check_seeds(u64::MAX - 10, 11).is_err());
+        assert_eq!(check_seeds(u64::MAX - 10, 10), Ok(u64::MAX));
+        assert!(episodes(6, 3, usize::MAX).is_err());
+        assert!(episodes(6, 3, 1_000_000_000_000_000_000).is_err());
+        assert_eq!(episodes(6, 3, 250), Ok(4500));
+        assert_eq!(shard_len(10, Shard { index: 3, count: 4 }), 2);
+        assert_eq!(shard_len(2, Shard { index: 3, count: 4 }), 0);
+        let s = Shard { index: 0, count: 0 };
+        assert!(!s.has(3));
+    }
+}

@@ -577,10 +577,10 @@ impl Follower {
 /// changes a huge `f64` cannot stall it).
 pub fn stopping_distance(v: f64, accel: f64, dt: f64) -> f64 {
     let dv = accel * dt;
-    if !(v > 1e-9) {
+    if v.is_nan() || v <= 1e-9 {
         return 0.0;
     }
-    if !(dv > 0.0) || !v.is_finite() {
+    if dv.is_nan() || dv <= 0.0 || !v.is_finite() {
         return f64::INFINITY;
     }
     let k = (v / dv).ceil();
@@ -615,6 +615,16 @@ fn track_step(track: &Track) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn braking_is_bounded_for_huge_speeds() {
+        // 1e16 − 1 == 1e16 in f64: stepping would never end.
+        let d = stopping_distance(1e16, 1.0, 1.0);
+        assert!(d.is_finite() && d > 1e31, "{d}");
+        assert_eq!(stopping_distance(2.0, 1.0, 1.0), 3.0);
+        assert_eq!(stopping_distance(1.0, 0.0, 1.0), f64::INFINITY);
+        assert_eq!(stopping_distance(f64::NAN, 1.0, 1.0), 0.0);
+    }
 
     fn open_box() -> Grid {
         let (nx, ny) = (80, 40);
