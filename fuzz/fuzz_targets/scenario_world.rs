@@ -1,0 +1,49 @@
+//! Arbitrary UTF-8 → `Scenario::from_toml` → (when its own resource estimate is small) the
+//! site, a world and a few steps of an episode with frame validation on.
+//!
+//! Bounds: the scenario's estimate ([`Resources::estimate`]) must be under 64 MiB and 1e8
+//! steps of precomputation for the world to be built here (the validation itself is what is
+//! fuzzed for larger ones); libFuzzer's `-rss_limit_mb` and `-timeout` catch an estimate that
+//! undercounts. An accepted scenario must run: a frame the runtime rejects, a panic or an
+//! error from the map generator that no scenario key named is a finding.
+#![no_main]
+use cisense_sim_host::episode::{run_episode, EpisodeOptions};
+use cisense_sim_host::planners::by_name;
+use cisense_sim_host::scenario::validate::Resources;
+use cisense_sim_host::scenario::Scenario;
+use cisense_sim_host::world::{Site, World};
+use libfuzzer_sys::fuzz_target;
+
+fuzz_target!(|data: &[u8]| {
+    let Ok(text) = std::str::from_utf8(data) else {
+        return;
+    };
+    let Ok(mut s) = Scenario::from_toml(text, "fuzz.toml") else {
+        return;
+    };
+    let e = Resources::estimate(&s);
+    let small = e.site_bytes + e.route_bytes < 64.0 * 1024.0 * 1024.0
+        && e.route_work < 1e8
+        && s.humans.count <= 32;
+    if !small {
+        return;
+    }
+    // The map generator may still fail to place rooms (a typed error, `map.max_attempts`).
+    s.map.max_attempts = s.map.max_attempts.min(50);
+    let Ok(site) = Site::generate(&s) else {
+        return;
+    };
+    s.robots.count = s.robots.count.clamp(1, 3);
+    let world = World::new(&s, site, 7, vec![]);
+    let Ok(mut world) = world else {
+        return;
+    };
+    let mut planner = by_name("random").expect("random planner");
+    let opts = EpisodeOptions {
+        steps: Some(s.episode.horizon.min(5)),
+        skip_validation: false,
+    };
+    if let Err(err) = run_episode(&mut world, planner.as_mut(), &opts) {
+        panic!("an accepted scenario failed to run: {err}");
+    }
+});
