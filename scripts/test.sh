@@ -37,6 +37,15 @@ step "firmware: format (its own package, outside the workspace)"
 step "unit and integration tests (workspace; includes tests/qemu.rs: firmware self-test and host ≡ target)"
 cargo test --workspace --release
 
+# ---- sweeps on a real scheduler (issue 18) --------------------------------------------------
+step "Slurm: one-node slurm-wlm + munge, the sharded main suite (small) as sbatch --array, merge ≡ unsharded"
+if [ "$(id -u)" -eq 0 ]; then
+  ./scripts/slurm-sweep.sh
+else
+  echo "skipped: scripts/slurm-sweep.sh installs and starts Slurm, run it as root"
+fi
+# ---------------------------------------------------------------------------------------------
+
 # ---- firmware footprint and fuzz smoke ------------------------------------------------------
 step "firmware footprint: flash/RAM, stack high-water mark, instructions per step (QEMU plugin)"
 ./scripts/firmware-footprint.sh
