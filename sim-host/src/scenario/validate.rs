@@ -98,6 +98,30 @@ pub fn consistency(s: &Scenario) -> Result<(), ScenarioError> {
             ),
         ));
     }
+    let rects = cisense_runtime::config::MAX_ZONE_RECTS;
+    if m.rooms > rects {
+        return Err(invalid(
+            "map.rooms",
+            format!(
+                "must be at most the runtime's MAX_ZONE_RECTS ({rects}: one zone rectangle per room), got {}",
+                m.rooms
+            ),
+        ));
+    }
+    let need = m.zones as f64 * (m.room_width[0] + m.wall) * (m.room_height[0] + m.wall);
+    if need > m.width * m.height {
+        return Err(invalid(
+            "map.zones",
+            format!(
+                "{} separate zones of at least {} × {} m rooms with {} m walls need {need:.0} m², the building has {:.0} m²",
+                m.zones,
+                m.room_width[0],
+                m.room_height[0],
+                m.wall,
+                m.width * m.height
+            ),
+        ));
+    }
     let smallest_room = m.room_width[0].min(m.room_height[0]);
     if m.cell * 4.0 > smallest_room {
         return Err(invalid(
@@ -108,11 +132,12 @@ pub fn consistency(s: &Scenario) -> Result<(), ScenarioError> {
             ),
         ));
     }
-    if m.corridor_width > smallest_room {
+    if m.corridor_width + 2.0 * m.cell > smallest_room {
         return Err(invalid(
             "map.corridor_width",
             format!(
-                "must be at most the smallest room side ({smallest_room} m), got {}",
+                "must be at most the smallest room side less two cells ({} m), got {}",
+                smallest_room - 2.0 * m.cell,
                 m.corridor_width
             ),
         ));
@@ -223,8 +248,10 @@ impl Resources {
         let cells = (m.width / m.cell).ceil() * (m.height / m.cell).ceil();
         let goals = m.rooms as f64 * s.humans.goals_per_room as f64;
         let pairs = goals * goals;
-        // A path is at most a building's half-perimeter of cells in practice; 16 B per point.
-        let path_points = (m.width + m.height) / m.cell;
+        // A route's points: on average about a quarter of the building's perimeter in cells
+        // (16 B each). The default building: ≈ 38 MB estimated for site + routes + WS, 37 MB
+        // peak RSS measured for `eval --methods ws,mcpp,fc --robots 5` (routes warmed).
+        let path_points = 0.5 * (m.width + m.height) / m.cell;
         let route_bytes = pairs * (ROUTE_ENTRY_BYTES + 16.0 * path_points);
         let route_work = pairs * cells;
         let ws_bytes = goals * cells * 4.0;
