@@ -38,6 +38,16 @@ fuzz_target!(|data: &[u8]| {
     let Ok(mut world) = world else {
         return;
     };
+    // The one rule: what this world sends a robot in its Reset, the robot accepts.
+    let reset = cisense_sim_host::hil::reset_for(&world).expect("a Reset for the world");
+    use cisense_runtime::wire::check::{check_belief_config, check_limits};
+    check_limits(&reset.limits).expect("robot accepts the limits");
+    check_belief_config(&reset.config).expect("robot accepts the reward clipping");
+    let zones: cisense_runtime::ZoneMap =
+        cisense_runtime::ZoneMap::new(reset.zones, &reset.rects).expect("robot's zone map");
+    let belief: Result<cisense_runtime::TeamBelief, _> =
+        cisense_runtime::TeamBelief::new(reset.config, zones, &reset.initial);
+    belief.expect("robot's belief");
     let mut planner = by_name("random").expect("random planner");
     let opts = EpisodeOptions {
         steps: Some(s.episode.horizon.min(5)),
