@@ -136,7 +136,12 @@ EOF
 
 step "sbatch --array=1-$SHARDS (${SCENARIOS} scenarios × 3 team sizes × methods $METHODS, $STEPS steps)"
 t0=$(date +%s)
-sbatch --wait --parsable "$WORK/eval.sbatch" | tee "$WORK/job_id"
+if ! sbatch --wait --parsable "$WORK/eval.sbatch" >"$WORK/job_id"; then
+  echo "slurm-sweep: the array job failed; task logs:" >&2
+  tail -n 20 "$WORK"/logs/*.log >&2 || true
+  exit 1
+fi
+echo "job $(cat "$WORK/job_id")"
 JOB="$(cat "$WORK/job_id")"
 t1=$(date +%s)
 # (no accounting daemon: sbatch --wait's exit status is the array's, and each shard's
@@ -157,7 +162,7 @@ t3=$(date +%s)
 step "merged ≡ unsharded, byte for byte"
 for f in episodes.csv summary.csv summary.md main_results.svg main_results.png; do
   cmp "$WORK/merged/$f" "$WORK/unsharded/$f"
-  echo "  $f identical ($(wc -c <"$WORK/merged/$f") bytes, sha256 $(python3 -c 'import hashlib,sys; print(hashlib.sha256(open(sys.argv[1],"rb").read()).hexdigest()[:16])' "$WORK/merged/$f" 2>/dev/null || echo ?)…)"
+  echo "  $f identical ($(wc -c <"$WORK/merged/$f") bytes, sha256 $(sha256sum "$WORK/merged/$f" | cut -c1-16)…)"
 done
 ROWS="$(($(wc -l <"$WORK/merged/episodes.csv") - 1))"
 echo "slurm sweep: job $JOB, $SHARDS array tasks, $ROWS episodes: sharded $((t1 - t0)) s on Slurm, unsharded $((t3 - t2)) s; merged output identical"
