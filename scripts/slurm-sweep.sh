@@ -81,8 +81,17 @@ EOF
 
 STARTED=()
 cleanup() {
+  local pids=()
   for d in "${STARTED[@]}"; do
-    if [ -f "/run/$d.pid" ]; then kill "$(cat "/run/$d.pid")" 2>/dev/null || true; fi
+    if [ -f "/run/$d.pid" ]; then pids+=("$(cat "/run/$d.pid")"); fi
+  done
+  [ "${#pids[@]}" -eq 0 ] && return 0
+  kill "${pids[@]}" 2>/dev/null || true
+  for _ in $(seq 50); do
+    local alive=0
+    for p in "${pids[@]}"; do kill -0 "$p" 2>/dev/null && alive=1; done
+    [ "$alive" -eq 0 ] && break
+    sleep 0.2
   done
 }
 trap cleanup EXIT
