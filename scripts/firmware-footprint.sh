@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Footprint of the robot firmware (tests/firmware) on Cortex-M4F:
+# Footprint of the robot firmware (firmware) on Cortex-M4F:
 #   flash and RAM by section, weight bytes, stack high-water mark (painted stack), and guest
 #   instructions per step counted under QEMU by a TCG plugin built here from
 #   scripts/qemu-insn-count.c (Debian's qemu-system-arm 7.2 has plugin support; -icount is no
@@ -8,11 +8,11 @@
 # Env: MHZ (default 168) for the time estimate; POLICY_MACS overrides the MACs per robot-step
 # that the bench prints itself (`arch::macs(5 humans, 5 robots)`, the default case) for the
 # ratio to the MAC floor (MACs / 2 cycles, the M4's dual 16-bit SMLAD). CISENSE_BLOB picks the
-# linked blob (see tests/firmware/build.rs).
+# linked blob (see firmware/build.rs).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 MHZ="${MHZ:-168}"
-FW=tests/firmware
+FW=firmware
 TARGET="$PWD/$FW/target"
 ELF="$TARGET/thumbv7em-none-eabihf/release/cisense-firmware"
 
@@ -67,7 +67,7 @@ BENCH_CASE="$(sed -n 's/.*policy_robots=\([0-9]*\) policy_humans=\([0-9]*\).*/\1
 POLICY_MACS="${POLICY_MACS:-$BENCH_MACS}"
 
 echo
-echo "==> footprint (link budget: 1 MiB flash, 128 KiB RAM — tests/firmware/memory.x)"
+echo "==> footprint (link budget: 1 MiB flash, 128 KiB RAM — firmware/memory.x)"
 printf '%-34s %10s bytes\n' "flash (.vector_table+.text+.rodata+.data)" "$FLASH"
 printf '%-34s %10s bytes\n' "static RAM (.data+.bss+.uninit)" "$RAM"
 printf '%-34s %10s bytes (of %s available)\n' "stack high-water mark (bench)" "$STACK" "$STACK_SIZE"
@@ -95,5 +95,5 @@ if [ "$STEP" -gt 0 ]; then
     echo "MAC floor: set POLICY_MACS to the policy's MACs per robot-step for the ratio"
   fi
 else
-  echo "policy robot-step: n/a — no policy linked yet (tests/firmware/src/policy_slot.rs), so no observe/act windows"
+  echo "policy robot-step: n/a — no policy linked yet (firmware/src/policy_slot.rs), so no observe/act windows"
 fi

@@ -1,7 +1,7 @@
 /*
  * qemu-insn-count.c — a QEMU TCG plugin that counts guest instructions executed between pairs
  * of marker addresses (cisense firmware: `cisense_mark_<name>_begin` / `_end`, see
- * tests/firmware/src/markers.rs). Built by scripts/firmware-footprint.sh:
+ * firmware/src/markers.rs). Built by scripts/firmware-footprint.sh:
  *
  *     gcc -shared -fPIC -O2 -o insn-count.so scripts/qemu-insn-count.c
  *

@@ -21,7 +21,7 @@ cargo clippy -p cisense-runtime --target thumbv7em-none-eabihf --release -- -D w
 step "clippy: the simulation host's library (warnings are errors; the trainer crate, burn, is left out for its build time)"
 cargo clippy -p cisense-sim-host --lib --release -- -D warnings
 
-# ---- firmware under emulation (tests/firmware, tests/qemu.rs) -------------------------------
+# ---- firmware under emulation (firmware, tests/qemu.rs) -------------------------------
 step "emulated target: Debian's qemu-system-arm (mps2-an386) for the firmware tests"
 if ! command -v qemu-system-arm >/dev/null 2>&1; then
   export DEBIAN_FRONTEND=noninteractive
@@ -31,7 +31,7 @@ fi
 qemu-system-arm --version | head -n1
 
 step "firmware: format (its own package, outside the workspace)"
-(cd tests/firmware && cargo fmt -- --check)
+(cd firmware && cargo fmt -- --check)
 # ---------------------------------------------------------------------------------------------
 
 step "unit and integration tests (workspace; includes tests/qemu.rs: firmware self-test and host ≡ target)"

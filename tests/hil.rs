@@ -4,7 +4,7 @@
 //!
 //! * `process_*`: the `cisense-robot` program (built here as `hil-robot`) on stdin/stdout.
 //! * `faults_*`: `hil-robot --fault …` dies, garbles, truncates or hangs mid-episode.
-//! * `qemu_*`: the firmware (`tests/firmware`, thumbv7em) under `qemu-system-arm`, built as
+//! * `qemu_*`: the firmware (`firmware`, thumbv7em) under `qemu-system-arm`, built as
 //!   `tests/qemu.rs` builds it. Without `qemu-system-arm` the test is skipped with a message —
 //!   unless `CI` is set, where a missing QEMU fails it.
 use cisense_runtime::shield::Shield;

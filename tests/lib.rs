@@ -32,7 +32,7 @@ pub fn qemu_or_skip(test: &str) -> bool {
 pub fn firmware() -> &'static Path {
     static ELF: OnceLock<PathBuf> = OnceLock::new();
     ELF.get_or_init(|| {
-        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("firmware");
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../firmware");
         let target = dir.join("target");
         let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
         let status = Command::new(cargo)

@@ -1,9 +1,9 @@
-//! Host ≡ emulated target: the robot firmware (`tests/firmware`, thumbv7em-none-eabihf) runs
+//! Host ≡ emulated target: the robot firmware (`firmware`, thumbv7em-none-eabihf) runs
 //! under `qemu-system-arm -machine mps2-an386` and must answer a streamed belief episode with
 //! responses byte-identical to the in-process [`TeamBelief`].
 //!
-//! The firmware is built here (`cargo build --release` in `tests/firmware`, target dir
-//! `tests/firmware/target`). Without `qemu-system-arm` the tests are skipped with a message —
+//! The firmware is built here (`cargo build --release` in `firmware`, target dir
+//! `firmware/target`). Without `qemu-system-arm` the tests are skipped with a message —
 //! unless `CI` is set, where a missing QEMU fails them (`scripts/test.sh` installs it).
 //!
 //! QEMU is started with `-display none -monitor none -serial stdio` rather than `-nographic`:
@@ -25,7 +25,7 @@ use std::time::{Duration, Instant};
 
 const TIMEOUT: Duration = Duration::from_secs(120);
 
-/// The weight blob the firmware linked (build-time choice, `tests/firmware/build.rs`): the
+/// The weight blob the firmware linked (build-time choice, `firmware/build.rs`): the
 /// firmware prints its path and FNV-1a at boot; the host reads the same file and checks the
 /// digest, so host and target run the same bytes.
 fn linked_blob() -> &'static [u8] {

@@ -2,7 +2,7 @@
 //!
 //! [`Node`] owns what a robot holds between requests — the episode's limits, the team belief,
 //! and a policy behind the [`PolicyPort`] trait — and answers each [`Request`] with one
-//! [`Response`]. The firmware (`tests/firmware`) and host-side robot processes wrap it in a
+//! [`Response`]. The firmware (`firmware`) and host-side robot processes wrap it in a
 //! byte loop; the host can run the very same `Node` in process, so "host ≡ target" compares
 //! one implementation compiled for two machines.
 //!

@@ -15,8 +15,7 @@ pub const SHIPPED_POLICY: &str = "weights/policies/marl-n5.cisw";
 /// The committed test blob.
 pub const TEST_POLICY: &str = "runtime/tests/data/policy.cisw";
 /// The firmware ELF `tests/qemu.rs` builds.
-pub const DEFAULT_FIRMWARE: &str =
-    "tests/firmware/target/thumbv7em-none-eabihf/release/cisense-firmware";
+pub const DEFAULT_FIRMWARE: &str = "firmware/target/thumbv7em-none-eabihf/release/cisense-firmware";
 
 /// Where the robots run.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -118,7 +117,7 @@ pub fn run(a: Args) -> Result<(), String> {
         Target::Qemu => {
             if !a.firmware.is_file() {
                 return Err(format!(
-                    "no firmware at {} (cd tests/firmware && cargo build --release)",
+                    "no firmware at {} (cd firmware && cargo build --release)",
                     a.firmware.display()
                 ));
             }

@@ -1,25 +1,19 @@
 //! Stack painting: fill the unused stack with a pattern at boot, later find the lowest word
 //! that no longer holds it. The high-water mark is `stack top − that address`: every byte the
 //! stack ever reached, including the frames above `main`.
-use core::ptr::{addr_of, read_volatile, write_volatile};
+use core::ptr::{read_volatile, write_volatile};
 
 const PAINT: u32 = 0xC0DE_5AFE;
 /// Bytes just below the live stack pointer left unpainted while painting (the painter's own
 /// frame needs none, but a margin keeps the measurement conservative).
 const MARGIN: usize = 64;
 
-extern "C" {
-    static _stack_start: u32;
-    static _stack_end: u32;
-}
-
 fn top() -> usize {
-    // Linker symbols: only their addresses are taken.
-    addr_of!(_stack_start) as usize
+    crate::hw::stack_bounds().0
 }
 
 fn bottom() -> usize {
-    addr_of!(_stack_end) as usize
+    crate::hw::stack_bounds().1
 }
 
 /// Bytes of RAM the stack may grow into (from the end of `.bss`/`.uninit` to the top).
@@ -30,7 +24,7 @@ pub fn size() -> u32 {
 /// Paints everything below the current stack pointer (minus a margin).
 #[inline(always)]
 pub fn paint() {
-    let sp = cortex_m::register::msp::read() as usize;
+    let sp = crate::hw::stack_pointer();
     let mut p = bottom();
     while p + 4 <= sp - MARGIN {
         // SAFETY: word-aligned RAM between the end of statics and below the live stack.

@@ -9,7 +9,15 @@ macro_rules! marker {
         #[inline(never)]
         pub extern "C" fn $name() {
             // SAFETY: writes a scratch register only.
-            unsafe { core::arch::asm!("movs {t}, #{n}", t = out(reg) _, n = const $n) };
+            #[cfg(target_arch = "arm")]
+            unsafe {
+                core::arch::asm!("movs {t}, #{n}", t = out(reg) _, n = const $n)
+            };
+            // SAFETY: as above.
+            #[cfg(target_arch = "riscv32")]
+            unsafe {
+                core::arch::asm!("li {t}, {n}", t = out(reg) _, n = const $n)
+            };
         }
     };
 }

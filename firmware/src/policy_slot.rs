@@ -14,12 +14,10 @@
 //! node serve all of them (`Observe` by `frame.robot`, `Act` by its first message's robot);
 //! a `Reset` with `robot = i` makes it robot `i`'s computer alone
 //! (`cisense_runtime::wire::node` docs).
+use crate::once::singleton;
 use cisense_runtime::config::MAX_ROBOTS;
 use cisense_runtime::policy::Weights;
 use cisense_runtime::wire::node::Team;
-use core::mem::MaybeUninit;
-use core::ptr::addr_of_mut;
-use core::sync::atomic::{AtomicBool, Ordering};
 
 include!(concat!(env!("OUT_DIR"), "/golden_policy.rs"));
 
@@ -37,24 +35,13 @@ pub type TeamPolicy = Team<'static, MAX_ROBOTS>;
 /// called twice.
 pub fn weights() -> Result<&'static Weights<'static>, u32> {
     let w = Weights::from_bytes(BLOB).map_err(|_| 1u32)?;
-    let w: Option<&'static mut Weights<'static>> = cortex_m::singleton!(: Weights<'static> = w);
+    let w: Option<&'static mut Weights<'static>> = singleton!(Weights<'static> = w);
     w.map(|w| &*w).ok_or(2)
 }
 
-static mut TEAM: MaybeUninit<TeamPolicy> = MaybeUninit::uninit();
-static TEAM_TAKEN: AtomicBool = AtomicBool::new(false);
-
-/// The team's policies, in their static.
+/// The team's policies, in their static (a critical-section take-once cell, `once.rs`: no
+/// atomic read-modify-write, so this builds for Cortex-M0+ and RV32IMC too).
 /// `None` when called a second time.
 pub fn team(w: &'static Weights<'static>) -> Option<&'static mut TeamPolicy> {
-    if TEAM_TAKEN.swap(true, Ordering::AcqRel) {
-        return None;
-    }
-    // SAFETY: TEAM_TAKEN makes this the only access to TEAM, ever; it is written before it
-    // is referenced.
-    unsafe {
-        let p = addr_of_mut!(TEAM).cast::<TeamPolicy>();
-        p.write(TeamPolicy::new(w));
-        Some(&mut *p)
-    }
+    singleton!(TeamPolicy = TeamPolicy::new(w))
 }

@@ -1,4 +1,5 @@
-//! Polled driver for the CMSDK APB UART (UART0 of mps2-an386 at 0x4000_4000).
+//! Polled driver for the CMSDK APB UART of the MPS2/MPS3 boards (UART0 at the board's
+//! `hw::board::UART0`: 0x4000_4000 on mps2-an385/386/500, Secure aliases on the TrustZone boards).
 //!
 //! Registers (ARM CMSDK TRM): DATA 0x00, STATE 0x04 (bit 0 TX full, bit 1 RX full),
 //! CTRL 0x08 (bit 0 TX enable, bit 1 RX enable), BAUDDIV 0x10. Under QEMU the baud rate is
@@ -18,9 +19,6 @@ pub struct Uart {
 }
 
 impl Uart {
-    /// UART0 of the MPS2 board.
-    pub const UART0: usize = 0x4000_4000;
-
     /// Enables transmitter and receiver.
     ///
     /// # Safety

@@ -1,4 +1,5 @@
-//! cisense robot firmware for Cortex-M4F, run under QEMU's mps2-an386.
+//! cisense robot firmware for Cortex-M0+/M3/M4F/M7/M33/M55 and RV32IMAC, run under QEMU on
+//! the boards of `boards/` (mps2-an385/386/500, mps2-an505, mps3-an547, riscv32 `virt`).
 //!
 //! Modes, chosen by the semihosting command line (QEMU: `-append MODE`):
 //!
@@ -23,11 +24,16 @@
 #![no_std]
 #![no_main]
 
+mod hw;
 mod markers;
+mod once;
 mod policy_slot;
 mod selftest;
 mod stack;
-mod uart;
+#[cfg(target_arch = "arm")]
+mod uart_cmsdk;
+#[cfg(target_arch = "riscv32")]
+mod uart_ns16550;
 
 use cisense_runtime::action::{DEFAULT_SPEEDS, DEFAULT_TURNS};
 use cisense_runtime::config::LIDAR_RAYS;
@@ -38,8 +44,8 @@ use cisense_runtime::wire::{
     demo, Act, FrameReader, Request, Response, ShieldChunk, MAX_FRAME, SHIELD_CHUNK,
 };
 use cisense_runtime::{Detection, Frame};
-use cortex_m_rt::entry;
-use cortex_m_semihosting::{debug, heprintln, nr};
+use hw::semi::{debug, heprintln, nr};
+use once::singleton;
 use policy_slot::TeamPolicy;
 
 /// The node over the static team of policies.
@@ -61,7 +67,7 @@ fn mode() -> Mode {
     let mut buf = [0u8; 128];
     let mut block = [buf.as_mut_ptr() as usize, buf.len()];
     // SAFETY: SYS_GET_CMDLINE writes at most block[1] bytes into buf and the length back.
-    let rc = unsafe { cortex_m_semihosting::syscall(nr::GET_CMDLINE, &mut block) };
+    let rc = unsafe { hw::semi::syscall(nr::GET_CMDLINE, &mut block) };
     if rc != 0 {
         return Mode::SelfTest;
     }
@@ -84,14 +90,15 @@ fn exit(ok: bool) -> ! {
         debug::EXIT_FAILURE
     });
     loop {
-        cortex_m::asm::wfi();
+        hw::idle();
     }
 }
 
 fn report(tag: &str) {
     heprintln!(
-        "cisense-fw: {}: stack_used={} stack_size={} weight_bytes={}",
+        "cisense-fw: {}: board={} stack_used={} stack_size={} weight_bytes={}",
         tag,
+        hw::board::NAME,
         stack::used(),
         stack::size(),
         policy_slot::WEIGHT_BYTES
@@ -107,7 +114,8 @@ fn report_blob() {
     );
 }
 
-#[entry]
+#[cfg_attr(target_arch = "arm", cortex_m_rt::entry)]
+#[cfg_attr(target_arch = "riscv32", riscv_rt::entry)]
 fn main() -> ! {
     stack::paint();
     let mode = mode();
@@ -119,9 +127,9 @@ fn main() -> ! {
     let Some(team) = policy_slot::team(weights) else {
         exit(false)
     };
-    let node = cortex_m::singleton!(: TeamNode = Node::new(team));
-    let reader = cortex_m::singleton!(: FrameReader = FrameReader::new());
-    let out = cortex_m::singleton!(: [u8; MAX_FRAME] = [0; MAX_FRAME]);
+    let node = singleton!(TeamNode = Node::new(team));
+    let reader = singleton!(FrameReader = FrameReader::new());
+    let out = singleton!([u8; MAX_FRAME] = [0; MAX_FRAME]);
     let (Some(node), Some(reader), Some(out)) = (node, reader, out) else {
         exit(false)
     };
@@ -275,8 +283,8 @@ fn bench(node: &mut TeamNode) {
 
 fn serve(node: &mut TeamNode, reader: &mut FrameReader, out: &mut [u8; MAX_FRAME]) -> ! {
     // SAFETY: UART0 is used by nothing else.
-    let mut uart = unsafe { uart::Uart::new(uart::Uart::UART0) };
-    heprintln!("cisense-fw: serving on UART0");
+    let mut uart = unsafe { hw::Uart::new(hw::board::UART0) };
+    heprintln!("cisense-fw: serving on UART0 of {}", hw::board::NAME);
     loop {
         let byte = uart.read_byte();
         let Some(body) = reader.push(byte) else {

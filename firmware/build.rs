@@ -1,6 +1,8 @@
 //! Build script of the firmware (runs on the host):
 //!
-//! 1. puts memory.x where the linker finds it;
+//! 1. resolves the board (a `mps2-an385`/… feature, else the target's default board), puts its
+//!    memory map `boards/<board>.x` where the linker finds it as `memory.x`, passes `-Tlink.x`
+//!    (cortex-m-rt's or riscv-rt's) and writes `$OUT_DIR/board.rs` (name, UART0 base);
 //! 2. picks the weight blob to link: `$CISENSE_BLOB` (a path, relative to the workspace root or
 //!    absolute) if set, else `weights/policies/marl-n5.cisw` (the shipped policy) if it exists,
 //!    else the runtime's committed golden test blob `runtime/tests/data/policy.cisw`. The chosen
@@ -24,16 +26,77 @@ fn fnv(h: &mut u32, bytes: &[u8]) {
     }
 }
 
+/// The boards: name (= cargo feature = `boards/<name>.x`), target triples it runs, UART0 base.
+const BOARDS: &[(&str, &[&str], u32)] = &[
+    (
+        "mps2-an385",
+        &["thumbv7m-none-eabi", "thumbv6m-none-eabi"],
+        0x4000_4000,
+    ),
+    ("mps2-an386", &["thumbv7em-none-eabihf"], 0x4000_4000),
+    ("mps2-an500", &["thumbv7em-none-eabihf"], 0x4000_4000),
+    ("mps2-an505", &["thumbv8m.main-none-eabihf"], 0x5020_0000),
+    ("mps3-an547", &["thumbv8m.main-none-eabihf"], 0x5930_3000),
+    (
+        "riscv-virt",
+        &[
+            "riscv32imac-unknown-none-elf",
+            "riscv32imc-unknown-none-elf",
+        ],
+        0x1000_0000,
+    ),
+];
+
+/// The board of this build: the one board feature, else the target's first board.
+fn board(target: &str) -> (&'static str, u32) {
+    let chosen: Vec<_> = BOARDS
+        .iter()
+        .filter(|(name, _, _)| {
+            let f = format!("CARGO_FEATURE_{}", name.to_uppercase().replace('-', "_"));
+            env::var_os(f).is_some()
+        })
+        .collect();
+    let b = match chosen.as_slice() {
+        [] => BOARDS
+            .iter()
+            .find(|(_, targets, _)| targets.contains(&target))
+            .unwrap_or_else(|| panic!("no board for target {target}")),
+        [one] => *one,
+        _ => panic!("more than one board feature"),
+    };
+    assert!(
+        b.1.contains(&target),
+        "board {} runs {:?}, not {target}",
+        b.0,
+        b.1
+    );
+    (b.0, b.2)
+}
+
 fn main() {
     let out = PathBuf::from(env::var_os("OUT_DIR").expect("OUT_DIR"));
-    fs::copy("memory.x", out.join("memory.x")).expect("copy memory.x");
+    let target = env::var("TARGET").expect("TARGET");
+    let (board, uart0) = board(&target);
+    let map = format!("boards/{board}.x");
+    fs::copy(&map, out.join("memory.x")).expect("copy the board's memory map");
     println!("cargo:rustc-link-search={}", out.display());
-    println!("cargo:rerun-if-changed=memory.x");
+    println!("cargo:rustc-link-arg=-Tlink.x");
+    println!("cargo:rerun-if-changed={map}");
     println!("cargo:rerun-if-changed=build.rs");
+    fs::write(
+        out.join("board.rs"),
+        format!(
+            "/// The board this firmware was built for (`boards/{board}.x`).\n\
+             pub const NAME: &str = \"{board}\";\n\
+             /// Base address of UART0.\n\
+             pub const UART0: usize = {uart0:#010x};\n"
+        ),
+    )
+    .expect("write board.rs");
 
     // ---- the blob ---------------------------------------------------------------------------
     let root = PathBuf::from(env::var_os("CARGO_MANIFEST_DIR").expect("manifest dir"))
-        .join("../..")
+        .join("..")
         .canonicalize()
         .expect("workspace root");
     println!("cargo:rerun-if-env-changed=CISENSE_BLOB");

@@ -12,7 +12,7 @@ use cisense_runtime::wire::{
 use cisense_runtime::{BeliefConfig, Detection, Frame, FrameLimits, ZoneRect};
 
 /// The runtime's golden frames (`runtime/tests/data/frames.bin`: u16 LE length + postcard).
-static GOLDEN_FRAMES: &[u8] = include_bytes!("../../../runtime/tests/data/frames.bin");
+static GOLDEN_FRAMES: &[u8] = include_bytes!("../../runtime/tests/data/frames.bin");
 use heapless::Vec;
 
 type Check = Result<(), &'static str>;
