@@ -4,7 +4,8 @@
 //!
 //! * `process_*`: the `cisense-robot` program (built here as `hil-robot`) on stdin/stdout.
 //! * `faults_*`: `hil-robot --fault …` dies, garbles, truncates or hangs mid-episode.
-//! * `qemu_*`: the firmware (`firmware`, thumbv7em) under `qemu-system-arm`, built as
+//! * `qemu_*`: the firmware (`firmware/`) under QEMU — the full 500-step episode on the
+//!   Cortex-M4F (mps2-an386), a 60-step one on every other board — built as
 //!   `tests/qemu.rs` builds it. Without `qemu-system-arm` the test is skipped with a message —
 //!   unless `CI` is set, where a missing QEMU fails it.
 use cisense_runtime::shield::Shield;
@@ -18,7 +19,7 @@ use cisense_sim_host::planners::marl::{MarlModel, MarlPlanner};
 use cisense_sim_host::planners::shield::for_site;
 use cisense_sim_host::scenario::Scenario;
 use cisense_sim_host::world::{Site, World};
-use cisense_tests::{firmware, qemu_or_skip};
+use cisense_tests::{boards, firmware, firmware_for, qemu_or_skip, Board};
 use std::path::{Path, PathBuf};
 
 use std::sync::Arc;
@@ -251,6 +252,45 @@ fn qemu_team_is_bit_identical_over_a_full_episode() {
     let r = run_hil(&s, site, 1, model, Box::new(t), sh, &opts(500)).unwrap();
     eprintln!("qemu episode: {:.1} s wall", t0.elapsed().as_secs_f64());
     assert_identical(&r);
+}
+
+/// Steps of the HIL episode on the boards other than the M4 (CI time: the M4 runs all 500).
+const OTHER_BOARD_STEPS: u32 = 60;
+
+#[test]
+fn qemu_team_is_bit_identical_on_every_board() {
+    if !qemu_or_skip("qemu_team_is_bit_identical_on_every_board") {
+        return;
+    }
+    let (s, site, model) = setup(5);
+    let blob = std::fs::read(blob_path()).unwrap();
+    for board in boards().into_iter().filter(|b| *b != Board::Mps2An386) {
+        let t = StreamTransport::qemu_board(
+            board,
+            firmware_for(board),
+            Routing::Team,
+            TransportConfig::with_timeout(Duration::from_secs(30)),
+        )
+        .expect_blob(&blob);
+        let t0 = Instant::now();
+        let sh = shield(&s, &site);
+        let r = run_hil(
+            &s,
+            site.clone(),
+            1,
+            model.clone(),
+            Box::new(t),
+            sh,
+            &opts(OTHER_BOARD_STEPS),
+        )
+        .unwrap();
+        eprintln!(
+            "qemu episode on {board} ({}): {OTHER_BOARD_STEPS} steps, {:.1} s wall",
+            board.core(),
+            t0.elapsed().as_secs_f64()
+        );
+        assert_identical(&r);
+    }
 }
 
 #[test]

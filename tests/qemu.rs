@@ -1,10 +1,13 @@
-//! Host ≡ emulated target: the robot firmware (`firmware`, thumbv7em-none-eabihf) runs
-//! under `qemu-system-arm -machine mps2-an386` and must answer a streamed belief episode with
-//! responses byte-identical to the in-process [`TeamBelief`].
+//! Host ≡ emulated target: the robot firmware (`firmware/`) runs under QEMU on every board of
+//! [`Board::ALL`] (Cortex-M4F mps2-an386, M7 mps2-an500, M33 mps2-an505, M55 mps3-an547, M3
+//! mps2-an385, the M0+ build on mps2-an385, RV32IMAC `virt`; `CISENSE_BOARDS=a,b` picks
+//! some) and must pass its self-test and answer a streamed belief episode and a policy
+//! episode with responses byte-identical to the in-process [`TeamBelief`] and `Team`.
 //!
-//! The firmware is built here (`cargo build --release` in `firmware`, target dir
-//! `firmware/target`). Without `qemu-system-arm` the tests are skipped with a message —
-//! unless `CI` is set, where a missing QEMU fails them (`scripts/test.sh` installs it).
+//! The firmware is built here for each board (`cisense_tests::firmware_for`: `cargo build
+//! --release --target … --features <board>` in `firmware/`). Without the board's emulator
+//! (`qemu-system-arm`, `qemu-system-riscv32`) its runs are skipped with a message — unless
+//! `CI` is set, where a missing QEMU fails them (`scripts/test.sh` installs both).
 //!
 //! QEMU is started with `-display none -monitor none -serial stdio` rather than `-nographic`:
 //! `-nographic` multiplexes the monitor onto stdio, which would eat the `0x01` (Ctrl-A) bytes
@@ -17,7 +20,7 @@ use cisense_runtime::wire::{
     MAX_FRAME,
 };
 use cisense_runtime::{Detection, TeamBelief, ZoneMap};
-use cisense_tests::{firmware, qemu_or_skip, QEMU};
+use cisense_tests::{boards, firmware_for, qemu_or_skip, Board};
 use std::io::{BufReader, Read, Write};
 use std::process::{Command, Stdio};
 use std::sync::OnceLock;
@@ -31,7 +34,9 @@ const TIMEOUT: Duration = Duration::from_secs(120);
 fn linked_blob() -> &'static [u8] {
     static BLOB: OnceLock<Vec<u8>> = OnceLock::new();
     BLOB.get_or_init(|| {
-        let out = qemu("selftest").output().expect("run qemu");
+        let out = qemu(Board::Mps2An386, "selftest")
+            .output()
+            .expect("run qemu");
         let err = String::from_utf8_lossy(&out.stderr);
         let field = |k: &str| {
             err.split_whitespace()
@@ -53,15 +58,10 @@ fn linked_blob() -> &'static [u8] {
     })
 }
 
-fn qemu(mode: &str) -> Command {
-    let mut c = Command::new(QEMU);
-    c.args(["-machine", "mps2-an386", "-cpu", "cortex-m4"])
-        .args(["-display", "none", "-monitor", "none", "-serial", "stdio"])
-        .args(["-semihosting-config", "enable=on,target=native"])
-        .arg("-kernel")
-        .arg(firmware())
-        .args(["-append", mode]);
-    c
+/// The firmware built for `board`, under QEMU in `mode` (`Board::qemu_command`: UART0 on
+/// stdio, semihosting on stderr).
+fn qemu(board: Board, mode: &str) -> Command {
+    board.qemu_command(firmware_for(board), mode)
 }
 
 /// Kills `pid` after [`TIMEOUT`] unless `done` is set first.
@@ -94,7 +94,17 @@ fn firmware_selftest_passes_under_qemu() {
     if !qemu_or_skip("firmware_selftest_passes_under_qemu") {
         return;
     }
-    let out = qemu("selftest").output().expect("run qemu");
+    for board in boards() {
+        eprintln!(
+            "firmware_selftest_passes_under_qemu: board {board} ({})",
+            board.core()
+        );
+        firmware_selftest_passes_under_qemu_on(board);
+    }
+}
+
+fn firmware_selftest_passes_under_qemu_on(board: Board) {
+    let out = qemu(board, "selftest").output().expect("run qemu");
     let err = String::from_utf8_lossy(&out.stderr);
     eprintln!("{err}");
     assert!(out.status.success(), "self-test failed: {err}");
@@ -115,6 +125,16 @@ fn belief_episode_is_byte_identical_on_target() {
     if !qemu_or_skip("belief_episode_is_byte_identical_on_target") {
         return;
     }
+    for board in boards() {
+        eprintln!(
+            "belief_episode_is_byte_identical_on_target: board {board} ({})",
+            board.core()
+        );
+        belief_episode_is_byte_identical_on_target_on(board);
+    }
+}
+
+fn belief_episode_is_byte_identical_on_target_on(board: Board) {
     // ---- the script: a demo episode with bad input mixed in ------------------------------
     let mut ep = demo::Episode::new(99);
     let reset = ep.reset(0);
@@ -196,7 +216,7 @@ fn belief_episode_is_byte_identical_on_target() {
     );
 
     // ---- run it on the target -------------------------------------------------------------
-    let mut child = qemu("serve")
+    let mut child = qemu(board, "serve")
         .stdin(Stdio::piped())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
@@ -284,6 +304,16 @@ fn team_policy_episode_is_byte_identical_on_target() {
     if !qemu_or_skip("team_policy_episode_is_byte_identical_on_target") {
         return;
     }
+    for board in boards() {
+        eprintln!(
+            "team_policy_episode_is_byte_identical_on_target: board {board} ({})",
+            board.core()
+        );
+        team_policy_episode_is_byte_identical_on_target_on(board);
+    }
+}
+
+fn team_policy_episode_is_byte_identical_on_target_on(board: Board) {
     const ROBOTS: usize = 10;
     const HUMANS: usize = 12;
     let w = Weights::from_bytes(linked_blob()).expect("linked blob");
@@ -319,7 +349,7 @@ fn team_policy_episode_is_byte_identical_on_target() {
     let mut node = Node::new(Team::<ROBOTS>::new(&w));
     let want: Vec<Response> = reqs.iter().map(|r| node.handle(r)).collect();
 
-    let mut child = qemu("serve")
+    let mut child = qemu(board, "serve")
         .stdin(Stdio::piped())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())

@@ -2,12 +2,14 @@
 //!
 //! Byte registers (16550 data sheet): RBR/THR 0x00, IER 0x01, FCR 0x02, LCR 0x03, LSR 0x05
 //! (bit 0 data ready, bit 5 THR empty). Under QEMU the divisor is irrelevant; the driver sets
-//! 8N1 with FIFOs enabled and interrupts off all the same.
+//! 8N1 and interrupts off. It leaves FCR alone: changing the FIFO-enable bit clears the FIFOs
+//! (16550 data sheet; QEMU's `serial.c` does the same), which would drop the bytes the host
+//! sent while the firmware booted. QEMU's receive path is flow-controlled, so nothing is lost
+//! with the one-byte holding register either.
 use core::ptr::{read_volatile, write_volatile};
 
 const RBR_THR: usize = 0x00;
 const IER: usize = 0x01;
-const FCR: usize = 0x02;
 const LCR: usize = 0x03;
 const LSR: usize = 0x05;
 const LSR_DATA_READY: u8 = 1 << 0;
@@ -19,7 +21,7 @@ pub struct Uart {
 }
 
 impl Uart {
-    /// Sets 8N1, FIFOs on, interrupts off.
+    /// Sets 8N1, interrupts off.
     ///
     /// # Safety
     /// `base` must be an ns16550a UART owned by the caller alone.
@@ -27,7 +29,6 @@ impl Uart {
         let u = Uart { base };
         u.write_reg(IER, 0x00);
         u.write_reg(LCR, 0x03);
-        u.write_reg(FCR, 0x07);
         u
     }
 

@@ -2,6 +2,7 @@
 //! transport (a child process or the firmware under QEMU), compared bit for bit with the
 //! in-process run; behind the wall shield unless `--raw` (the map goes over the wire).
 use crate::episode::EpisodeOptions;
+use crate::hil::board::Board;
 use crate::hil::stream::{robot_bin_near_exe, Routing};
 use crate::hil::{run_hil, StreamTransport, Transport, TransportConfig};
 use crate::planners::marl::MarlModel;
@@ -14,7 +15,7 @@ use std::time::Duration;
 pub const SHIPPED_POLICY: &str = "weights/policies/marl-n5.cisw";
 /// The committed test blob.
 pub const TEST_POLICY: &str = "runtime/tests/data/policy.cisw";
-/// The firmware ELF `tests/qemu.rs` builds.
+/// The firmware ELF of `cd firmware && cargo build --release` (the mps2-an386 board).
 pub const DEFAULT_FIRMWARE: &str = "firmware/target/thumbv7em-none-eabihf/release/cisense-firmware";
 
 /// Where the robots run.
@@ -22,7 +23,7 @@ pub const DEFAULT_FIRMWARE: &str = "firmware/target/thumbv7em-none-eabihf/releas
 pub enum Target {
     /// The `cisense-robot` program, a child process on stdin/stdout.
     Process,
-    /// The firmware under `qemu-system-arm -machine mps2-an386`, on its UART0.
+    /// The firmware under QEMU (`--board`, default mps2-an386), on its UART0.
     Qemu,
     /// In this process, no bytes (a self-check of the comparison).
     Inprocess,
@@ -52,9 +53,14 @@ pub struct Args {
     /// (`CISENSE_BLOB`).
     #[arg(long)]
     policy: Option<PathBuf>,
-    /// Firmware ELF for `--target qemu`.
-    #[arg(long, default_value = DEFAULT_FIRMWARE)]
-    firmware: PathBuf,
+    /// The emulated board for `--target qemu`.
+    #[arg(long, value_enum, default_value = "mps2-an386")]
+    board: Board,
+    /// Firmware ELF for `--target qemu` (default: for mps2-an386 cargo's own output,
+    /// `firmware/target/thumbv7em-none-eabihf/release/cisense-firmware`; for the other boards
+    /// `firmware/target/boards/<board>.elf`, as `scripts/firmware-build.sh <board>` leaves it).
+    #[arg(long)]
+    firmware: Option<PathBuf>,
     /// Run the policy without the wall shield (`cisense eval`'s `marl-raw`); by default the
     /// robots get the site's wall map over the wire and act behind it, as `marl`.
     #[arg(long)]
@@ -115,14 +121,19 @@ pub fn run(a: Args) -> Result<(), String> {
             ))
         }
         Target::Qemu => {
-            if !a.firmware.is_file() {
+            let fw = a.firmware.clone().unwrap_or_else(|| match a.board {
+                Board::Mps2An386 if !a.board.elf().is_file() => PathBuf::from(DEFAULT_FIRMWARE),
+                b => b.elf(),
+            });
+            if !fw.is_file() {
                 return Err(format!(
-                    "no firmware at {} (cd firmware && cargo build --release)",
-                    a.firmware.display()
+                    "no firmware at {} (scripts/firmware-build.sh {})",
+                    fw.display(),
+                    a.board
                 ));
             }
             let blob = std::fs::read(&policy).map_err(|e| format!("{}: {e}", policy.display()))?;
-            Box::new(StreamTransport::qemu(&a.firmware, routing, cfg).expect_blob(&blob))
+            Box::new(StreamTransport::qemu_board(a.board, &fw, routing, cfg).expect_blob(&blob))
         }
         Target::Inprocess => Box::new(crate::hil::InProcess::new(model.weights)),
     };
@@ -145,8 +156,12 @@ pub fn run(a: Args) -> Result<(), String> {
             serde_json::to_string(&report).map_err(|e| e.to_string())?
         );
     } else {
+        let board = match a.target {
+            Target::Qemu => format!(" (board {}, {})", a.board, a.board.core()),
+            _ => String::new(),
+        };
         println!(
-            "hil: target {}, {} robots, seed {}, {} steps, policy {}",
+            "hil: target {}{board}, {} robots, seed {}, {} steps, policy {}",
             report.target,
             report.robots,
             report.seed,

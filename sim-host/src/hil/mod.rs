@@ -43,6 +43,7 @@
 //! [`stream::Routing::PerRobot`] starts one process per robot (`Reset.robot = i`) and sends
 //! each phase to every robot before reading the answers. The team belief is asked of robot 0's
 //! process.
+pub mod board;
 pub mod inprocess;
 pub mod robot;
 pub mod stream;

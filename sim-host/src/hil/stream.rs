@@ -340,17 +340,11 @@ pub fn robot_bin_near_exe() -> Option<PathBuf> {
         .find(|p| p.is_file())
 }
 
-/// The QEMU command line of the firmware's `serve` mode (see `tests/qemu.rs`): `-serial stdio`
-/// rather than `-nographic`, so the monitor does not eat `0x01` bytes of the binary stream.
+/// The QEMU command line of the firmware's `serve` mode on the Cortex-M4F board (see
+/// [`super::board::Board::qemu_command`] for the others): `-serial stdio` rather than
+/// `-nographic`, so the monitor does not eat `0x01` bytes of the binary stream.
 pub fn qemu_command(firmware: &Path) -> Command {
-    let mut c = Command::new("qemu-system-arm");
-    c.args(["-machine", "mps2-an386", "-cpu", "cortex-m4"])
-        .args(["-display", "none", "-monitor", "none", "-serial", "stdio"])
-        .args(["-semihosting-config", "enable=on,target=native"])
-        .arg("-kernel")
-        .arg(firmware)
-        .args(["-append", "serve"]);
-    c
+    super::board::Board::Mps2An386.qemu_command(firmware, "serve")
 }
 
 fn us(t: Instant) -> u32 {
@@ -396,13 +390,23 @@ impl StreamTransport {
         )
     }
 
-    /// The firmware ELF under `qemu-system-arm` in `serve` mode. The policy is the blob linked
-    /// into the firmware at build time.
+    /// The firmware ELF under `qemu-system-arm` (mps2-an386) in `serve` mode. The policy is
+    /// the blob linked into the firmware at build time.
     pub fn qemu(firmware: &Path, routing: Routing, cfg: TransportConfig) -> Self {
+        Self::qemu_board(super::board::Board::Mps2An386, firmware, routing, cfg)
+    }
+
+    /// The firmware ELF built for `board`, under QEMU in `serve` mode.
+    pub fn qemu_board(
+        board: super::board::Board,
+        firmware: &Path,
+        routing: Routing,
+        cfg: TransportConfig,
+    ) -> Self {
         let fw = firmware.to_path_buf();
         Self::new(
             "qemu",
-            Box::new(move |_robot| qemu_command(&fw)),
+            Box::new(move |_robot| board.qemu_command(&fw, "serve")),
             routing,
             cfg,
         )
