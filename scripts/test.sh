@@ -6,40 +6,54 @@ cd "$(dirname "$0")/.."
 
 step() { printf '\n==> %s\n' "$*"; }
 
-step "toolchain: rustup target thumbv7em-none-eabihf (explicit: auto-install may be off)"
-rustup target add thumbv7em-none-eabihf
+# The robot-computer classes the runtime and the firmware are built for: Cortex-M0+ (no FPU,
+# no atomic read-modify-write), M3 (no FPU), M4F/M7, M33/M55, RV32IMAC.
+TARGETS=(thumbv6m-none-eabi thumbv7m-none-eabi thumbv7em-none-eabihf thumbv8m.main-none-eabihf riscv32imac-unknown-none-elf)
+
+step "toolchain: rustup targets ${TARGETS[*]} and llvm-tools (explicit: auto-install may be off)"
+rustup target add "${TARGETS[@]}"
+rustup component add llvm-tools
 
 step "format"
 cargo fmt --all -- --check
 
-step "runtime builds for Cortex-M4F (no std, no alloc)"
-cargo build -p cisense-runtime --target thumbv7em-none-eabihf --release
-
-step "clippy: the runtime's no-panic lints"
-cargo clippy -p cisense-runtime --target thumbv7em-none-eabihf --release -- -D warnings
+for t in "${TARGETS[@]}"; do
+  step "runtime builds for $t (no std, no alloc) and passes clippy's no-panic lints there"
+  cargo build -p cisense-runtime --target "$t" --release
+  cargo clippy -p cisense-runtime --target "$t" --release -- -D warnings
+done
+step "runtime: the M33/M55 builds with their CPU named (the SMLAD path, kernels::linear::dsp)"
+for cpu in cortex-m33 cortex-m55; do
+  RUSTFLAGS="-C target-cpu=$cpu" CARGO_TARGET_DIR=target/$cpu \
+    cargo clippy -p cisense-runtime --target thumbv8m.main-none-eabihf --release -- -D warnings
+done
 
 step "clippy: the simulation host's library (warnings are errors; the trainer crate, burn, is left out for its build time)"
 cargo clippy -p cisense-sim-host --lib --release -- -D warnings
 
-# ---- firmware under emulation (firmware, tests/qemu.rs) -------------------------------
-step "emulated target: Debian's qemu-system-arm (mps2-an386) for the firmware tests"
-if ! command -v qemu-system-arm >/dev/null 2>&1; then
+# ---- firmware under emulation (firmware/, tests/qemu.rs, tests/hil.rs) -------------------------------
+step "emulated boards: Debian's qemu-system-arm (MPS2/MPS3) and qemu-system-misc (riscv32 virt)"
+if ! command -v qemu-system-arm >/dev/null 2>&1 || ! command -v qemu-system-riscv32 >/dev/null 2>&1; then
   export DEBIAN_FRONTEND=noninteractive
   apt-get update -qq
-  apt-get install -y -qq --no-install-recommends qemu-system-arm
+  apt-get install -y -qq --no-install-recommends qemu-system-arm qemu-system-misc
 fi
 qemu-system-arm --version | head -n1
+qemu-system-riscv32 --version | head -n1
 
 step "firmware: format (its own package, outside the workspace)"
 (cd firmware && cargo fmt -- --check)
+
+step "firmware: builds for every board (tests/qemu.rs and tests/hil.rs run them; this also covers M0+)"
+./scripts/firmware-build.sh all
 # ---------------------------------------------------------------------------------------------
 
 step "unit and integration tests (workspace; includes tests/qemu.rs: firmware self-test and host ≡ target)"
 cargo test --workspace --release
 
 # ---- firmware footprint and fuzz smoke ------------------------------------------------------
-step "firmware footprint: flash/RAM, stack high-water mark, instructions per step (QEMU plugin)"
-./scripts/firmware-footprint.sh
+step "firmware footprint per board: flash/RAM, stack high-water mark, instructions per step (QEMU plugin)"
+./scripts/firmware-footprint.sh all
 
 step "fuzz smoke: every target for FUZZ_SECONDS (default 20 in CI) from the seed corpus"
 (cd fuzz && cargo fmt -- --check)

@@ -75,13 +75,17 @@ fn process(extra: &[&str], routing: Routing, timeout: Duration) -> Box<dyn Trans
 }
 
 fn assert_identical(r: &HilReport) {
+    assert_identical_steps(r, 500);
+}
+
+fn assert_identical_steps(r: &HilReport, steps: u32) {
     eprintln!(
         "{}: identical={} first_divergence={:?} rtt_us_median={} requests={} wall={:.2}s (reference {:.2}s)",
         r.target, r.identical, r.first_divergence, r.rtt_us_median, r.requests, r.wall_s, r.reference_wall_s
     );
     assert!(r.identical, "diverged at {:?}", r.first_divergence);
     assert!(r.digest_equal, "episode digests differ");
-    assert_eq!(r.steps, 500);
+    assert_eq!(r.steps, steps);
 }
 
 #[test]
@@ -289,7 +293,7 @@ fn qemu_team_is_bit_identical_on_every_board() {
             board.core(),
             t0.elapsed().as_secs_f64()
         );
-        assert_identical(&r);
+        assert_identical_steps(&r, OTHER_BOARD_STEPS);
     }
 }
 

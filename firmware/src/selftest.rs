@@ -336,7 +336,66 @@ fn check_policy(node: &mut TeamNode) -> Check {
 }
 
 /// Runs every check; `Err` names the first failure.
+/// The dispatching dense kernel (SMLAD on DSP cores) against the portable one, on random
+/// shapes (1–24 rows × 1–200 columns), weight alignments (offset 0–3), weights, int16 and int8
+/// inputs (x shorter than a row too), biases and requantisers: every output equal.
+fn check_kernels() -> Check {
+    use cisense_runtime::policy::kernels::linear::{linear, linear_portable, QLinear};
+    let mut seed = 0x2545_F491_4F6C_DD1Du64;
+    let mut next = move || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        seed
+    };
+    let mut wbuf = [0u8; 24 * 200 + 3];
+    let mut bias = [0u8; 24 * 4];
+    let mut mult = [0u8; 24 * 2];
+    let mut shift = [0u8; 24];
+    let mut x16 = [0i16; 200];
+    let mut x8 = [0i8; 200];
+    for case in 0..200u32 {
+        let rows = 1 + (next() % 24) as usize;
+        let cols = 1 + (next() % 200) as usize;
+        let off = (next() % 4) as usize;
+        let xlen = if case % 5 == 0 { cols / 2 } else { cols };
+        wbuf.iter_mut().for_each(|b| *b = next() as u8);
+        for r in 0..rows {
+            let b = (next() as i32) >> (8 + next() % 16);
+            bias.get_mut(4 * r..4 * r + 4)
+                .ok_or("kernels: bias")?
+                .copy_from_slice(&b.to_le_bytes());
+            let m = (next() % 32768) as i16;
+            mult.get_mut(2 * r..2 * r + 2)
+                .ok_or("kernels: mult")?
+                .copy_from_slice(&m.to_le_bytes());
+            *shift.get_mut(r).ok_or("kernels: shift")? = 1 + (next() % 62) as u8;
+        }
+        x16.iter_mut().for_each(|v| *v = next() as i16);
+        x8.iter_mut().for_each(|v| *v = next() as i8);
+        let l = QLinear::checked(
+            rows,
+            cols,
+            wbuf.get(off..off + rows * cols).ok_or("kernels: w")?,
+            bias.get(..4 * rows).ok_or("kernels: bias")?,
+            mult.get(..2 * rows).ok_or("kernels: mult")?,
+            shift.get(..rows).ok_or("kernels: shift")?,
+        )
+        .ok_or("kernels: layer rejected")?;
+        let (mut a, mut b) = ([0i64; 24], [0i64; 24]);
+        let id = |v: i64| v;
+        linear(&l, x16.get(..xlen).unwrap_or(&[]), &mut a, id);
+        linear_portable(&l, x16.get(..xlen).unwrap_or(&[]), &mut b, id);
+        ensure(a == b, "kernels: SMLAD ≠ portable (int16 inputs)")?;
+        linear(&l, x8.get(..xlen).unwrap_or(&[]), &mut a, id);
+        linear_portable(&l, x8.get(..xlen).unwrap_or(&[]), &mut b, id);
+        ensure(a == b, "kernels: SMLAD ≠ portable (int8 inputs)")?;
+    }
+    Ok(())
+}
+
 pub fn run(node: &mut TeamNode) -> Check {
+    check_kernels()?;
     check_hand_worked()?;
     check_golden()?;
     check_policy(node)?;

@@ -101,6 +101,52 @@ proptest! {
         }
     }
 
+    /// The dispatching kernel (SMLAD where the target has it, `cfg(cisense_dsp)`) and the
+    /// portable one both equal an exact integer reference (wrapping i32 sums, the requant in
+    /// i64) bit for bit, for int16 and int8 inputs, on random shapes and values, x shorter
+    /// than a row included. On the DSP boards the firmware self-test runs the same comparison
+    /// of the two paths (`firmware/src/selftest.rs`, `check_kernels`).
+    #[test]
+    fn linear_paths_equal_the_integer_reference(
+        rows in 1usize..24,
+        cols in 1usize..200,
+        short in 0usize..3,
+        seed in any::<u64>(),
+        m in 0i16..i16::MAX,
+        shift in 1u8..63,
+    ) {
+        use cisense_runtime::policy::kernels::linear::{linear_portable, rescale};
+        let mut s = seed;
+        let mut next = || { s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407); (s >> 33) as u32 };
+        let w: Vec<i8> = (0..rows * cols).map(|_| next() as i8).collect();
+        let bias: Vec<i32> = (0..rows).map(|_| (next() as i32) >> (next() % 24)).collect();
+        let xlen = cols.saturating_sub(short * cols / 3);
+        let x16: Vec<i16> = (0..xlen).map(|_| next() as i16).collect();
+        let x8: Vec<i8> = (0..xlen).map(|_| next() as i8).collect();
+        let rq: Vec<Requant> = (0..rows).map(|_| Requant { m, shift }).collect();
+        let o = Owned::new(&w, &bias, &rq, cols);
+        fn reference<I: Copy + Into<i32>>(w: &[i8], bias: &[i32], rq: Requant, cols: usize, x: &[I], r: usize) -> i64 {
+            let acc = (0..cols.min(x.len()))
+                .fold(0i32, |a, c| a.wrapping_add(i32::from(w[r * cols + c]) * x[c].into()));
+            rescale(acc.saturating_add(bias[r]), rq.m, rq.shift)
+        }
+        let (mut a, mut b) = (vec![0i64; rows], vec![0i64; rows]);
+        linear(&o.view(), &x16, &mut a, |v| v);
+        linear_portable(&o.view(), &x16, &mut b, |v| v);
+        for r in 0..rows {
+            let want = reference(&w, &bias, rq[r], cols, &x16, r);
+            prop_assert_eq!(a[r], want);
+            prop_assert_eq!(b[r], want);
+        }
+        linear(&o.view(), &x8, &mut a, |v| v);
+        linear_portable(&o.view(), &x8, &mut b, |v| v);
+        for r in 0..rows {
+            let want = reference(&w, &bias, rq[r], cols, &x8, r);
+            prop_assert_eq!(a[r], want);
+            prop_assert_eq!(b[r], want);
+        }
+    }
+
     /// Softmax weights e_j / Σe within 2e-3 of the f64 softmax of the same Q.12 scores.
     #[test]
     fn softmax_against_f64(scores in prop::collection::vec(-40_000i32..40_000, 1..34)) {

@@ -14,7 +14,8 @@ pub enum Board {
     /// Cortex-M7, `mps2-an500` (thumbv7em-none-eabihf, the same memory map).
     #[value(name = "mps2-an500")]
     Mps2An500,
-    /// Cortex-M33, `mps2-an505` (thumbv8m.main-none-eabihf), booting Secure.
+    /// Cortex-M33, `mps2-an505` (thumbv8m.main-none-eabihf, `-C target-cpu=cortex-m33`),
+    /// booting Secure.
     #[value(name = "mps2-an505")]
     Mps2An505,
     /// Cortex-M55, `mps3-an547` (thumbv8m.main-none-eabihf, `-C target-cpu=cortex-m55`).
@@ -89,9 +90,11 @@ impl Board {
         }
     }
 
-    /// RUSTFLAGS of the build (the M55's vector unit needs its CPU named).
+    /// RUSTFLAGS of the build: the M33's DSP extension (SMLAD) and the M55's vector unit need
+    /// their CPU named (thumbv8m.main alone has neither).
     pub fn rustflags(self) -> &'static str {
         match self {
+            Board::Mps2An505 => "-C target-cpu=cortex-m33",
             Board::Mps3An547 => "-C target-cpu=cortex-m55",
             _ => "",
         }
@@ -101,6 +104,7 @@ impl Board {
     /// their own, so switching boards does not rebuild the dependencies.
     pub fn target_dir(self) -> &'static str {
         match self {
+            Board::Mps2An505 => "target/m33",
             Board::Mps3An547 => "target/m55",
             _ => "target",
         }

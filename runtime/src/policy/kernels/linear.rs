@@ -159,8 +159,31 @@ impl<'a> QLinear<'a> {
 ///
 /// `x` shorter than `cols` reads the missing terms as 0; extra `out` entries are untouched.
 /// Generic over the activation type (int8 or int16 Q0.15); both widen exactly into i32.
+///
+/// On cores with the DSP extension (`cfg(cisense_dsp)`, set by `build.rs`: Cortex-M4/M7, and
+/// M33/M55 built with their `target-cpu`) the dot products run on SMLAD dual 16-bit MACs ([`dsp`]); every
+/// other target runs [`linear_portable`]. Both sum the same products in wrapping i32, so their
+/// results are equal bit for bit (`tests/kernels.rs`, and the firmware self-test compares the
+/// two on every board).
 #[inline]
 pub fn linear<I, O>(l: &QLinear<'_>, x: &[I], out: &mut [O], conv: impl Fn(i64) -> O)
+where
+    I: Copy + Into<i32>,
+{
+    #[cfg(cisense_dsp)]
+    {
+        if l.cols <= dsp::MAX_COLS {
+            dsp::linear(l, x, out, conv);
+            return;
+        }
+    }
+    linear_portable(l, x, out, conv)
+}
+
+/// The portable kernel: one i8 × i16 → i32 multiply-accumulate per term (what [`linear`] runs
+/// on cores without the DSP extension, and the reference of the SMLAD path).
+#[inline]
+pub fn linear_portable<I, O>(l: &QLinear<'_>, x: &[I], out: &mut [O], conv: impl Fn(i64) -> O)
 where
     I: Copy + Into<i32>,
 {
@@ -169,11 +192,160 @@ where
             .zip(l.biases())
             .zip(l.requants());
     for (o, ((row, bias), rq)) in out.iter_mut().zip(rows) {
-        let mut acc: i32 = 0;
-        for (w, v) in row.iter().zip(x) {
-            // i8 × i16 fits i32; the sum of ≤128 of them fits too (see the module docs).
-            acc = acc.wrapping_add(i32::from(*w as i8) * (*v).into());
+        *o = conv(rq.apply(dot_portable(row, x).saturating_add(bias)));
+    }
+}
+
+/// `Σ_i w[i] · x[i]` over the shorter of the two, wrapping i32.
+#[inline]
+fn dot_portable<I: Copy + Into<i32>>(w: &[u8], x: &[I]) -> i32 {
+    let mut acc: i32 = 0;
+    for (w, v) in w.iter().zip(x) {
+        // i8 × i16 fits i32; the sum of ≤128 of them fits too (see the module docs).
+        acc = acc.wrapping_add(i32::from(*w as i8) * (*v).into());
+    }
+    acc
+}
+
+/// The SMLAD path (ARMv7E-M / ARMv8-M DSP extension, stable `core::arch::asm!`).
+///
+/// The input vector is shared by every row, so it is packed once per layer into pairs of
+/// i16 in the order SXTB16 unpacks weights: for each 4 inputs `x0 x1 x2 x3`, the words
+/// `x0 | x2 << 16` and `x1 | x3 << 16`. A weight word `w0 w1 w2 w3` (one unaligned LDR) then
+/// gives `SXTB16 w = (w0, w2)` and `SXTB16 w, ROR #8 = (w1, w3)`, and two SMLADs add the four
+/// products. Rows whose weights are word-aligned load 8 weights with one LDRD and run 16 MACs
+/// per loop iteration (24 instructions: 1.5 per MAC); others 8 per iteration with LDR
+/// (14: 1.75 per MAC); the last `cols % 8` terms run the portable loop. SMLAD wraps like
+/// `wrapping_add` (it only sets the Q flag), so the sums equal the portable kernel's.
+#[cfg(cisense_dsp)]
+pub mod dsp {
+    use super::{dot_portable, QLinear};
+
+    /// Widest layer the packed input buffer (on the stack) holds.
+    pub const MAX_COLS: usize = 256;
+
+    /// 8-byte aligned for LDRD.
+    #[repr(C, align(8))]
+    struct Packed([u32; MAX_COLS / 2]);
+
+    /// See [`super::linear`].
+    #[inline]
+    pub fn linear<I, O>(l: &QLinear<'_>, x: &[I], out: &mut [O], conv: impl Fn(i64) -> O)
+    where
+        I: Copy + Into<i32>,
+    {
+        let cols = l.cols.min(MAX_COLS);
+        let blocks = cols / 8; // 8-term blocks through SMLAD
+        let mut xp = Packed([0; MAX_COLS / 2]);
+        let h = |i: usize| -> u32 {
+            let v: i32 = x.get(i).map_or(0, |v| (*v).into());
+            u32::from(v as i16 as u16)
+        };
+        for (k, pair) in xp.0.chunks_exact_mut(2).take(2 * blocks).enumerate() {
+            if let [a, b] = pair {
+                *a = h(4 * k) | h(4 * k + 2) << 16;
+                *b = h(4 * k + 1) | h(4 * k + 3) << 16;
+            }
         }
-        *o = conv(rq.apply(acc.saturating_add(bias)));
+        let tail = x.get(8 * blocks..).unwrap_or(&[]);
+        let rows =
+            l.w.chunks_exact(l.cols.max(1))
+                .zip(l.biases())
+                .zip(l.requants());
+        for (o, ((row, bias), rq)) in out.iter_mut().zip(rows) {
+            let head = row.get(..8 * blocks).unwrap_or(&[]);
+            let mut acc = dot_packed(head, &xp.0);
+            acc = acc.wrapping_add(dot_portable(row.get(8 * blocks..).unwrap_or(&[]), tail));
+            *o = conv(rq.apply(acc.saturating_add(bias)));
+        }
+    }
+
+    /// `Σ w[i] · x[i]` for `w.len() / 8` blocks of 8 terms; `xp` the packed input (≥ `w.len()
+    /// / 2` words, 8-byte aligned).
+    #[inline]
+    fn dot_packed(w: &[u8], xp: &[u32; MAX_COLS / 2]) -> i32 {
+        let blocks = w.len() / 8;
+        let mut acc: i32 = 0;
+        let mut wp = w.as_ptr();
+        let mut xq = xp.as_ptr();
+        let mut blocks8 = blocks;
+        if blocks >= 2 && (wp as usize) & 3 == 0 {
+            let n16 = blocks / 2;
+            blocks8 = blocks % 2;
+            // SAFETY: reads 16·n16 ≤ w.len() bytes from `w` (word-aligned: LDRD) and 8·n16 ≤
+            // MAX_COLS / 2 words from `xp` (8-byte aligned); writes registers only.
+            unsafe {
+                core::arch::asm!(
+                    "2:",
+                    "ldrd {w0}, {w1}, [{wp}], #8",
+                    "ldrd {x0}, {x1}, [{xq}], #8",
+                    "sxtb16 {t}, {w0}, ror #8",
+                    "sxtb16 {w0}, {w0}",
+                    "smlad {acc}, {w0}, {x0}, {acc}",
+                    "smlad {acc}, {t}, {x1}, {acc}",
+                    "ldrd {x0}, {x1}, [{xq}], #8",
+                    "sxtb16 {t}, {w1}, ror #8",
+                    "sxtb16 {w1}, {w1}",
+                    "smlad {acc}, {w1}, {x0}, {acc}",
+                    "smlad {acc}, {t}, {x1}, {acc}",
+                    "ldrd {w0}, {w1}, [{wp}], #8",
+                    "ldrd {x0}, {x1}, [{xq}], #8",
+                    "sxtb16 {t}, {w0}, ror #8",
+                    "sxtb16 {w0}, {w0}",
+                    "smlad {acc}, {w0}, {x0}, {acc}",
+                    "smlad {acc}, {t}, {x1}, {acc}",
+                    "ldrd {x0}, {x1}, [{xq}], #8",
+                    "sxtb16 {t}, {w1}, ror #8",
+                    "sxtb16 {w1}, {w1}",
+                    "smlad {acc}, {w1}, {x0}, {acc}",
+                    "smlad {acc}, {t}, {x1}, {acc}",
+                    "subs {n}, {n}, #1",
+                    "bne 2b",
+                    acc = inout(reg) acc,
+                    wp = inout(reg) wp,
+                    xq = inout(reg) xq,
+                    n = inout(reg) n16 => _,
+                    w0 = out(reg) _,
+                    w1 = out(reg) _,
+                    t = out(reg) _,
+                    x0 = out(reg) _,
+                    x1 = out(reg) _,
+                    options(nostack, readonly),
+                );
+            }
+        }
+        if blocks8 > 0 {
+            // SAFETY: reads the remaining 8·blocks8 bytes of `w` (any alignment: LDR) and
+            // 4·blocks8 words of `xp`; writes registers only.
+            unsafe {
+                core::arch::asm!(
+                    "2:",
+                    "ldr {w0}, [{wp}], #4",
+                    "ldrd {x0}, {x1}, [{xq}], #8",
+                    "sxtb16 {t}, {w0}, ror #8",
+                    "sxtb16 {w0}, {w0}",
+                    "smlad {acc}, {w0}, {x0}, {acc}",
+                    "smlad {acc}, {t}, {x1}, {acc}",
+                    "ldr {w0}, [{wp}], #4",
+                    "ldrd {x0}, {x1}, [{xq}], #8",
+                    "sxtb16 {t}, {w0}, ror #8",
+                    "sxtb16 {w0}, {w0}",
+                    "smlad {acc}, {w0}, {x0}, {acc}",
+                    "smlad {acc}, {t}, {x1}, {acc}",
+                    "subs {n}, {n}, #1",
+                    "bne 2b",
+                    acc = inout(reg) acc,
+                    wp = inout(reg) wp => _,
+                    xq = inout(reg) xq => _,
+                    n = inout(reg) blocks8 => _,
+                    w0 = out(reg) _,
+                    t = out(reg) _,
+                    x0 = out(reg) _,
+                    x1 = out(reg) _,
+                    options(nostack, readonly),
+                );
+            }
+        }
+        acc
     }
 }
