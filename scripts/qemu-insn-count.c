@@ -14,7 +14,9 @@
  *
  *     insn-window NAME windows=N total=T min=A max=B mean=M
  *
- * plus `insn-total T` for the whole run. The count of a window includes the marker calls'
+ * plus `insn-total T` for the whole run. With `prof=LO:HI:FILE` (hex code range) it also writes
+ * `PC COUNT` lines to FILE for every instruction in [LO, HI) that ran (a flat profile for
+ * scripts/firmware-profile.sh). The count of a window includes the marker calls'
  * own few instructions (the begin marker's body after its first instruction and the end
  * marker's first instruction).
  *
@@ -66,6 +68,9 @@ struct window {
 static struct window windows[MAX_WINDOWS];
 static int n_windows;
 static uint64_t insns; /* every executed guest instruction (single vCPU: no atomics needed) */
+static uint64_t prof_lo, prof_hi;
+static uint64_t *prof_counts; /* one per halfword of [prof_lo, prof_hi) */
+static char prof_file[256];
 
 static void on_begin(unsigned int vcpu, void *udata) {
     struct window *w = udata;
@@ -93,6 +98,9 @@ static void on_tb_trans(qemu_plugin_id_t id, struct qemu_plugin_tb *tb) {
         struct qemu_plugin_insn *insn = qemu_plugin_tb_get_insn(tb, i);
         uint64_t pc = qemu_plugin_insn_vaddr(insn) & ~(uint64_t)1;
         qemu_plugin_register_vcpu_insn_exec_inline(insn, QEMU_PLUGIN_INLINE_ADD_U64, &insns, 1);
+        if (prof_counts && pc >= prof_lo && pc < prof_hi)
+            qemu_plugin_register_vcpu_insn_exec_inline(insn, QEMU_PLUGIN_INLINE_ADD_U64,
+                                                       &prof_counts[(pc - prof_lo) / 2], 1);
         for (int w = 0; w < n_windows; w++) {
             if (pc == windows[w].begin)
                 qemu_plugin_register_vcpu_insn_exec_cb(insn, on_begin, QEMU_PLUGIN_CB_NO_REGS, &windows[w]);
@@ -116,12 +124,32 @@ static void on_plugin_exit(qemu_plugin_id_t id, void *udata) {
     }
     snprintf(line, sizeof line, "insn-total %llu\n", (unsigned long long)insns);
     qemu_plugin_outs(line);
+    if (prof_counts) {
+        FILE *f = fopen(prof_file, "w");
+        if (f) {
+            for (uint64_t i = 0; i < (prof_hi - prof_lo) / 2; i++)
+                if (prof_counts[i])
+                    fprintf(f, "%llx %llu\n", (unsigned long long)(prof_lo + 2 * i), (unsigned long long)prof_counts[i]);
+            fclose(f);
+        }
+    }
 }
 
 QEMU_PLUGIN_EXPORT int qemu_plugin_install(qemu_plugin_id_t id, const qemu_info_t *info, int argc, char **argv) {
     (void)info;
     for (int i = 0; i < argc; i++) {
         const char *a = argv[i];
+        if (strncmp(a, "prof=", 5) == 0) {
+            char *end = NULL;
+            prof_lo = strtoull(a + 5, &end, 16);
+            if (!end || *end != ':') return -1;
+            prof_hi = strtoull(end + 1, &end, 16);
+            if (!end || *end != ':' || prof_hi <= prof_lo || prof_hi - prof_lo > (64u << 20)) return -1;
+            snprintf(prof_file, sizeof prof_file, "%s", end + 1);
+            prof_counts = calloc((prof_hi - prof_lo) / 2, sizeof *prof_counts);
+            if (!prof_counts) return -1;
+            continue;
+        }
         if (strncmp(a, "win=", 4) != 0 || n_windows == MAX_WINDOWS) {
             fprintf(stderr, "qemu-insn-count: bad or extra argument '%s' (want win=NAME:BEGIN:END)\n", a);
             return -1;

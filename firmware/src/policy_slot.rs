@@ -23,7 +23,13 @@ include!(concat!(env!("OUT_DIR"), "/golden_policy.rs"));
 
 /// Absolute path of the linked blob on the build machine.
 pub const BLOB_PATH: &str = env!("CISENSE_BLOB_PATH");
-static BLOB: &[u8] = include_bytes!(env!("CISENSE_BLOB_PATH"));
+/// The blob, word-aligned in flash so that layers whose rows start on a word boundary get the
+/// SMLAD kernel's LDRD path (`cisense_runtime::policy::kernels::linear::dsp`).
+#[repr(C, align(8))]
+struct Aligned<T: ?Sized>(T);
+static BLOB_ALIGNED: &Aligned<[u8; WEIGHT_BYTES]> =
+    &Aligned(*include_bytes!(env!("CISENSE_BLOB_PATH")));
+static BLOB: &[u8] = &BLOB_ALIGNED.0;
 
 /// Bytes of weights linked into the firmware.
 pub const WEIGHT_BYTES: usize = include_bytes!(env!("CISENSE_BLOB_PATH")).len();
