@@ -25,6 +25,7 @@
 #![no_main]
 
 mod hw;
+mod logger;
 mod markers;
 mod once;
 mod policy_slot;
@@ -118,6 +119,7 @@ fn report_blob() {
 #[cfg_attr(target_arch = "riscv32", riscv_rt::entry)]
 fn main() -> ! {
     stack::paint();
+    logger::init();
     let mode = mode();
     report_blob();
     let Ok(weights) = policy_slot::weights() else {

@@ -354,9 +354,11 @@ impl<const B: usize> Shield<B> {
             b.2 = false;
             let a = b.1;
             if a != greedy && self.safe(s, a) {
+                log::debug!("shield: greedy {greedy:?} unsafe, replaced by {a:?}");
                 return a;
             }
         }
+        log::debug!("shield: no safe action but stop, greedy {greedy:?} replaced");
         Action::STILL
     }
 }

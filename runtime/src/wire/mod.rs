@@ -276,6 +276,21 @@ pub enum Request {
     Shield(ShieldChunk),
 }
 
+impl Request {
+    /// The request's kind in words (log records).
+    pub fn name(&self) -> &'static str {
+        match self {
+            Request::Reset(_) => "Reset",
+            Request::Observe(_) => "Observe",
+            Request::Act(_) => "Act",
+            Request::Belief(_) => "Belief",
+            Request::Stats => "Stats",
+            Request::Shutdown(_) => "Shutdown",
+            Request::Shield(_) => "Shield",
+        }
+    }
+}
+
 /// Reply to [`Reset`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Ready {

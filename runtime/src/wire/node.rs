@@ -532,6 +532,7 @@ impl<P: PolicyPort> Node<P> {
                 }
                 self.stats.requests = self.stats.requests.wrapping_add(1);
                 self.stats.errors = self.stats.errors.wrapping_add(1);
+                log::warn!("frame rejected: {e:?}");
                 Response::Error(err(ErrorClass::Decode, decode_detail(e)))
             }
         }
@@ -541,8 +542,16 @@ impl<P: PolicyPort> Node<P> {
     pub fn handle(&mut self, req: &Request) -> Response {
         self.stats.requests = self.stats.requests.wrapping_add(1);
         let r = self.dispatch(req);
-        if matches!(r, Response::Error(_)) {
+        if let Response::Error(e) = &r {
             self.stats.errors = self.stats.errors.wrapping_add(1);
+            log::warn!(
+                "{} rejected: {:?}, detail {:#x} (variant {}, argument {})",
+                req.name(),
+                e.class,
+                e.detail,
+                e.detail >> 16,
+                e.detail & 0xFFFF
+            );
         }
         r
     }

@@ -334,8 +334,33 @@ pub fn checksum(head: &[u8], payload: &[u8]) -> u32 {
 
 impl<'a> Weights<'a> {
     /// The checked door: validates every byte of an untrusted blob (see the module docs).
-    /// For a blob in flash pass a `&'static [u8]`; nothing is copied.
+    /// For a blob in flash pass a `&'static [u8]`; nothing is copied. Logs the outcome:
+    /// `info` with the dimensions and CRC, or `warn` with the typed error.
     pub fn from_bytes(blob: &'a [u8]) -> Result<Self, BlobError> {
+        match Self::parse(blob) {
+            Ok((w, crc)) => {
+                log::info!(
+                    "weights loaded: {} bytes, crc {:#010x}, hidden {}, heads {}, ego_in {}, hum_in {}, actions {}x{}",
+                    blob.len(),
+                    crc,
+                    D,
+                    HEADS,
+                    EGO_IN,
+                    HUM_IN,
+                    N_SPEEDS,
+                    N_TURNS
+                );
+                Ok(w)
+            }
+            Err(e) => {
+                log::warn!("weight blob rejected: {e:?}");
+                Err(e)
+            }
+        }
+    }
+
+    /// [`Weights::from_bytes`]'s checks; `Ok` also carries the blob's CRC.
+    fn parse(blob: &'a [u8]) -> Result<(Self, u32), BlobError> {
         let (head, payload) = match (blob.get(..HEADER_LEN), blob.get(HEADER_LEN..)) {
             (Some(h), Some(p)) => (h, p),
             _ => return Err(BlobError::TooShort),
@@ -385,7 +410,7 @@ impl<'a> Weights<'a> {
         if !rest.is_empty() {
             return Err(BlobError::TrailingBytes);
         }
-        Self::from_repr(&r, blob.len())
+        Self::from_repr(&r, blob.len()).map(|w| (w, got))
     }
 
     /// Validates a decoded payload (shapes, requants, tables, constants).
