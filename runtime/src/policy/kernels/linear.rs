@@ -213,9 +213,9 @@ fn dot_portable<I: Copy + Into<i32>>(w: &[u8], x: &[I]) -> i32 {
 /// i16 in the order SXTB16 unpacks weights: for each 4 inputs `x0 x1 x2 x3`, the words
 /// `x0 | x2 << 16` and `x1 | x3 << 16`. A weight word `w0 w1 w2 w3` (one unaligned LDR) then
 /// gives `SXTB16 w = (w0, w2)` and `SXTB16 w, ROR #8 = (w1, w3)`, and two SMLADs add the four
-/// products. Rows whose weights are word-aligned load 8 weights with one LDRD and run 16 MACs
-/// per loop iteration (24 instructions: 1.5 per MAC); others 8 per iteration with LDR
-/// (14: 1.75 per MAC); the last `cols % 8` terms run the portable loop. SMLAD wraps like
+/// products. The loop runs 16 MACs per iteration: 24 instructions (1.5 per MAC) where a row's
+/// weights are word-aligned (one LDRD per 8 weights), 26 (1.625) where not (two LDRs); a
+/// remaining block of 8 runs a 14-instruction loop, the last `cols % 8` terms the portable one. SMLAD wraps like
 /// `wrapping_add` (it only sets the Q flag), so the sums equal the portable kernel's.
 #[cfg(cisense_dsp)]
 pub mod dsp {
@@ -236,15 +236,18 @@ pub mod dsp {
     {
         let cols = l.cols.min(MAX_COLS);
         let blocks = cols / 8; // 8-term blocks through SMLAD
-        let mut xp = Packed([0; MAX_COLS / 2]);
+                               // Only the 4·blocks words the SMLAD loops read are written (no memset of the rest).
+        let mut xp = core::mem::MaybeUninit::<Packed>::uninit();
+        let base = xp.as_mut_ptr().cast::<u32>();
         let h = |i: usize| -> u32 {
             let v: i32 = x.get(i).map_or(0, |v| (*v).into());
             u32::from(v as i16 as u16)
         };
-        for (k, pair) in xp.0.chunks_exact_mut(2).take(2 * blocks).enumerate() {
-            if let [a, b] = pair {
-                *a = h(4 * k) | h(4 * k + 2) << 16;
-                *b = h(4 * k + 1) | h(4 * k + 3) << 16;
+        for k in 0..(2 * blocks).min(MAX_COLS / 4) {
+            // SAFETY: 2·k + 1 < MAX_COLS / 2, inside the buffer.
+            unsafe {
+                base.add(2 * k).write(h(4 * k) | h(4 * k + 2) << 16);
+                base.add(2 * k + 1).write(h(4 * k + 1) | h(4 * k + 3) << 16);
             }
         }
         let tail = x.get(8 * blocks..).unwrap_or(&[]);
@@ -254,24 +257,26 @@ pub mod dsp {
                 .zip(l.requants());
         for (o, ((row, bias), rq)) in out.iter_mut().zip(rows) {
             let head = row.get(..8 * blocks).unwrap_or(&[]);
-            let mut acc = dot_packed(head, &xp.0);
+            // SAFETY: `dot_packed` reads the first 4·blocks words, all written above.
+            let mut acc = unsafe { dot_packed(head, base) };
             acc = acc.wrapping_add(dot_portable(row.get(8 * blocks..).unwrap_or(&[]), tail));
             *o = conv(rq.apply(acc.saturating_add(bias)));
         }
     }
 
-    /// `Σ w[i] · x[i]` for `w.len() / 8` blocks of 8 terms; `xp` the packed input (≥ `w.len()
-    /// / 2` words, 8-byte aligned).
+    /// `Σ w[i] · x[i]` for `w.len() / 8` blocks of 8 terms.
+    ///
+    /// # Safety
+    /// `xp` must point to ≥ `w.len() / 2` initialised words of the packed input, 8-byte aligned.
     #[inline]
-    fn dot_packed(w: &[u8], xp: &[u32; MAX_COLS / 2]) -> i32 {
+    unsafe fn dot_packed(w: &[u8], xp: *const u32) -> i32 {
         let blocks = w.len() / 8;
         let mut acc: i32 = 0;
         let mut wp = w.as_ptr();
-        let mut xq = xp.as_ptr();
-        let mut blocks8 = blocks;
-        if blocks >= 2 && (wp as usize) & 3 == 0 {
-            let n16 = blocks / 2;
-            blocks8 = blocks % 2;
+        let mut xq = xp;
+        let n16 = blocks / 2;
+        let blocks8 = blocks % 2;
+        if n16 > 0 && (wp as usize) & 3 == 0 {
             // SAFETY: reads 16·n16 ≤ w.len() bytes from `w` (word-aligned: LDRD) and 8·n16 ≤
             // MAX_COLS / 2 words from `xp` (8-byte aligned); writes registers only.
             unsafe {
@@ -289,6 +294,49 @@ pub mod dsp {
                     "smlad {acc}, {w1}, {x0}, {acc}",
                     "smlad {acc}, {t}, {x1}, {acc}",
                     "ldrd {w0}, {w1}, [{wp}], #8",
+                    "ldrd {x0}, {x1}, [{xq}], #8",
+                    "sxtb16 {t}, {w0}, ror #8",
+                    "sxtb16 {w0}, {w0}",
+                    "smlad {acc}, {w0}, {x0}, {acc}",
+                    "smlad {acc}, {t}, {x1}, {acc}",
+                    "ldrd {x0}, {x1}, [{xq}], #8",
+                    "sxtb16 {t}, {w1}, ror #8",
+                    "sxtb16 {w1}, {w1}",
+                    "smlad {acc}, {w1}, {x0}, {acc}",
+                    "smlad {acc}, {t}, {x1}, {acc}",
+                    "subs {n}, {n}, #1",
+                    "bne 2b",
+                    acc = inout(reg) acc,
+                    wp = inout(reg) wp,
+                    xq = inout(reg) xq,
+                    n = inout(reg) n16 => _,
+                    w0 = out(reg) _,
+                    w1 = out(reg) _,
+                    t = out(reg) _,
+                    x0 = out(reg) _,
+                    x1 = out(reg) _,
+                    options(nostack, readonly),
+                );
+            }
+        } else if n16 > 0 {
+            // SAFETY: as above, the weights with LDR (any alignment).
+            unsafe {
+                core::arch::asm!(
+                    "2:",
+                    "ldr {w0}, [{wp}], #4",
+                    "ldr {w1}, [{wp}], #4",
+                    "ldrd {x0}, {x1}, [{xq}], #8",
+                    "sxtb16 {t}, {w0}, ror #8",
+                    "sxtb16 {w0}, {w0}",
+                    "smlad {acc}, {w0}, {x0}, {acc}",
+                    "smlad {acc}, {t}, {x1}, {acc}",
+                    "ldrd {x0}, {x1}, [{xq}], #8",
+                    "sxtb16 {t}, {w1}, ror #8",
+                    "sxtb16 {w1}, {w1}",
+                    "smlad {acc}, {w1}, {x0}, {acc}",
+                    "smlad {acc}, {t}, {x1}, {acc}",
+                    "ldr {w0}, [{wp}], #4",
+                    "ldr {w1}, [{wp}], #4",
                     "ldrd {x0}, {x1}, [{xq}], #8",
                     "sxtb16 {t}, {w0}, ror #8",
                     "sxtb16 {w0}, {w0}",
