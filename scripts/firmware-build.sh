@@ -3,7 +3,7 @@
 # firmware/target/boards/<board>.elf (where `cisense hil --target qemu --board <board>` and the
 # footprint script look). The table is sim-host/src/hil/board.rs's `Board`, repeated here.
 # Usage: scripts/firmware-build.sh [board…|all]   (default: mps2-an386). CISENSE_BLOB picks the
-# linked blob (firmware/build.rs).
+# linked blob (firmware/build.rs); FIRMWARE_FEATURES adds cargo features (e.g. log-off).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ALL="mps2-an386 mps2-an500 mps2-an505 mps3-an547 mps2-an385 mps2-an385-v6m riscv-virt"
@@ -28,6 +28,6 @@ for b in "${boards[@]}"; do
   read -r target feature dir flags < <(spec "$b")
   echo "==> firmware for $b ($target, --features $feature${flags:+, RUSTFLAGS=$flags})"
   (cd firmware && RUSTFLAGS="${flags:-}" CARGO_TARGET_DIR="$dir" \
-    cargo build --release --locked -q --target "$target" --features "$feature")
+    cargo build --release --locked -q --target "$target" --features "$feature${FIRMWARE_FEATURES:+,$FIRMWARE_FEATURES}")
   cp "firmware/$dir/$target/release/cisense-firmware" "firmware/target/boards/$b.elf"
 done

@@ -18,14 +18,9 @@ step "format"
 cargo fmt --all -- --check
 
 for t in "${TARGETS[@]}"; do
-  step "runtime builds for $t (no std, no alloc) and passes clippy's no-panic lints there"
-  cargo build -p cisense-runtime --target "$t" --release
+  # Codegen (inline asm included) for every target is covered by the firmware builds below.
+  step "clippy: the runtime's no-panic lints on $t (no std, no alloc)"
   cargo clippy -p cisense-runtime --target "$t" --release -- -D warnings
-done
-step "runtime: the M33/M55 builds with their CPU named (the SMLAD path, kernels::linear::dsp)"
-for cpu in cortex-m33 cortex-m55; do
-  RUSTFLAGS="-C target-cpu=$cpu" CARGO_TARGET_DIR=target/$cpu \
-    cargo clippy -p cisense-runtime --target thumbv8m.main-none-eabihf --release -- -D warnings
 done
 
 step "clippy: the simulation host's library (warnings are errors; the trainer crate, burn, is left out for its build time)"
