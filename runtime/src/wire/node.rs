@@ -2,7 +2,7 @@
 //!
 //! [`Node`] owns what a robot holds between requests — the episode's limits, the team belief,
 //! and a policy behind the [`PolicyPort`] trait — and answers each [`Request`] with one
-//! [`Response`]. The firmware (`tests/firmware`) and host-side robot processes wrap it in a
+//! [`Response`]. The firmware (`firmware`) and host-side robot processes wrap it in a
 //! byte loop; the host can run the very same `Node` in process, so "host ≡ target" compares
 //! one implementation compiled for two machines.
 //!
@@ -516,6 +516,7 @@ impl<P: PolicyPort> Node<P> {
                 }
                 self.stats.requests = self.stats.requests.wrapping_add(1);
                 self.stats.errors = self.stats.errors.wrapping_add(1);
+                log::warn!("frame rejected: {e:?}");
                 Response::Error(err(ErrorClass::Decode, decode_detail(e)))
             }
         }
@@ -525,8 +526,16 @@ impl<P: PolicyPort> Node<P> {
     pub fn handle(&mut self, req: &Request) -> Response {
         self.stats.requests = self.stats.requests.wrapping_add(1);
         let r = self.dispatch(req);
-        if matches!(r, Response::Error(_)) {
+        if let Response::Error(e) = &r {
             self.stats.errors = self.stats.errors.wrapping_add(1);
+            log::warn!(
+                "{} rejected: {:?}, detail {:#x} (variant {}, argument {})",
+                req.name(),
+                e.class,
+                e.detail,
+                e.detail >> 16,
+                e.detail & 0xFFFF
+            );
         }
         r
     }
