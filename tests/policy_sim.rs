@@ -5,7 +5,8 @@
 //! episodes; agreement is measured on four others (different seeds), each robot keeping its
 //! own recurrent state, exactly as `cisense eval --methods marl` runs it.
 use cisense_runtime::policy::check::{agreement, TeamStep};
-use cisense_runtime::policy::export::{calibrate, random_weights, write_blob, Episode};
+use cisense_runtime::policy::export::{calibrate, write_blob, RecordedFrames};
+use cisense_runtime::policy::synth::random_weights;
 use cisense_runtime::policy::Weights;
 use cisense_sim_host::episode::{run_episode_with, Env, EpisodeOptions, Sensing};
 use cisense_sim_host::eval::methods::{Baselines, Method};
@@ -13,13 +14,18 @@ use cisense_sim_host::scenario::Scenario;
 use cisense_sim_host::world::Site;
 
 /// One recorded episode: per step, every robot's frame.
-fn record(site: &std::sync::Arc<Site>, scenario: &Scenario, seed: u64, planner: &str) -> Episode {
+fn record(
+    site: &std::sync::Arc<Site>,
+    scenario: &Scenario,
+    seed: u64,
+    planner: &str,
+) -> RecordedFrames {
     let mut world = Env::new(scenario, site.clone(), seed, vec![], Sensing::Team).expect("world");
     let m = Method::parse(planner).expect("method");
     let n = scenario.robots.count;
     let base = Baselines::prepare(site.clone(), &[m], &[n]).expect("baselines");
     let mut planner = base.make_planner(m, n).expect("planner");
-    let mut frames: Episode = Vec::new();
+    let mut frames: RecordedFrames = Vec::new();
     run_episode_with(
         &mut world,
         planner.as_mut(),
@@ -37,13 +43,13 @@ fn quantised_policy_tracks_float_on_simulated_frames() {
     let scenario = Scenario::default();
     let site = Site::generate(&scenario).expect("site");
     let fw = random_weights(7);
-    let calibration: Vec<Episode> = [11, 12]
+    let calibration: Vec<RecordedFrames> = [11, 12]
         .iter()
         .map(|&s| record(&site, &scenario, s, "random"))
         .collect();
     let blob = write_blob(&fw, &calibrate(&fw, &calibration)).expect("blob");
     let weights = Weights::from_bytes(&blob).expect("valid blob");
-    let test: Vec<Episode> = [
+    let test: Vec<RecordedFrames> = [
         (21, "random"),
         (22, "random"),
         (23, "still"),

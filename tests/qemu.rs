@@ -16,7 +16,7 @@
 use cisense_runtime::policy::{synth, Weights};
 use cisense_runtime::wire::node::{Node, Team, TEAM};
 use cisense_runtime::wire::{
-    demo, Act, BeliefEstimates, BeliefStep, ErrorClass, FrameReader, Request, Response, Stats,
+    golden, Act, BeliefEstimates, BeliefStep, ErrorClass, FrameReader, Request, Response, Stats,
     MAX_FRAME,
 };
 use cisense_runtime::{Detection, TeamBelief, ZoneMap};
@@ -135,8 +135,8 @@ fn belief_episode_is_byte_identical_on_target() {
 }
 
 fn belief_episode_is_byte_identical_on_target_on(board: Board) {
-    // ---- the script: a demo episode with bad input mixed in ------------------------------
-    let mut ep = demo::Episode::new(99);
+    // ---- the script: a golden episode with bad input mixed in ------------------------------
+    let mut ep = golden::GoldenEpisode::new(99);
     let reset = ep.reset(0);
     let mut direct: TeamBelief = TeamBelief::new(
         reset.config,
@@ -318,7 +318,7 @@ fn team_policy_episode_is_byte_identical_on_target_on(board: Board) {
     const HUMANS: usize = 12;
     let w = Weights::from_bytes(linked_blob()).expect("linked blob");
     let mut node = Node::new(Team::<ROBOTS>::new(&w));
-    let mut reset = demo::Episode::new(5).reset(TEAM);
+    let mut reset = golden::GoldenEpisode::new(5).reset(TEAM);
     reset.limits.robots = ROBOTS as u8;
     reset.limits.humans = HUMANS as u16;
     reset.initial.truncate(HUMANS);

@@ -42,7 +42,7 @@ use cisense_runtime::policy::arch;
 use cisense_runtime::shield::Kinematics;
 use cisense_runtime::wire::node::{Node, TEAM};
 use cisense_runtime::wire::{
-    demo, Act, FrameReader, Request, Response, ShieldChunk, MAX_FRAME, SHIELD_CHUNK,
+    golden, Act, FrameReader, Request, Response, ShieldChunk, MAX_FRAME, SHIELD_CHUNK,
 };
 use cisense_runtime::{Detection, Frame};
 use hw::semi::{debug, heprintln, nr};
@@ -172,7 +172,7 @@ fn bench_frame(r: u8, t: u32) -> Frame {
     }
     for j in 0..BENCH_HUMANS {
         let d = Detection {
-            id: (j * 3 + usize::from(r)) as u16 % demo::HUMANS as u16,
+            id: (j * 3 + usize::from(r)) as u16 % golden::HUMANS as u16,
             x: f.x + 1.0 + j as f32,
             y: f.y + (j as f32 - 2.0) * 0.75,
             heading: j as f32 * 0.5 - 1.0,
@@ -227,10 +227,10 @@ fn bench_shield(node: &mut TeamNode) {
 /// `Observe` and `Act` (behind the wall shield, [`bench_shield`]).
 fn bench(node: &mut TeamNode) {
     bench_shield(node);
-    let mut ep = demo::Episode::new(demo::GOLDEN_SEED);
+    let mut ep = golden::GoldenEpisode::new(golden::GOLDEN_SEED);
     let _ = node.handle(&Request::Reset(ep.reset(TEAM)));
     let mut detections = 0usize;
-    for t in 0..demo::GOLDEN_STEPS {
+    for t in 0..golden::GOLDEN_STEPS {
         let req = Request::Belief(ep.next_step());
         if let Request::Belief(s) = &req {
             detections += s.detections.len();
@@ -275,7 +275,7 @@ fn bench(node: &mut TeamNode) {
     }
     heprintln!(
         "cisense-fw: bench: belief_steps={} detections={} policy_robots={} policy_humans={} policy_macs={}",
-        demo::GOLDEN_STEPS,
+        golden::GOLDEN_STEPS,
         detections,
         BENCH_ROBOTS,
         BENCH_HUMANS,

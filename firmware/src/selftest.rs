@@ -6,7 +6,7 @@ use cisense_runtime::belief::StepReward;
 use cisense_runtime::policy::State;
 use cisense_runtime::wire::node::{Node, PolicyPort, TEAM};
 use cisense_runtime::wire::{
-    demo, Act, BeliefStep, ErrorClass, ErrorReply, FrameReader, Limits, Request, Reset, Response,
+    golden, Act, BeliefStep, ErrorClass, ErrorReply, FrameReader, Request, Reset, Response,
     MAX_FRAME, PROTOCOL_VERSION,
 };
 use cisense_runtime::{BeliefConfig, Detection, Frame, FrameLimits, ZoneRect};
@@ -87,10 +87,10 @@ fn check_hand_worked() -> Check {
         version: PROTOCOL_VERSION,
         robot: 0,
         config: BeliefConfig::default(),
-        limits: Limits::from(FrameLimits {
+        limits: FrameLimits {
             humans: 3,
             ..FrameLimits::DEFAULT
-        }),
+        },
         zones: 2,
         rects,
         initial,
@@ -171,9 +171,9 @@ fn check_hand_worked() -> Check {
 
 /// The golden demo episode, bit for bit as on the host.
 fn check_golden() -> Check {
-    let d = demo::episode_digest(demo::GOLDEN_SEED, demo::GOLDEN_STEPS);
+    let d = golden::episode_digest(golden::GOLDEN_SEED, golden::GOLDEN_STEPS);
     ensure(
-        d == demo::GOLDEN_DIGEST,
+        d == golden::GOLDEN_DIGEST,
         "golden episode digest differs from the host's",
     )
 }
@@ -213,7 +213,7 @@ fn team_states(node: &TeamNode) -> [State; GOLDEN_ROBOTS] {
 /// reset serves only its robot.
 fn check_policy(node: &mut TeamNode) -> Check {
     ensure(node.policy().loaded(), "policy loaded")?;
-    let ep = demo::Episode::new(1);
+    let ep = golden::GoldenEpisode::new(1);
     let mut reset = ep.reset(TEAM);
     reset.limits.robots = GOLDEN_ROBOTS as u8;
     reset.limits.humans = 12;

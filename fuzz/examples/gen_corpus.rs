@@ -6,7 +6,7 @@ use cisense_runtime::action::{DEFAULT_SPEEDS, DEFAULT_TURNS};
 use cisense_runtime::config::{HIDDEN, LIDAR_RAYS};
 use cisense_runtime::shield::{Kinematics, Shield, WallMap};
 use cisense_runtime::wire::node::Node;
-use cisense_runtime::wire::{demo, Act, Request, Response, ShieldChunk, MAX_FRAME};
+use cisense_runtime::wire::{golden, Act, Request, Response, ShieldChunk, MAX_FRAME};
 use cisense_runtime::{Action, Detection, Frame, Message};
 use std::fs;
 use std::path::Path;
@@ -89,7 +89,7 @@ fn main() {
     );
 
     // wire_decode: a short conversation, and single frames of each kind.
-    let mut ep = demo::Episode::new(3);
+    let mut ep = golden::GoldenEpisode::new(3);
     let mut conv = Vec::new();
     let reset = Request::Reset(ep.reset(0));
     conv.extend_from_slice(reset.encode(&mut buf).unwrap());
@@ -107,7 +107,7 @@ fn main() {
         step: 5,
         messages: Default::default(),
     };
-    for r in 0..demo::ROBOTS {
+    for r in 0..golden::ROBOTS {
         let _ = act.messages.push(Message {
             robot: r,
             step: 5,
@@ -138,7 +138,7 @@ fn main() {
     write("wire_decode", "shield-conversation", &sconv);
     write("wire_decode", "act", act.encode(&mut buf).unwrap());
     let mut node = Node::default();
-    let mut ep = demo::Episode::new(4);
+    let mut ep = golden::GoldenEpisode::new(4);
     let _ = node.handle(&Request::Reset(ep.reset(0)));
     let est: Response = node.handle(&Request::Belief(ep.next_step()));
     write(
@@ -147,8 +147,8 @@ fn main() {
         est.encode(&mut buf).unwrap(),
     );
 
-    // belief_update: the demo's detections in the target's 18-byte layout, two steps.
-    let mut ep = demo::Episode::new(5);
+    // belief_update: the golden episode's detections in the target's 18-byte layout, two steps.
+    let mut ep = golden::GoldenEpisode::new(5);
     let mut raw = Vec::new();
     for _ in 0..2 {
         for d in ep.next_step().detections.iter().take(12) {

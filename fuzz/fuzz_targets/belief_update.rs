@@ -1,4 +1,4 @@
-//! Arbitrary detections → `TeamBelief::update` (demo world: 20 humans, 7 zones).
+//! Arbitrary detections → `TeamBelief::update` (golden world: 20 humans, 7 zones).
 //!
 //! Input layout: chunks of 18 bytes, one detection each (id u16 LE, then x, y, heading, speed as
 //! raw f32 bits LE, so NaN/∞/subnormals all occur); a chunk starting `0xFF 0xFF` ends a step.
@@ -6,7 +6,7 @@
 //! reward lies in `[0, r_max]` and occupancy counts every human once.
 #![no_main]
 use cisense_runtime::belief::{BeliefConfig, TeamBelief};
-use cisense_runtime::wire::demo;
+use cisense_runtime::wire::golden;
 use cisense_runtime::{Detection, ZoneMap};
 use libfuzzer_sys::fuzz_target;
 
@@ -15,8 +15,8 @@ fn f(b: &[u8]) -> f32 {
 }
 
 fuzz_target!(|data: &[u8]| {
-    let reset = demo::Episode::new(5).reset(0);
-    let zones = ZoneMap::new(reset.zones, &reset.rects).expect("demo zones");
+    let reset = golden::GoldenEpisode::new(5).reset(0);
+    let zones = ZoneMap::new(reset.zones, &reset.rects).expect("golden zones");
     let cfg = BeliefConfig::default();
     let mut belief: TeamBelief = TeamBelief::new(cfg, zones, &reset.initial).expect("belief");
     let mut step = 1u32;

@@ -1,6 +1,6 @@
 //! Arbitrary bytes → the policy's checked blob door `Weights::from_bytes`: no panic. And the
 //! single-bit-flip property on the committed test blob (`runtime/tests/data/policy.cisw`, which
-//! is `export::random_blob(2024)`, checked by the runtime's golden test): the first 4 input
+//! is `synth::random_blob(2024)`, checked by the runtime's golden test): the first 4 input
 //! bytes pick a bit of it to flip; the flipped blob must be rejected, or accepted as an equally
 //! valid blob — a `Policy` over it runs observe → act without panic. Once per process a
 //! deterministic sweep flips every bit of the 32-byte header and one bit of every 97th payload

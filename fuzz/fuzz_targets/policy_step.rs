@@ -1,6 +1,6 @@
 //! Arbitrary bytes → a postcard `Frame` (then up to 12 postcard `Message`s from the rest) →
 //! if the frame passes `Frame::validate(FrameLimits::DEFAULT)`: observe → act on a `Policy`
-//! over the committed test blob (`runtime/tests/data/policy.cisw` = `export::random_blob(2024)`),
+//! over the committed test blob (`runtime/tests/data/policy.cisw` = `synth::random_blob(2024)`),
 //! across inputs (the policy keeps its recurrent state between runs, as on a robot). No panic;
 //! when `act` returns an error (more distinct robots than the capacity) the policy's state is
 //! exactly the clone's taken before the call.

@@ -1,12 +1,12 @@
 //! Arbitrary bytes as a byte stream → `wire::FrameReader` → `Request`/`Response` decode →
-//! a `wire::node::Node` (reset to the demo episode first).
+//! a `wire::node::Node` (reset to the golden episode first).
 //!
 //! Properties: no panic; every decoded request/response re-encodes to a frame that decodes to
 //! an equal value (compared by bytes); a request the node rejects leaves its episode (belief,
 //! limits) exactly as it was.
 #![no_main]
 use cisense_runtime::wire::node::Node;
-use cisense_runtime::wire::{demo, FrameReader, Request, Response, MAX_FRAME};
+use cisense_runtime::wire::{golden, FrameReader, Request, Response, MAX_FRAME};
 use libfuzzer_sys::fuzz_target;
 
 fn reencode_req(r: &Request) {
@@ -31,7 +31,7 @@ fn reencode_resp(r: &Response) {
 
 fuzz_target!(|data: &[u8]| {
     let mut node = Node::default();
-    let _ = node.handle(&Request::Reset(demo::Episode::new(1).reset(0)));
+    let _ = node.handle(&Request::Reset(golden::GoldenEpisode::new(1).reset(0)));
     let mut reader: Box<FrameReader> = Box::default();
     let mut scratch = vec![0u8; MAX_FRAME];
     // The same bytes as one whole frame, too (the non-streaming door).

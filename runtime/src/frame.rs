@@ -68,8 +68,8 @@ impl<const H: usize> Default for Frame<H> {
 }
 
 /// The physical ranges a valid frame lies in (from the scenario: map size, robot and human
-/// speed limits, sensor range).
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// speed limits, sensor range); a robot receives them in its `Reset` (postcard, field order).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct FrameLimits {
     /// Map width, metres: valid x in `[-margin, width + margin]`.
     pub width: f32,

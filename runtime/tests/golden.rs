@@ -2,7 +2,7 @@
 //! frames must give the committed messages, logits and actions, byte for byte.
 //!
 //! Files (runtime/tests/data/):
-//! * `policy.cisw` — `export::random_blob(GOLDEN_SEED)` (deterministic random weights,
+//! * `policy.cisw` — `synth::random_blob(GOLDEN_SEED)` (deterministic random weights,
 //!   calibrated on synthetic frames);
 //! * `frames.bin` — 3 robots × 16 steps of `synth::episode`, each frame as `u16` LE length +
 //!   postcard;
@@ -13,7 +13,7 @@
 //! Regenerate (only when the arithmetic or the format changes on purpose, and say so in the
 //! commit):
 //! `cargo test -p cisense-runtime --release --test golden -- --ignored regenerate_golden`
-use cisense_runtime::policy::{export, synth, Policy, Weights};
+use cisense_runtime::policy::{synth, Policy, Weights};
 use cisense_runtime::Frame;
 use rand_core::SeedableRng;
 use std::path::PathBuf;
@@ -106,7 +106,7 @@ fn golden_blob_frames_give_golden_outputs() {
 fn writer_rebuilds_the_golden_blob() {
     let blob = std::fs::read(dir().join("policy.cisw")).expect("committed golden blob");
     assert!(
-        export::random_blob(GOLDEN_SEED).1 == blob,
+        synth::random_blob(GOLDEN_SEED).1 == blob,
         "writer output changed; regenerate on purpose"
     );
 }
@@ -114,7 +114,7 @@ fn writer_rebuilds_the_golden_blob() {
 #[test]
 #[ignore]
 fn regenerate_golden() {
-    let (_, blob) = export::random_blob(GOLDEN_SEED);
+    let (_, blob) = synth::random_blob(GOLDEN_SEED);
     let steps = synth::episode(GOLDEN_SEED, ROBOTS, 12, 16);
     std::fs::create_dir_all(dir()).unwrap();
     std::fs::write(dir().join("policy.cisw"), &blob).unwrap();

@@ -10,7 +10,7 @@ use std::sync::OnceLock;
 
 fn blob() -> &'static (export::OwnedWeights, Vec<u8>) {
     static B: OnceLock<(export::OwnedWeights, Vec<u8>)> = OnceLock::new();
-    B.get_or_init(|| export::random_blob(1))
+    B.get_or_init(|| synth::random_blob(1))
 }
 
 fn weights() -> Weights<'static> {

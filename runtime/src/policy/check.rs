@@ -173,7 +173,9 @@ pub fn agreement<'a, T: AsRef<[f32]>>(
 }
 
 /// Team steps of recorded episodes, resetting at each episode's start.
-pub fn team_steps(episodes: &[super::export::Episode]) -> impl Iterator<Item = TeamStep<'_>> {
+pub fn team_steps(
+    episodes: &[super::export::RecordedFrames],
+) -> impl Iterator<Item = TeamStep<'_>> {
     episodes.iter().flat_map(|ep| {
         ep.iter().enumerate().map(|(t, frames)| TeamStep {
             new_episode: t == 0,

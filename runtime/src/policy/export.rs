@@ -4,14 +4,14 @@
 //! [`crate::policy::float`]) and a set of recorded frame sequences; [`calibrate`] runs the
 //! float reference over them (recurrently, as deployed) and records each named activation's
 //! largest magnitude; [`write_blob`] quantises every layer against those ranges and writes the
-//! blob. [`random_weights`] is the deterministic stand-in until trained weights exist.
+//! blob. (`super::synth` makes deterministic stand-in weights and frames for tests.)
 //!
 //! Scales (symmetric, zero-point 0): weights per output row `max|w_row| / 127`; activations
 //! `max|a| / 32767` (int16) or `/ 127` (int8 queries and keys) over the calibration set; inputs 1/127; recurrent state 2^-15; gates 2^-12;
 //! logits 2^-12. Tensors that are concatenated into one GRU input share one scale (the larger
 //! of the two ranges), so their producers requantise straight into it and the GRU sees a
 //! single int16 vector.
-use super::arch::{Tensor, D, GATES, GRU_IN, HEAD_DIM, N_TENSORS};
+use super::arch::{Tensor, D, GATES, HEAD_DIM, N_TENSORS};
 use super::blob::format::{header, AttnRepr, GruRepr, LinearRepr, PayloadRepr};
 use super::float::{FloatMessage, FloatPolicy, FloatWeights, Gru, Linear, Mha, Probe};
 use super::kernels::{Requant, TableKind};
@@ -19,100 +19,8 @@ use crate::frame::Frame;
 use std::vec;
 use std::vec::Vec;
 
-/// A small deterministic generator (SplitMix64) so host tooling needs no extra dependency and
-/// gives the same weights for the same seed on every machine.
-#[derive(Clone, Debug)]
-pub struct SplitMix64(pub u64);
-
-impl SplitMix64 {
-    /// Next 64 random bits.
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform in [0, 1).
-    pub fn unit(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-    }
-
-    /// Uniform in [−a, a).
-    pub fn sym(&mut self, a: f64) -> f32 {
-        ((2.0 * self.unit() - 1.0) * a) as f32
-    }
-
-    /// Standard normal (Box–Muller, `libm`).
-    pub fn normal(&mut self) -> f64 {
-        let u1 = self.unit().max(1e-300);
-        let u2 = self.unit();
-        libm::sqrt(-2.0 * libm::log(u1)) * libm::cos(2.0 * core::f64::consts::PI * u2)
-    }
-}
-
 /// Owned float weights, as a trainer would hand them over.
 pub type OwnedWeights = FloatWeights<Vec<f32>>;
-
-fn rand_linear(rng: &mut SplitMix64, rows: usize, cols: usize, gain: f64) -> Linear<Vec<f32>> {
-    // Scaled uniform with variance gain²/fan_in (Kaiming-uniform for gain √2).
-    let a = gain * libm::sqrt(3.0 / cols as f64);
-    Linear {
-        rows,
-        cols,
-        w: (0..rows * cols).map(|_| rng.sym(a)).collect(),
-        b: (0..rows).map(|_| rng.sym(0.1)).collect(),
-    }
-}
-
-fn rand_gru(rng: &mut SplitMix64, input: usize) -> Gru<Vec<f32>> {
-    // PyTorch's GRU init, U(±1/√hidden), scaled up a little so a random policy has a memory
-    // that moves.
-    let a = 1.5 / libm::sqrt(D as f64);
-    Gru {
-        input,
-        w_ih: (0..GATES * input).map(|_| rng.sym(a)).collect(),
-        w_hh: (0..GATES * D).map(|_| rng.sym(a)).collect(),
-        b_ih: (0..GATES).map(|_| rng.sym(a)).collect(),
-        b_hh: (0..GATES).map(|_| rng.sym(a)).collect(),
-    }
-}
-
-fn rand_mha(rng: &mut SplitMix64) -> Mha<Vec<f32>> {
-    Mha {
-        wq: rand_linear(rng, D, D, 2.0),
-        wk: rand_linear(rng, D, D, 2.0),
-        wv: rand_linear(rng, D, D, 1.0),
-        wo: rand_linear(rng, D, D, 1.0),
-    }
-}
-
-/// Deterministic random weights for tests and benchmarks until trained weights exist: scaled
-/// uniform (Kaiming-uniform for ReLU layers, gain 2 on q/k so attention is not uniform, gain 3
-/// on the heads so greedy actions are decided rather than near-ties).
-pub fn random_weights(seed: u64) -> OwnedWeights {
-    let mut rng = SplitMix64(seed ^ 0x6369_7365_6e73_6521);
-    let sq2 = core::f64::consts::SQRT_2;
-    FloatWeights {
-        norm: super::features::Norm::DEFAULT,
-        ego_mlp: [
-            rand_linear(&mut rng, D, super::arch::EGO_IN, sq2),
-            rand_linear(&mut rng, D, D, sq2),
-        ],
-        human_mlp: [
-            rand_linear(&mut rng, D, super::arch::HUM_IN, sq2),
-            rand_linear(&mut rng, D, D, sq2),
-        ],
-        dummy_token: (0..D).map(|_| rng.sym(1.0).abs()).collect(),
-        cross_attn: rand_mha(&mut rng),
-        gru_ego: rand_gru(&mut rng, GRU_IN),
-        team_attn: rand_mha(&mut rng),
-        gru_int: rand_gru(&mut rng, GRU_IN),
-        head_speed: rand_linear(&mut rng, super::arch::N_SPEEDS, D, 3.0),
-        head_turn: rand_linear(&mut rng, super::arch::N_TURNS, D, 3.0),
-    }
-}
 
 /// Largest magnitude seen per [`Tensor`] on the calibration set.
 #[derive(Clone, Debug, PartialEq)]
@@ -132,11 +40,14 @@ impl Probe for Calibration {
 }
 
 /// One recorded episode: `steps × robots` frames (robot `i`'s frame at `[t][i]`).
-pub type Episode = Vec<Vec<Frame>>;
+pub type RecordedFrames = Vec<Vec<Frame>>;
 
 /// Runs the float reference over episodes (reset at each start, all robots observing, then
 /// acting on the team's messages — the deployed order) and records activation ranges.
-pub fn calibrate<T: AsRef<[f32]>>(fw: &FloatWeights<T>, episodes: &[Episode]) -> Calibration {
+pub fn calibrate<T: AsRef<[f32]>>(
+    fw: &FloatWeights<T>,
+    episodes: &[RecordedFrames],
+) -> Calibration {
     let mut cal = Calibration {
         max_abs: [0.0; N_TENSORS],
         steps: 0,
@@ -407,13 +318,4 @@ pub fn write_blob<T: AsRef<[f32]>>(
     let mut blob = header(&buf).to_vec();
     blob.extend_from_slice(&buf);
     Ok(blob)
-}
-
-/// The deterministic test blob: [`random_weights`]`(seed)` calibrated on
-/// [`super::synth::calibration_set`]`(seed)`. Same seed → same bytes on every machine.
-pub fn random_blob(seed: u64) -> (OwnedWeights, Vec<u8>) {
-    let fw = random_weights(seed);
-    let cal = calibrate(&fw, &super::synth::calibration_set(seed));
-    let blob = write_blob(&fw, &cal).unwrap_or_default();
-    (fw, blob)
 }

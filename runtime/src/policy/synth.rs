@@ -1,6 +1,6 @@
 //! Synthetic frame sequences (feature `std`): plausible stand-ins for simulator recordings,
 //! used for calibration, the agreement test and the benchmark until `sim-host` can feed real
-//! episodes (the consumers take any [`Episode`]s / team-step iterators, so swapping the source
+//! episodes (the consumers take any [`RecordedFrames`]s / team-step iterators, so swapping the source
 //! is a one-line change).
 //!
 //! The world: the paper's 80 × 40 m map split by internal walls with door gaps (a 4 × 2 grid of
@@ -9,7 +9,9 @@
 //! 10 m and ±45° of the robot's heading, with σ_p = 0.2 m and σ_θ = 0.1 rad noise; LiDAR is a
 //! ray cast against the walls and the border (10 m cap). No occlusion, walls don't block
 //! motion — plausibility, not physics.
-use super::export::{Episode, SplitMix64};
+use super::arch::{D, GATES, GRU_IN};
+use super::export::{calibrate, write_blob, OwnedWeights, RecordedFrames};
+use super::float::{FloatWeights, Gru, Linear, Mha};
 use crate::action::{DEFAULT_SPEEDS, DEFAULT_TURNS};
 use crate::config::LIDAR_RAYS;
 use crate::frame::{Detection, Frame};
@@ -87,7 +89,7 @@ fn reflect(b: &mut Body) {
 }
 
 /// One episode of `steps` team steps with `robots` robots and `humans` humans.
-pub fn episode(seed: u64, robots: usize, humans: usize, steps: usize) -> Episode {
+pub fn episode(seed: u64, robots: usize, humans: usize, steps: usize) -> RecordedFrames {
     let mut rng = SplitMix64(seed.wrapping_mul(0x2545_F491_4F6C_DD1D) ^ 0x5eed);
     let walls = walls();
     let body = |rng: &mut SplitMix64, v: f32| Body {
@@ -179,7 +181,7 @@ pub fn episode(seed: u64, robots: usize, humans: usize, steps: usize) -> Episode
 }
 
 /// Episodes with varied team sizes (1–10) and crowd sizes (0–30).
-pub fn episodes(seed: u64, count: usize, steps: usize) -> Vec<Episode> {
+pub fn episodes(seed: u64, count: usize, steps: usize) -> Vec<RecordedFrames> {
     let mut rng = SplitMix64(seed);
     (0..count)
         .map(|_| {
@@ -191,6 +193,107 @@ pub fn episodes(seed: u64, count: usize, steps: usize) -> Vec<Episode> {
 }
 
 /// The calibration set the test blob is built from: 12 episodes × 60 steps.
-pub fn calibration_set(seed: u64) -> Vec<Episode> {
+pub fn calibration_set(seed: u64) -> Vec<RecordedFrames> {
     episodes(seed ^ 0xca1, 12, 60)
+}
+
+/// A small deterministic generator (SplitMix64) so host tooling needs no extra dependency and
+/// gives the same weights for the same seed on every machine.
+#[derive(Clone, Debug)]
+pub struct SplitMix64(pub u64);
+
+impl SplitMix64 {
+    /// Next 64 random bits.
+    pub fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+
+    /// Uniform in [0, 1).
+    pub fn unit(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    /// Uniform in [−a, a).
+    pub fn sym(&mut self, a: f64) -> f32 {
+        ((2.0 * self.unit() - 1.0) * a) as f32
+    }
+
+    /// Standard normal (Box–Muller, `libm`).
+    pub fn normal(&mut self) -> f64 {
+        let u1 = self.unit().max(1e-300);
+        let u2 = self.unit();
+        libm::sqrt(-2.0 * libm::log(u1)) * libm::cos(2.0 * core::f64::consts::PI * u2)
+    }
+}
+
+fn rand_linear(rng: &mut SplitMix64, rows: usize, cols: usize, gain: f64) -> Linear<Vec<f32>> {
+    // Scaled uniform with variance gain²/fan_in (Kaiming-uniform for gain √2).
+    let a = gain * libm::sqrt(3.0 / cols as f64);
+    Linear {
+        rows,
+        cols,
+        w: (0..rows * cols).map(|_| rng.sym(a)).collect(),
+        b: (0..rows).map(|_| rng.sym(0.1)).collect(),
+    }
+}
+
+fn rand_gru(rng: &mut SplitMix64, input: usize) -> Gru<Vec<f32>> {
+    // PyTorch's GRU init, U(±1/√hidden), scaled up a little so a random policy has a memory
+    // that moves.
+    let a = 1.5 / libm::sqrt(D as f64);
+    Gru {
+        input,
+        w_ih: (0..GATES * input).map(|_| rng.sym(a)).collect(),
+        w_hh: (0..GATES * D).map(|_| rng.sym(a)).collect(),
+        b_ih: (0..GATES).map(|_| rng.sym(a)).collect(),
+        b_hh: (0..GATES).map(|_| rng.sym(a)).collect(),
+    }
+}
+
+fn rand_mha(rng: &mut SplitMix64) -> Mha<Vec<f32>> {
+    Mha {
+        wq: rand_linear(rng, D, D, 2.0),
+        wk: rand_linear(rng, D, D, 2.0),
+        wv: rand_linear(rng, D, D, 1.0),
+        wo: rand_linear(rng, D, D, 1.0),
+    }
+}
+
+/// Deterministic random weights for tests and benchmarks until trained weights exist: scaled
+/// uniform (Kaiming-uniform for ReLU layers, gain 2 on q/k so attention is not uniform, gain 3
+/// on the heads so greedy actions are decided rather than near-ties).
+pub fn random_weights(seed: u64) -> OwnedWeights {
+    let mut rng = SplitMix64(seed ^ 0x6369_7365_6e73_6521);
+    let sq2 = core::f64::consts::SQRT_2;
+    FloatWeights {
+        norm: super::features::Norm::DEFAULT,
+        ego_mlp: [
+            rand_linear(&mut rng, D, super::arch::EGO_IN, sq2),
+            rand_linear(&mut rng, D, D, sq2),
+        ],
+        human_mlp: [
+            rand_linear(&mut rng, D, super::arch::HUM_IN, sq2),
+            rand_linear(&mut rng, D, D, sq2),
+        ],
+        dummy_token: (0..D).map(|_| rng.sym(1.0).abs()).collect(),
+        cross_attn: rand_mha(&mut rng),
+        gru_ego: rand_gru(&mut rng, GRU_IN),
+        team_attn: rand_mha(&mut rng),
+        gru_int: rand_gru(&mut rng, GRU_IN),
+        head_speed: rand_linear(&mut rng, super::arch::N_SPEEDS, D, 3.0),
+        head_turn: rand_linear(&mut rng, super::arch::N_TURNS, D, 3.0),
+    }
+}
+
+/// The deterministic test blob: [`random_weights`]`(seed)` calibrated on
+/// [`calibration_set`]`(seed)`. Same seed → same bytes on every machine.
+pub fn random_blob(seed: u64) -> (OwnedWeights, Vec<u8>) {
+    let fw = random_weights(seed);
+    let cal = calibrate(&fw, &calibration_set(seed));
+    let blob = write_blob(&fw, &cal).unwrap_or_default();
+    (fw, blob)
 }

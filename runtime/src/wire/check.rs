@@ -5,12 +5,12 @@
 //!
 //! The values are checked as the robot holds them: `f32`. A host value that is finite in `f64`
 //! but not in `f32` (`1e300`) fails here, naming the field.
-use super::Limits;
 use crate::belief::BeliefConfig;
 use crate::config::{MAX_HUMANS, MAX_ROBOTS};
+use crate::frame::FrameLimits;
 use core::fmt;
 
-/// The field of [`Limits`] or [`BeliefConfig`] that a robot rejects.
+/// The field of [`FrameLimits`] or [`BeliefConfig`] that a robot rejects.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ResetField {
     /// `limits.width`: not finite or not > 0.
@@ -96,7 +96,7 @@ fn non_negative(v: f32) -> bool {
 }
 
 /// Checks an episode's limits; the first failing field, in declaration order (floats first).
-pub fn check_limits(l: &Limits) -> Result<(), ResetField> {
+pub fn check_limits(l: &FrameLimits) -> Result<(), ResetField> {
     let floats = [
         (positive(l.width), ResetField::Width),
         (positive(l.height), ResetField::Height),

@@ -41,7 +41,7 @@
 //! and the same value encodes to the same bytes on every target.
 pub mod check;
 pub mod cobs;
-pub mod demo;
+pub mod golden;
 pub mod node;
 pub mod shield;
 
@@ -163,62 +163,6 @@ impl fmt::Display for EncodeError {
 // Bodies
 // ---------------------------------------------------------------------------------------------
 
-/// The physical limits a robot validates frames and detections against ([`FrameLimits`] on
-/// the wire).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Limits {
-    /// Map width, metres.
-    pub width: f32,
-    /// Map height, metres.
-    pub height: f32,
-    /// Slack around the map for noisy detections, metres.
-    pub margin: f32,
-    /// Largest robot speed, m/s.
-    pub max_robot_speed: f32,
-    /// Largest plausible detected human speed, m/s.
-    pub max_human_speed: f32,
-    /// LiDAR maximum range, metres.
-    pub lidar_range: f32,
-    /// Humans in the scenario.
-    pub humans: u16,
-    /// Robots in the team.
-    pub robots: u8,
-    /// Largest |heading|, radians.
-    pub max_abs_heading: f32,
-}
-
-impl From<FrameLimits> for Limits {
-    fn from(l: FrameLimits) -> Self {
-        Limits {
-            width: l.width,
-            height: l.height,
-            margin: l.margin,
-            max_robot_speed: l.max_robot_speed,
-            max_human_speed: l.max_human_speed,
-            lidar_range: l.lidar_range,
-            humans: l.humans,
-            robots: l.robots,
-            max_abs_heading: l.max_abs_heading,
-        }
-    }
-}
-
-impl From<Limits> for FrameLimits {
-    fn from(l: Limits) -> Self {
-        FrameLimits {
-            width: l.width,
-            height: l.height,
-            margin: l.margin,
-            max_robot_speed: l.max_robot_speed,
-            max_human_speed: l.max_human_speed,
-            lidar_range: l.lidar_range,
-            humans: l.humans,
-            robots: l.robots,
-            max_abs_heading: l.max_abs_heading,
-        }
-    }
-}
-
 /// Start an episode: the belief's configuration, zones and initial census, and the limits.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Reset {
@@ -229,7 +173,7 @@ pub struct Reset {
     /// Reward clipping.
     pub config: BeliefConfig,
     /// Validation limits (team size, humans, map).
-    pub limits: Limits,
+    pub limits: FrameLimits,
     /// Number of real zones.
     pub zones: u8,
     /// The zones' rectangles.

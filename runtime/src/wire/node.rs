@@ -439,7 +439,7 @@ fn check_reset(r: &Reset) -> Result<Episode, ErrorReply> {
         .map_err(|b| e(0x20 + (belief_detail(b) >> 16), 0))?;
     Ok(Episode {
         robot: r.robot,
-        limits: r.limits.into(),
+        limits: r.limits,
         belief,
     })
 }
@@ -657,13 +657,13 @@ impl<P: PolicyPort> Node<P> {
 #[cfg(all(test, feature = "std"))]
 mod tests {
     use super::*;
-    use crate::policy::{export, synth};
-    use crate::wire::{demo, Response};
+    use crate::policy::synth;
+    use crate::wire::{golden, Response};
     extern crate std;
     use std::vec::Vec;
 
     fn team_reset(robots: u8, robot: u8) -> Request {
-        let mut r = demo::Episode::new(3).reset(robot);
+        let mut r = golden::GoldenEpisode::new(3).reset(robot);
         r.limits.robots = robots;
         r.limits.humans = 12;
         r.initial.truncate(12);
@@ -674,7 +674,7 @@ mod tests {
     /// Observe/Act exactly as independent policies do, addressed by the Act's first message.
     #[test]
     fn team_node_equals_independent_policies() {
-        let (_, blob) = export::random_blob(7);
+        let (_, blob) = synth::random_blob(7);
         let w = Weights::from_bytes(&blob).expect("blob");
         let robots = 4usize;
         let ep = synth::episode(11, robots, 12, 12);
@@ -761,7 +761,7 @@ mod tests {
     /// every Act as the policy's logits through `Shield::choose` would.
     #[test]
     fn shielded_node_equals_policy_then_shield() {
-        let (_, blob) = export::random_blob(7);
+        let (_, blob) = synth::random_blob(7);
         let w = Weights::from_bytes(&blob).expect("blob");
         let robots = 4usize;
         let sh = striped_shield();
@@ -844,7 +844,7 @@ mod tests {
 
     #[test]
     fn team_reset_needs_capacity_and_single_node_refuses_others() {
-        let (_, blob) = export::random_blob(7);
+        let (_, blob) = synth::random_blob(7);
         let w = Weights::from_bytes(&blob).expect("blob");
         let mut small = Node::new(Team::<2>::new(&w));
         assert_eq!(

@@ -28,7 +28,7 @@ fn frame() -> Frame {
 }
 
 fn samples() -> StdVec<Request> {
-    let mut ep = demo::Episode::new(7);
+    let mut ep = golden::GoldenEpisode::new(7);
     let mut act = Act {
         step: 3,
         messages: Vec::new(),
@@ -72,7 +72,7 @@ fn samples() -> StdVec<Request> {
 
 fn responses() -> StdVec<Response> {
     let mut node = Node::default();
-    let mut ep = demo::Episode::new(7);
+    let mut ep = golden::GoldenEpisode::new(7);
     let ready = node.handle(&Request::Reset(ep.reset(0)));
     let est = node.handle(&Request::Belief(ep.next_step()));
     std::vec![
@@ -301,7 +301,7 @@ fn largest_messages_fit() {
     chunk.bits.clear();
     while chunk.bits.push(0xFF).is_ok() {}
     assert!(enc_req(&Request::Shield(chunk)).len() <= MAX_FRAME);
-    let mut reset = demo::Episode::new(1).reset(0);
+    let mut reset = golden::GoldenEpisode::new(1).reset(0);
     reset.initial.clear();
     while reset.initial.push([f32::MAX; 2]).is_ok() {}
     while reset.rects.push(ZoneRect::default()).is_ok() {}
@@ -346,7 +346,7 @@ fn encoding_is_stable() {
         enc_req(&Request::Stats),
         [0x06, 0x05, 0x02, 0x1b, 0x68, 0xa2, 0x00]
     );
-    let mut ep = demo::Episode::new(7);
+    let mut ep = golden::GoldenEpisode::new(7);
     let _ = ep.reset(0);
     let c = CRC.checksum(&enc_req(&Request::Belief(ep.next_step())));
     assert_ne!(c, 0);
@@ -355,7 +355,7 @@ fn encoding_is_stable() {
 #[test]
 fn node_rejects_bad_input_and_keeps_state() {
     let mut node = Node::new(NoPolicy);
-    let mut ep = demo::Episode::new(3);
+    let mut ep = golden::GoldenEpisode::new(3);
     let step = ep.next_step();
     // Before a reset.
     assert!(matches!(
@@ -464,9 +464,9 @@ fn node_rejects_bad_input_and_keeps_state() {
 
 #[test]
 fn demo_episode_is_deterministic_and_valid() {
-    let limits = demo::Episode::limits();
-    let mut a = demo::Episode::new(11);
-    let mut b = demo::Episode::new(11);
+    let limits = golden::GoldenEpisode::limits();
+    let mut a = golden::GoldenEpisode::new(11);
+    let mut b = golden::GoldenEpisode::new(11);
     for _ in 0..50 {
         let s = a.next_step();
         assert_eq!(s, b.next_step());
@@ -479,6 +479,6 @@ fn demo_episode_is_deterministic_and_valid() {
 
 #[test]
 fn golden_episode_digest() {
-    let d = demo::episode_digest(demo::GOLDEN_SEED, demo::GOLDEN_STEPS);
-    assert_eq!(d, demo::GOLDEN_DIGEST, "digest is {d:#010x}");
+    let d = golden::episode_digest(golden::GOLDEN_SEED, golden::GOLDEN_STEPS);
+    assert_eq!(d, golden::GOLDEN_DIGEST, "digest is {d:#010x}");
 }

@@ -4,10 +4,10 @@
 //! runs the two-phase step — every robot `observe`s its frame, then every robot `act`s on the
 //! team's messages — over `STEPS` synthetic team steps after `WARMUP` untimed ones; a team
 //! step's time divided by the team size is one sample, and the figure is the median sample.
-//! Weights are the deterministic test blob (`export::random_blob(1)`; trained weights cost
+//! Weights are the deterministic test blob (`synth::random_blob(1)`; trained weights cost
 //! the same). MACs are counted analytically ([`arch::macs`]); on a Cortex-M4 the floor is
 //! about MACs / 2 cycles (dual 16-bit `SMLAD`), which `m4_floor_cycles` states.
-use cisense_runtime::policy::{arch, export, synth, Policy, Weights};
+use cisense_runtime::policy::{arch, synth, Policy, Weights};
 use cisense_runtime::{Detection, Frame, Message};
 use serde::Serialize;
 use std::hint::black_box;
@@ -112,7 +112,7 @@ fn time_case(w: &Weights<'_>, humans: usize, robots: usize) -> f64 {
 
 /// Runs the grid (a second or two in release).
 pub fn bench_policy() -> PolicyBench {
-    let (_, blob) = export::random_blob(1);
+    let (_, blob) = synth::random_blob(1);
     let w = match Weights::from_bytes(&blob) {
         Ok(w) => w,
         Err(e) => {

@@ -178,7 +178,7 @@ fn marl_runs_through_the_runtime_policy_reproducibly() {
     let scenario = Scenario::default();
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("random.cisw");
-    let blob = cisense_runtime::policy::export::random_blob(3).1;
+    let blob = cisense_runtime::policy::synth::random_blob(3).1;
     std::fs::write(&path, &blob).unwrap();
     let mut c = cfg(&["marl", "still"], &[2], 2);
     c.horizon = 25;

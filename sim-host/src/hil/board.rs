@@ -6,30 +6,31 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 /// An emulated board (`firmware/boards/<name>.x` is its memory map).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 pub enum Board {
     /// Cortex-M4F, `mps2-an386` (thumbv7em-none-eabihf): the reference board.
-    #[value(name = "mps2-an386")]
+    #[cfg_attr(feature = "cli", value(name = "mps2-an386"))]
     Mps2An386,
     /// Cortex-M7, `mps2-an500` (thumbv7em-none-eabihf, the same memory map).
-    #[value(name = "mps2-an500")]
+    #[cfg_attr(feature = "cli", value(name = "mps2-an500"))]
     Mps2An500,
     /// Cortex-M33, `mps2-an505` (thumbv8m.main-none-eabihf, `-C target-cpu=cortex-m33`),
     /// booting Secure.
-    #[value(name = "mps2-an505")]
+    #[cfg_attr(feature = "cli", value(name = "mps2-an505"))]
     Mps2An505,
     /// Cortex-M55, `mps3-an547` (thumbv8m.main-none-eabihf, `-C target-cpu=cortex-m55`).
-    #[value(name = "mps3-an547")]
+    #[cfg_attr(feature = "cli", value(name = "mps3-an547"))]
     Mps3An547,
     /// Cortex-M3, `mps2-an385` (thumbv7m-none-eabi, no FPU).
-    #[value(name = "mps2-an385")]
+    #[cfg_attr(feature = "cli", value(name = "mps2-an385"))]
     Mps2An385,
     /// The Cortex-M0+ build (thumbv6m-none-eabi) run on `mps2-an385`'s M3: ARMv6-M code is a
     /// subset of ARMv7-M, so this executes the M0+ instruction stream (QEMU has no MPS2 M0+).
-    #[value(name = "mps2-an385-v6m")]
+    #[cfg_attr(feature = "cli", value(name = "mps2-an385-v6m"))]
     Mps2An385V6m,
     /// RV32IMAC, `qemu-system-riscv32 -machine virt` (riscv32imac-unknown-none-elf).
-    #[value(name = "riscv-virt")]
+    #[cfg_attr(feature = "cli", value(name = "riscv-virt"))]
     RiscvVirt,
 }
 

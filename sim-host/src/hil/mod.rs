@@ -60,9 +60,7 @@ use crate::scenario::Scenario;
 use crate::world::{Site, World};
 use cisense_runtime::config::MAX_HUMANS;
 use cisense_runtime::shield::Shield;
-use cisense_runtime::wire::{
-    BeliefEstimates, DecodeError, ErrorReply, Limits, Reset, PROTOCOL_VERSION,
-};
+use cisense_runtime::wire::{BeliefEstimates, DecodeError, ErrorReply, Reset, PROTOCOL_VERSION};
 use cisense_runtime::{Action, Detection, Frame, Message};
 use serde::Serialize;
 use std::fmt;
@@ -325,7 +323,7 @@ pub fn reset_for(world: &World) -> Result<Reset, HilError> {
         version: PROTOCOL_VERSION,
         robot: 0,
         config: world.scenario().belief_config(),
-        limits: Limits::from(*world.frame_limits()),
+        limits: *world.frame_limits(),
         zones: zm.zones(),
         rects,
         initial,

@@ -156,7 +156,7 @@ pub struct MarlPlanner<'w> {
     shield: Option<Arc<Shield>>,
     quantised: Vec<Policy<'w>>,
     messages: Vec<Message>,
-    float: Vec<([f32; D], [f32; D])>,
+    float: Vec<FloatState>,
     rng: Rng,
 }
 
@@ -259,14 +259,17 @@ impl MarlPlanner<'_> {
     }
 }
 
+/// One robot's f32 recurrent state `(h_ego, h_int)`.
+pub type FloatState = ([f32; D], [f32; D]);
+
 /// The deployed two-phase step of a team in f32 (every robot observes, then every robot acts
 /// on the team's messages) from the robots' recurrent states `(h_ego, h_int)`: the new states
 /// and each robot's logits. The trainer's rollout steps its policy with this function too.
 pub fn float_team_step<T: AsRef<[f32]>>(
     fw: &FloatWeights<T>,
-    state: &[([f32; D], [f32; D])],
+    state: &[FloatState],
     frames: &[Frame],
-) -> (Vec<([f32; D], [f32; D])>, Vec<FloatLogits>) {
+) -> (Vec<FloatState>, Vec<FloatLogits>) {
     let mut pols: Vec<FloatPolicy<'_, T>> = state
         .iter()
         .map(|(e, i)| {
@@ -293,7 +296,7 @@ mod tests {
     use super::*;
     use crate::episode::{run_episode, run_episode_with, Env, EpisodeOptions, Sensing};
     use crate::world::Site;
-    use cisense_runtime::policy::export::random_blob;
+    use cisense_runtime::policy::synth::random_blob;
 
     #[test]
     fn runs_an_episode_deterministically_and_moves() {

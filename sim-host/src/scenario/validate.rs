@@ -14,7 +14,6 @@
 //!   cache, WS's goal fields, MCPP's coarse all-pairs table and FC's greedy placement.
 use super::{Scenario, ScenarioError};
 use cisense_runtime::wire::check::{check_belief_config, check_limits, ResetField};
-use cisense_runtime::wire::Limits;
 use serde::{Deserialize, Deserializer};
 
 /// Largest memory a scenario may need, bytes (4 GiB: "a few GiB" on any workstation).
@@ -52,7 +51,7 @@ fn key_of(f: ResetField) -> &'static str {
 
 /// The robot's rule on what this scenario sends in a `Reset`.
 pub fn robot_rule(s: &Scenario) -> Result<(), ScenarioError> {
-    let limits = Limits::from(s.frame_limits());
+    let limits = s.frame_limits();
     let config = s.belief_config();
     check_limits(&limits)
         .and_then(|()| check_belief_config(&config))

@@ -1,21 +1,22 @@
-//! A deterministic synthetic belief episode, for tests, benchmarks, fuzz seeds and the
-//! firmware's self-test — no simulator needed.
+//! The golden fixture: a deterministic synthetic belief episode whose digest is pinned
+//! ([`GOLDEN_DIGEST`]), for tests, benchmarks, fuzz seeds and the firmware's self-test — every
+//! target must reproduce it bit for bit, no simulator needed.
 //!
 //! The building is the paper's 80 × 40 m with 7 zones (two of them two overlapping rooms);
 //! humans random-walk in integer centimetres from a seeded xorshift generator, and each step
 //! every robot "detects" a pseudo-random subset of them with a small integer jitter, so the
 //! same seed gives the same requests on every target. Values are built from integers with one
 //! division each, so they are exact-reproducible.
-use super::{BeliefStep, Limits, Reset, PROTOCOL_VERSION};
+use super::{BeliefStep, Reset, PROTOCOL_VERSION};
 use crate::belief::BeliefConfig;
 use crate::config::MAX_HUMANS;
 use crate::frame::{Detection, FrameLimits};
 use crate::zone::ZoneRect;
 use heapless::Vec;
 
-/// Humans in the demo episode.
+/// Humans in the golden episode.
 pub const HUMANS: usize = 20;
-/// Robots in the demo episode.
+/// Robots in the golden episode.
 pub const ROBOTS: u8 = 5;
 
 const ROOMS: [(f32, f32, f32, f32, u8); 9] = [
@@ -57,15 +58,15 @@ impl Rng {
     }
 }
 
-/// The demo episode's state: true positions in centimetres.
+/// The golden episode's state: true positions in centimetres.
 #[derive(Clone, Debug, PartialEq, Eq)]
-pub struct Episode {
+pub struct GoldenEpisode {
     rng: Rng,
     cm: [[i32; 2]; HUMANS],
     step: u32,
 }
 
-impl Episode {
+impl GoldenEpisode {
     /// A new episode from a seed.
     pub fn new(seed: u64) -> Self {
         let mut rng = Rng::new(seed);
@@ -74,10 +75,10 @@ impl Episode {
             p[0] = rng.below(8000) as i32;
             p[1] = rng.below(4000) as i32;
         }
-        Episode { rng, cm, step: 0 }
+        GoldenEpisode { rng, cm, step: 0 }
     }
 
-    /// The limits of the demo world.
+    /// The limits of the golden world.
     pub fn limits() -> FrameLimits {
         FrameLimits {
             humans: HUMANS as u16,
@@ -106,7 +107,7 @@ impl Episode {
             version: PROTOCOL_VERSION,
             robot,
             config: BeliefConfig::default(),
-            limits: Limits::from(Self::limits()),
+            limits: Self::limits(),
             zones: 7,
             rects,
             initial,
@@ -150,12 +151,12 @@ fn to_m(cm: [i32; 2]) -> [f32; 2] {
 }
 
 /// CRC-32 over every response frame of a [`super::node::Node`] (no policy) driven through a
-/// demo episode: `Reset` for robot 0, then `steps` belief steps, then `Stats`. Any target that
+/// golden episode: `Reset` for robot 0, then `steps` belief steps, then `Stats`. Any target that
 /// computes the belief bit-identically gives the same digest ([`GOLDEN_DIGEST`] for
 /// `GOLDEN_SEED`, `GOLDEN_STEPS`), which is what the firmware's self-test checks on-target.
 pub fn episode_digest(seed: u64, steps: u32) -> u32 {
     let mut node = super::node::Node::default();
-    let mut ep = Episode::new(seed);
+    let mut ep = GoldenEpisode::new(seed);
     let mut out = [0u8; super::MAX_FRAME];
     let mut digest = super::CRC.digest();
     let mut feed = |r: &super::Response, out: &mut [u8]| {
