@@ -116,24 +116,15 @@ pub struct WsPlanner {
     rngs: Vec<Rng>,
     at: Vec<(usize, usize)>,
     legs: Vec<Option<Leg>>,
-    /// Re-route a leg to its goal when the robot is this far (m) from its track (off for the
-    /// baseline, which always follows its own commands; on when WS labels a student's states).
-    replan_off_track: Option<f64>,
     /// How the next room is chosen.
     rule: GoalRule,
     /// Each robot's heading at its last command.
     heading: Vec<f64>,
-    /// Teacher mode for a student that drives: a robot found off its track gets a *new* goal
-    /// (not a re-route to the old one), and the coordinated rule prefers rooms ahead of the
-    /// robot's heading, so the teacher's intent follows the student's instead of fighting it.
-    follow_intent: bool,
-    /// With `follow_intent`: prefer rooms ahead only for the new goal of a robot found off its
-    /// track; a robot that reached its goal picks the next room by the coordinated rule alone
-    /// (driving itself, this teacher is then WS-DC).
-    intent_off_track_only: bool,
-    /// In the next room, go to the goal point nearest by route (not a random one): the
-    /// teacher's goal becomes a function of where the robot is, which its student can learn.
-    nearest_goal: bool,
+    /// Teacher mode for a student that drives (off for the baseline, which always follows its
+    /// own commands): a robot found more than this many metres off its track gets a *new*
+    /// goal, and the coordinated rule prefers rooms ahead of the robot's heading, so the
+    /// teacher's intent follows the student's instead of fighting it.
+    follow_intent: Option<f64>,
 }
 
 /// How a robot's next room is chosen.
@@ -182,12 +173,9 @@ impl WsPlanner {
             rngs: Vec::new(),
             at: Vec::new(),
             legs: Vec::new(),
-            replan_off_track: None,
             rule: GoalRule::Chain,
             heading: Vec::new(),
-            follow_intent: false,
-            intent_off_track_only: false,
-            nearest_goal: false,
+            follow_intent: None,
         }
     }
 
@@ -245,58 +233,18 @@ impl WsPlanner {
         best.map(|(_, k)| k)
     }
 
-    /// A WS that re-routes to its current goal whenever a robot is more than `d` metres from
-    /// its track, so its commands stay sensible in states its own commands did not lead to
-    /// (a teacher labelling another policy's trajectory).
-    pub fn replanning(ws: Arc<WsSite>, d: f64) -> WsPlanner {
-        WsPlanner {
-            replan_off_track: Some(d),
-            ..WsPlanner::new(ws)
-        }
-    }
-
-    /// Teacher mode that follows the student's intent (see the field `follow_intent`).
-    pub fn following_intent(mut self) -> WsPlanner {
-        self.follow_intent = true;
+    /// Teacher mode that follows the student's intent: a robot more than `d` metres from its
+    /// track gets a new goal, preferring rooms ahead of it, so the commands stay sensible in
+    /// states the teacher's own commands did not lead to (labelling another policy's
+    /// trajectory; see the field `follow_intent`).
+    pub fn following_intent(mut self, d: f64) -> WsPlanner {
+        self.follow_intent = Some(d);
         self
     }
 
-    /// [`Self::following_intent`], the rooms-ahead preference only for a robot off its track.
-    pub fn following_intent_off_track(mut self) -> WsPlanner {
-        self.follow_intent = true;
-        self.intent_off_track_only = true;
-        self
-    }
-
-    /// Goal points chosen nearest by route instead of at random (see the field).
-    pub fn nearest_goal_point(mut self) -> WsPlanner {
-        self.nearest_goal = true;
-        self
-    }
-
-    /// Routes robot `r` from `p` to its current goal again (a new goal if that fails).
-    fn reroute(&mut self, r: usize, p: (f64, f64)) {
-        let per = self.ws.per_room.max(1);
-        let (room, k) = self.at[r];
-        let ws = self.ws.clone();
-        let path = ws
-            .fields
-            .get(room * per + k)
-            .and_then(|f| f.descend(&ws.map.grid, p));
-        match path {
-            Some(path) => {
-                let track = Track::new(&simplify(&path), false, 0.25);
-                let follow = Follower::new(&track, p);
-                self.legs[r] = Some(Leg { track, follow });
-            }
-            None => self.next_leg(r, p, true),
-        }
-    }
-
-    /// A new goal for robot `r` at `p`; `off_track`: the robot left its track (it did not
-    /// reach its goal).
-    fn next_leg(&mut self, r: usize, p: (f64, f64), off_track: bool) {
-        let ahead = self.follow_intent && (off_track || !self.intent_off_track_only);
+    /// A new goal for robot `r` at `p`.
+    fn next_leg(&mut self, r: usize, p: (f64, f64)) {
+        let ahead = self.follow_intent.is_some();
         let ws = self.ws.clone();
         let per = self.ws.per_room.max(1);
         for _ in 0..8 {
@@ -307,22 +255,6 @@ impl WsPlanner {
             let mut k = (rng.next_u64() % per as u64) as usize;
             if next_room == room && per > 1 && k == goal {
                 k = (k + 1 + (rng.next_u64() % (per as u64 - 1)) as usize) % per;
-            }
-            if self.nearest_goal {
-                let travel = |j: usize| {
-                    let t = ws.fields[next_room * per + j].at_point(&ws.map.grid, p);
-                    if next_room == room && j == goal {
-                        f32::INFINITY
-                    } else {
-                        t
-                    }
-                };
-                if let Some(j) = (0..per)
-                    .filter(|&j| travel(j).is_finite())
-                    .min_by(|&a, &b| travel(a).total_cmp(&travel(b)))
-                {
-                    k = j;
-                }
             }
             self.at[r] = (next_room, k);
             let field = &ws.fields[next_room * per + k];
@@ -367,7 +299,7 @@ impl Planner for WsPlanner {
         self.legs = (0..n).map(|_| None).collect();
         self.heading = ctx.robots.iter().map(|s| s.theta).collect();
         for (r, s) in ctx.robots.iter().enumerate() {
-            self.next_leg(r, (s.x, s.y), false);
+            self.next_leg(r, (s.x, s.y));
         }
     }
 
@@ -391,8 +323,8 @@ impl Planner for WsPlanner {
                 None => true,
             };
             if finished {
-                self.next_leg(r, p, false);
-            } else if let (Some(d), Some(l)) = (self.replan_off_track, &self.legs[r]) {
+                self.next_leg(r, p);
+            } else if let (Some(d), Some(l)) = (self.follow_intent, &self.legs[r]) {
                 let i = l.follow.index.min(l.track.len().saturating_sub(1));
                 let near = l
                     .track
@@ -401,11 +333,7 @@ impl Planner for WsPlanner {
                     .is_some_and(|q| super::nav::dist(p, *q) <= d)
                     || super::nav::dist(p, l.track.points[l.track.nearest(p)]) <= d;
                 if !near {
-                    if self.follow_intent {
-                        self.next_leg(r, p, true);
-                    } else {
-                        self.reroute(r, p);
-                    }
+                    self.next_leg(r, p);
                 }
             }
             if let Some(l) = &mut self.legs[r] {
@@ -503,7 +431,7 @@ mod tests {
 
     /// The intent-following teacher picks goals ahead of the robot: over many starts, the
     /// route to the first goal leaves within ±90° of the robot's heading far more often than
-    /// the coordinated rule alone does; its off-track-only variant does not at a start.
+    /// the coordinated rule alone does.
     #[test]
     fn intent_following_prefers_rooms_ahead() {
         use crate::world::World;
@@ -529,46 +457,13 @@ mod tests {
         };
         let plain = ahead(WsPlanner::new(ws.clone()).coordinated());
         let intent = ahead(
-            WsPlanner::replanning(ws.clone(), 1.5)
+            WsPlanner::new(ws.clone())
                 .coordinated()
-                .following_intent(),
+                .following_intent(1.5),
         );
         assert!(
             intent >= 60 && intent > plain + 15,
             "ahead: intent {intent}/100, plain {plain}/100"
         );
-        // The off-track-only variant (`wsdco`) picks a robot's first goal (no track left yet)
-        // by the coordinated rule alone: the very same rooms as plain.
-        let off_track_only = ahead(
-            WsPlanner::replanning(ws.clone(), 1.5)
-                .coordinated()
-                .following_intent_off_track(),
-        );
-        assert_eq!(off_track_only, plain);
-    }
-
-    /// With `nearest_goal_point`, a robot's goal is the point of its room nearest by route.
-    #[test]
-    fn nearest_goal_point_is_nearest_by_route() {
-        use crate::world::World;
-        let sc = Scenario::default();
-        let site = Site::generate(&sc).unwrap();
-        let ws = Arc::new(WsSite::new(&site));
-        let per = ws.per_room;
-        assert!(per > 1, "needs several goal points per room");
-        let mut p = WsPlanner::replanning(ws.clone(), 1.5)
-            .coordinated()
-            .following_intent_off_track()
-            .nearest_goal_point();
-        for seed in 0..10 {
-            let world = World::new(&sc, site.clone(), seed, vec![]).unwrap();
-            p.reset(&world.episode_context());
-            for (r, s) in world.robots().iter().enumerate() {
-                let (room, k) = p.at[r];
-                let t = |j: usize| ws.fields[room * per + j].at_point(&site.map.grid, (s.x, s.y));
-                let best = (0..per).map(t).fold(f32::INFINITY, f32::min);
-                assert_eq!(t(k), best, "seed {seed} robot {r}: goal {k} of room {room}");
-            }
-        }
     }
 }

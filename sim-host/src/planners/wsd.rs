@@ -5,12 +5,11 @@
 //! Why it exists: WS steers with continuous commands; rounding them to the nearest discrete
 //! action loses most of what makes WS good (main-suite seeds, n = 5, 8 episodes: tracking
 //! 4.66 m continuous vs 6.19 m rounded — the follower asks for < 0.5 m/s in turns, which rounds
-//! to a stop, and robots touch walls on 7 % of steps). WS-D is the discrete counterpart and the
-//! behaviour-cloning teacher of the trainer (`weights/`): with [`WsdPlanner::teacher`] it
-//! re-routes whenever a robot is off its track, so it labels any state a student drives into
-//! (DAgger), not only its own. WS-DC ([`WsdPlanner::coordinated`]) adds WS-C's coordinated
-//! waypoints; [`WsdPlanner::intent_teacher`] (the shipped policy's teacher) gives an off-track
-//! robot a new goal ahead of it instead of pulling it back to the old one.
+//! to a stop, and robots touch walls on 7 % of steps). WS-D is the discrete counterpart; WS-DC
+//! ([`WsdPlanner::coordinated`]) adds WS-C's coordinated waypoints; and
+//! [`WsdPlanner::intent_teacher`] — WS-DC that gives a robot found off its track a new goal
+//! ahead of it — is the behaviour-cloning teacher of the shipped policy (`weights/`,
+//! `warmstart.rs`): it labels any state a student drives into (DAgger), not only its own.
 //!
 //! Discretisation: the turn is the discrete rate nearest the follower's; the speed is rounded
 //! *up* (0 only when the follower asks for < 0.05 m/s, 1 m/s up to 1.2 m/s, else 2 m/s), then
@@ -24,7 +23,7 @@ use crate::robots::{Kinematics, RobotState};
 use cisense_runtime::action::{Action, TURNS};
 use std::sync::Arc;
 
-/// Distance from its track (m) beyond which the teacher re-routes a robot.
+/// Distance from its track (m) beyond which the teacher gives a robot a new goal.
 pub const REPLAN: f64 = 1.5;
 
 /// The discrete-action waypoint-sampling planner.
@@ -57,59 +56,11 @@ impl WsdPlanner {
     }
 
     /// WS-DC as a teacher whose goals follow the student's intent
-    /// ([`WsPlanner::following_intent`]).
+    /// ([`WsPlanner::following_intent`] beyond [`REPLAN`] m off the track).
     pub fn intent_teacher(site: Arc<WsSite>) -> WsdPlanner {
         WsdPlanner {
             map: site.map.clone(),
-            ws: WsPlanner::replanning(site, REPLAN)
-                .coordinated()
-                .following_intent(),
-            kin: None,
-            buf: vec![],
-        }
-    }
-
-    /// [`Self::intent_teacher`] whose rooms-ahead preference applies only to a robot found off
-    /// its track ([`WsPlanner::following_intent_off_track`]): driving itself it is WS-DC.
-    pub fn intent_off_track_teacher(site: Arc<WsSite>) -> WsdPlanner {
-        WsdPlanner {
-            map: site.map.clone(),
-            ws: WsPlanner::replanning(site, REPLAN)
-                .coordinated()
-                .following_intent_off_track(),
-            kin: None,
-            buf: vec![],
-        }
-    }
-
-    /// [`Self::intent_off_track_teacher`] going to the nearest goal point of each room.
-    pub fn intent_off_track_nearest_teacher(site: Arc<WsSite>) -> WsdPlanner {
-        WsdPlanner {
-            map: site.map.clone(),
-            ws: WsPlanner::replanning(site, REPLAN)
-                .coordinated()
-                .following_intent_off_track()
-                .nearest_goal_point(),
-            kin: None,
-            buf: vec![],
-        }
-    }
-
-    /// WS-DC as a teacher (re-routes robots off their track).
-    pub fn coordinated_teacher(site: Arc<WsSite>) -> WsdPlanner {
-        WsdPlanner {
-            map: site.map.clone(),
-            ws: WsPlanner::replanning(site, REPLAN).coordinated(),
-            kin: None,
-            buf: vec![],
-        }
-    }
-
-    /// WS-D as a teacher: re-routes robots that are more than [`REPLAN`] m off their track.
-    pub fn teacher(site: Arc<WsSite>) -> WsdPlanner {
-        WsdPlanner {
-            map: site.map.clone(),
-            ws: WsPlanner::replanning(site, REPLAN),
+            ws: WsPlanner::new(site).coordinated().following_intent(REPLAN),
             kin: None,
             buf: vec![],
         }
@@ -221,7 +172,7 @@ mod tests {
         let sc = Scenario::default();
         let site = Site::generate(&sc).unwrap();
         let mut world = World::new(&sc, site.clone(), 11, vec![]).unwrap();
-        let mut teacher = WsdPlanner::teacher(Arc::new(WsSite::new(&site)));
+        let mut teacher = WsdPlanner::intent_teacher(Arc::new(WsSite::new(&site)));
         let mut random = RandomPlanner::default();
         let ctx = world.episode_context();
         teacher.reset(&ctx);
