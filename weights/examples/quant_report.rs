@@ -11,7 +11,7 @@ use cisense_sim_host::world::Site;
 use cisense_weights::checkpoint;
 use cisense_weights::export::record_episodes;
 use cisense_weights::rollout::norm_of;
-use cisense_weights::train::scenarios;
+use cisense_weights::rollout::scenarios;
 use std::path::Path;
 
 fn main() {

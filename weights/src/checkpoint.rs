@@ -7,9 +7,9 @@
 //! exactly), then the f32 arrays little-endian: actor, critic, actor m, actor v, critic m,
 //! critic v.
 use crate::config::TrainConfig;
+use crate::error::{Result, TrainError};
 use crate::gae::ValueNorm;
 use crate::params::{Adam, ParamSpec, ParamStore};
-use cisense_sim_host::scenario::rng::substream;
 use serde::{Deserialize, Serialize};
 use std::io::Write;
 use std::path::Path;
@@ -41,9 +41,11 @@ pub struct TrainState {
     pub wall_s: f64,
 }
 
+/// The JSON header. The config is kept as JSON here so that a checkpoint written before a key
+/// was retired still loads ([`TrainConfig::from_json`]).
 #[derive(Serialize, Deserialize)]
 struct Header {
-    config: TrainConfig,
+    config: serde_json::Value,
     actor_specs: Vec<ParamSpec>,
     critic_specs: Vec<ParamSpec>,
     actor_len: usize,
@@ -79,7 +81,7 @@ fn put(out: &mut Vec<u8>, v: &[f32]) {
 /// Serialises a state.
 pub fn to_bytes(st: &TrainState) -> Vec<u8> {
     let h = Header {
-        config: st.config.clone(),
+        config: serde_json::to_value(&st.config).unwrap_or_default(),
         actor_specs: st.actor.specs.clone(),
         critic_specs: st.critic.specs.clone(),
         actor_len: st.actor.len(),
@@ -106,16 +108,24 @@ pub fn to_bytes(st: &TrainState) -> Vec<u8> {
 }
 
 /// Parses a state.
-pub fn from_bytes(b: &[u8]) -> Result<TrainState, String> {
+pub fn from_bytes(b: &[u8]) -> Result<TrainState> {
+    let bad = |m: &str| TrainError::Checkpoint(m.to_string());
     if b.len() < 16 || &b[..8] != MAGIC {
-        return Err("not a cisense checkpoint".into());
+        return Err(bad("not a cisense checkpoint"));
     }
-    let hl = u64::from_le_bytes(b[8..16].try_into().map_err(|_| "short")?) as usize;
-    let hj = b.get(16..16 + hl).ok_or("truncated header")?;
-    let h: Header = serde_json::from_slice(hj).map_err(|e| e.to_string())?;
+    let mut len = [0u8; 8];
+    len.copy_from_slice(&b[8..16]);
+    let hl = usize::try_from(u64::from_le_bytes(len)).map_err(|_| bad("header length"))?;
+    let hj = b
+        .get(16..16usize.saturating_add(hl))
+        .ok_or_else(|| bad("truncated header"))?;
+    let h: Header = serde_json::from_slice(hj).map_err(|e| bad(&e.to_string()))?;
+    let config = TrainConfig::from_json(h.config)?;
     let mut off = 16 + hl;
-    let mut take = |n: usize| -> Result<Vec<f32>, String> {
-        let s = b.get(off..off + 4 * n).ok_or("truncated checkpoint")?;
+    let mut take = |n: usize| -> Result<Vec<f32>> {
+        let s = b
+            .get(off..off.saturating_add(4 * n))
+            .ok_or_else(|| bad("truncated checkpoint"))?;
         off += 4 * n;
         Ok(s.chunks_exact(4)
             .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
@@ -128,7 +138,7 @@ pub fn from_bytes(b: &[u8]) -> Result<TrainState, String> {
     let cm = take(h.critic_len)?;
     let cv = take(h.critic_len)?;
     Ok(TrainState {
-        config: h.config,
+        config,
         actor: ParamStore {
             specs: h.actor_specs,
             data: actor,
@@ -157,17 +167,19 @@ pub fn from_bytes(b: &[u8]) -> Result<TrainState, String> {
 /// The element-wise mean of the actor and critic parameters of `states` (weight averaging);
 /// everything else (optimisers, value normaliser, counters, config) is the last state's.
 /// Every state must have the same parameter layout.
-pub fn average(states: &[TrainState]) -> Result<TrainState, String> {
-    let last = states.last().ok_or("nothing to average")?;
+pub fn average(states: &[TrainState]) -> Result<TrainState> {
+    let last = states
+        .last()
+        .ok_or_else(|| TrainError::Usage("nothing to average".into()))?;
     let mut out = last.clone();
     for st in states {
         if st.actor.data.len() != last.actor.data.len()
             || st.critic.data.len() != last.critic.data.len()
         {
-            return Err(format!(
+            return Err(TrainError::Checkpoint(format!(
                 "update {}: parameter layout differs from update {}",
                 st.update, last.update
-            ));
+            )));
         }
     }
     let k = states.len() as f64;
@@ -197,9 +209,11 @@ pub const HEAD_TENSORS: [&str; 4] = ["head_speed.w", "head_speed.b", "head_turn.
 /// *sampled* policy while the product acts greedily; an imitation policy with 0.55 nats of
 /// entropy per head samples much worse than it acts greedily (5.9 vs 4.6 m), so fine-tuning
 /// starts from `t < 1`, where the two nearly coincide. Critic, optimiser and counters are kept.
-pub fn temper(st: &TrainState, t: f32) -> Result<TrainState, String> {
+pub fn temper(st: &TrainState, t: f32) -> Result<TrainState> {
     if !(t.is_finite() && t > 0.0) {
-        return Err(format!("temperature must be finite and > 0, got {t}"));
+        return Err(TrainError::Usage(format!(
+            "temperature must be finite and > 0, got {t}"
+        )));
     }
     let mut out = st.clone();
     for name in HEAD_TENSORS {
@@ -216,9 +230,11 @@ pub fn temper(st: &TrainState, t: f32) -> Result<TrainState, String> {
 /// selection scenarios, never on the evaluation suite. Why: the imitation student drives
 /// 16 % slower than its teacher (0.88 vs 1.05 m/s) and stops more (30 % vs 21 % of
 /// robot-steps), hesitating where the teacher's labels are split.
-pub fn speed_prior(st: &TrainState, b: f32) -> Result<TrainState, String> {
+pub fn speed_prior(st: &TrainState, b: f32) -> Result<TrainState> {
     if !b.is_finite() {
-        return Err(format!("speed prior must be finite, got {b}"));
+        return Err(TrainError::Usage(format!(
+            "speed prior must be finite, got {b}"
+        )));
     }
     let mut out = st.clone();
     let bias = out.actor.get_mut_checked("head_speed.b")?;
@@ -232,9 +248,11 @@ pub fn speed_prior(st: &TrainState, b: f32) -> Result<TrainState, String> {
 /// middle turn logit (no turn; turn rates in increasing order, symmetric). Like
 /// [`speed_prior`], a logit adjustment chosen on selection scenarios only: where the
 /// imitation student is torn between turning and not, greedy then keeps its course.
-pub fn turn_prior(st: &TrainState, c: f32) -> Result<TrainState, String> {
+pub fn turn_prior(st: &TrainState, c: f32) -> Result<TrainState> {
     if !c.is_finite() {
-        return Err(format!("turn prior must be finite, got {c}"));
+        return Err(TrainError::Usage(format!(
+            "turn prior must be finite, got {c}"
+        )));
     }
     let mut out = st.clone();
     let bias = out.actor.get_mut_checked("head_turn.b")?;
@@ -245,23 +263,13 @@ pub fn turn_prior(st: &TrainState, c: f32) -> Result<TrainState, String> {
     Ok(out)
 }
 
-/// Gives the critic's store the auxiliary memory read-out if it lacks one (a run that turns on
-/// `aux_memory_coef` from a checkpoint trained without it), growing the critic's Adam state with
-/// zeros; seeded from the run's seed, so a resumed run adds the same values. No-op when present.
-pub fn ensure_memory_head(st: &mut TrainState) {
-    let mut rng = substream(st.config.seed, "train.init.memory", 0);
-    let added = st.critic.add_memory_head(&mut rng);
-    st.adam_critic.m.extend(std::iter::repeat_n(0.0, added));
-    st.adam_critic.v.extend(std::iter::repeat_n(0.0, added));
-}
-
 /// Writes a checkpoint atomically.
-pub fn save(path: &Path, st: &TrainState) -> Result<(), String> {
-    write_atomic(path, &to_bytes(st)).map_err(|e| format!("{}: {e}", path.display()))
+pub fn save(path: &Path, st: &TrainState) -> Result<()> {
+    write_atomic(path, &to_bytes(st)).map_err(|e| TrainError::io(path, e))
 }
 
 /// Reads a checkpoint.
-pub fn load(path: &Path) -> Result<TrainState, String> {
-    let b = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
+pub fn load(path: &Path) -> Result<TrainState> {
+    let b = std::fs::read(path).map_err(|e| TrainError::io(path, e))?;
     from_bytes(&b)
 }

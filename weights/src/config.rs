@@ -1,26 +1,27 @@
 //! The one configuration struct of a training run (CleanRL style: every field documented,
 //! every field in the TOML file `weights/configs/*.toml`; a missing key takes its default).
-use cisense_runtime::belief::Task;
+//!
+//! Every field is one a committed run of the shipped policy's recipe sets or needs
+//! (`weights/runs/*/config.toml`). Keys of levers that were tried and removed are listed in
+//! [`RETIRED`]: a checkpoint written before their removal still loads when it used them at the
+//! value the code now hard-wires, and is refused otherwise.
+use crate::error::{Result, TrainError};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
-
-/// Planners `bc_planner` may name.
-pub const TEACHERS: &[&str] = &[
-    "ws", "wsd", "wsdc", "wsdci", "wsdco", "wsdcn", "random", "still",
-];
 
 /// What the team is rewarded with each step.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum RewardKind {
-    /// The paper's active-improvement reward of `task` (the runtime `TeamBelief`'s
-    /// `StepReward`: how much the belief's task measure changed this step).
+    /// The paper's active-improvement reward of the tracking task (the runtime `TeamBelief`'s
+    /// `StepReward`: how much the belief's tracking measure improved this step). The DAgger
+    /// run `marl-n5-wsdci` trains with it.
     #[default]
     Improvement,
-    /// Minus this step's `task` error of the belief against ground truth (the runtime's
-    /// `metrics::GroundTruth::errors`, exactly what the evaluation averages): a lever, not the
-    /// paper's reward — it rewards the metric itself where active improvement also pays for
-    /// watching people who are in view already.
+    /// Minus this step's tracking error of the belief against ground truth (the runtime's
+    /// `metrics::GroundTruth::errors`, exactly what the evaluation averages). Not the paper's
+    /// reward: it rewards the metric itself where active improvement also pays for watching
+    /// people who are in view already. The MAPPO leg `marl-n5-mappo` trains with it.
     Error,
 }
 
@@ -34,16 +35,21 @@ pub enum RewardDetections {
     Truth,
     /// The team's own noisy detections, the ones a robot and `cisense eval` feed the belief:
     /// with `reward = "error"` the episode's reward sum is then minus `horizon ×` the
-    /// evaluated mean error. A lever, not the paper's setup.
+    /// evaluated mean error (the MAPPO leg `marl-n5-mappo`). Not the paper's setup.
     Team,
 }
 
 /// Everything a training run depends on. Two runs with the same config (and code) produce the
 /// same log and the same weights, bit for bit, whatever the thread count of the rollout pool.
+///
+/// Fixed in code, as CleanRL fixes them: the rewarded task (tracking, the shipped policy's),
+/// Adam's β = (0.9, 0.999) and ε = 1e-5, value normalisation and per-rollout advantage
+/// normalisation (always on), the value-loss clip (= `clip`), the warm start's teacher (WS-DC
+/// following the student's intent, `sim-host/src/planners/wsd.rs`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct TrainConfig {
-    /// Run name (log titles).
+    /// Run name (log titles; `cisense-train train` writes to `weights/runs/<name>`).
     pub name: String,
     /// Master seed: parameter init, minibatch shuffles, action sampling. Episode seeds derive
     /// from it too, in the training range (see [`crate::rollout::train_seed`]).
@@ -53,19 +59,14 @@ pub struct TrainConfig {
     pub scenario: String,
     /// Robots per team during training (the scenario's `robots.count` is overridden).
     pub robots: usize,
-    /// Humans per world (the scenario's `humans.count` is overridden; 0 = keep the scenario's).
-    pub humans: usize,
     /// Episode length in steps during training (0 = the scenario's horizon). Must be a
-    /// multiple of `chunk_len`, and a multiple of `rollout_steps`.
+    /// multiple of `chunk_len`, and a multiple of `rollout_steps`. Validation always runs the
+    /// scenario's own horizon.
     pub horizon: u32,
-    /// The task whose active-improvement reward is optimised.
-    pub task: Task,
-    /// Which reward (`improvement`, the paper's, or `error`, minus the task's error).
+    /// Which reward (`improvement`, the paper's, or `error`, minus the tracking error).
     pub reward: RewardKind,
     /// Which detections feed the training belief (`truth`, the paper's, or `team`).
     pub reward_detections: RewardDetections,
-    /// Multiplier on the reward before GAE (the value normaliser makes this mostly cosmetic).
-    pub reward_scale: f32,
     /// Parallel worlds stepped per rollout (rayon).
     pub num_envs: usize,
     /// Steps per world per rollout (a multiple of `chunk_len` dividing the horizon).
@@ -78,50 +79,28 @@ pub struct TrainConfig {
     pub minibatches: usize,
     /// Adam learning rate (actor and critic).
     pub lr: f64,
-    /// Adam β₁.
-    pub adam_beta1: f64,
-    /// Adam β₂.
-    pub adam_beta2: f64,
-    /// Adam ε.
-    pub adam_eps: f64,
     /// Discount γ.
     pub gamma: f32,
     /// GAE λ.
     pub gae_lambda: f32,
-    /// PPO ratio clip ε.
+    /// PPO ratio clip ε; also the value-loss clip (on normalised values), as the reference's
+    /// `clip_param`.
     pub clip: f32,
-    /// Value-loss clip (on normalised values), as the reference's `clip_param`.
-    pub value_clip: f32,
     /// Value-loss coefficient.
     pub value_coef: f32,
     /// Entropy coefficient of the speed head.
     pub ent_speed: f32,
     /// Entropy coefficient of the turn head.
     pub ent_turn: f32,
-    /// Global gradient-norm clip.
+    /// Global gradient-norm clip (actor and critic separately).
     pub max_grad_norm: f32,
-    /// Normalise value targets with a running mean/variance (reference `ValueNorm`).
-    pub value_norm: bool,
-    /// Normalise advantages per rollout.
-    pub adv_norm: bool,
     /// Total environment steps (world steps; robot-steps are `robots ×` this).
     pub total_steps: u64,
-    /// Behaviour-cloning warm start: updates in which the actor imitates this planner
-    /// (`ws`), actions taken by the planner, before MAPPO takes over. 0 = none.
+    /// Warm start: the first `bc_updates` updates are behaviour cloning of the teacher
+    /// (cross-entropy to its discrete action in every visited state; the critic trains as
+    /// usual), then MAPPO takes over. 0 = none. See [`crate::warmstart`].
     pub bc_updates: u64,
-    /// The planner imitated during the BC warm start: `ws` (continuous commands rounded to the
-    /// nearest discrete action), `wsd` (WS with a discrete-action follower that re-routes
-    /// from wherever the robot is, so it can label the student's own states) or `wsdc` (`wsd`
-    /// with coordinated waypoint selection: rooms split among robots, stalest likely room
-    /// first) or `wsdci` (`wsdc` whose goals follow the student's intent: a robot off its
-    /// track gets a new goal, preferring rooms ahead of its heading — labels that agree with
-    /// where the student is going instead of pulling it back to the teacher's old goal) or
-    /// `wsdco` (`wsdci` preferring rooms ahead only for a robot off its track; at a reached
-    /// goal the coordinated rule alone picks the next room, so driving itself it is WS-DC) or
-    /// `wsdcn` (`wsdco` going to each room's goal point nearest by route instead of a random
-    /// one: the goal is a function of where the robot is, which the student can learn).
-    pub bc_planner: String,
-    /// DAgger during the BC warm start: at update `u` each robot's executed action is the
+    /// DAgger during the warm start: at update `u` each robot's executed action is the
     /// teacher's with probability β = max(0, 1 − u / bc_beta_updates), the student's sampled
     /// action otherwise; the labels are always the teacher's action in the visited state.
     /// 0 = the teacher always drives (plain behaviour cloning).
@@ -135,31 +114,6 @@ pub struct TrainConfig {
     /// After the warm start, this many MAPPO updates step only the critic (value pre-training
     /// on the student's own rollouts, so the first policy steps use a fitted baseline).
     pub actor_freeze_updates: u64,
-    /// Auxiliary memory target (training only; nothing of it is exported): a linear read-out
-    /// of every robot's `h_int` is regressed (MSE over the map's zone bins, times this
-    /// coefficient) onto two ground-truth maps per step — each bin's time since any robot
-    /// stood in it, and the staleness of the team belief about the humans truly in it (see
-    /// `rollout::memory_target`). It asks the recurrent state to carry *where the team has not
-    /// looked lately*, the thing an imitating student otherwise has no signal to remember.
-    /// 0 = off.
-    pub aux_memory_coef: f32,
-    /// DAgger data aggregation: a behaviour-cloning update trains on its own rollout and those
-    /// of the previous updates of its block (blocks of `bc_window` updates; the window empties
-    /// at each block start, and checkpoints are written only between blocks, so a resumed run
-    /// is still exact). Each update keeps `epochs × minibatches` gradient steps of the usual
-    /// minibatch size, drawn from the whole window, so the cost per update does not grow; the
-    /// policy is fitted to states of several recent students instead of the latest one only.
-    /// 1 = no aggregation (plain DAgger); MAPPO updates always use their own rollout.
-    pub bc_window: usize,
-    /// DAgger: the student drives its rollouts with its greedy action (what `cisense eval` and
-    /// a robot execute) instead of a sample at temperature 1, so the states it is labelled in
-    /// are the ones it visits when deployed. false = sample (the earlier runs).
-    pub bc_greedy_student: bool,
-    /// Step only the actor's two heads (speed and turn, weights and biases); the trunk — the
-    /// encoders, attention and both GRUs — stays as it is. Meant for MAPPO after a warm
-    /// start: a state-dependent calibration of the action choice in 390 parameters instead of
-    /// a step in all of them.
-    pub actor_heads_only: bool,
     /// Validation episodes (fixed seeds, greedy float policy) per evaluation.
     pub val_episodes: usize,
     /// Evaluate on the validation set every this many updates (and at the last).
@@ -177,42 +131,28 @@ impl Default for TrainConfig {
             seed: 1,
             scenario: String::new(),
             robots: 5,
-            humans: 0,
             horizon: 0,
-            task: Task::Tracking,
             reward: RewardKind::Improvement,
             reward_detections: RewardDetections::Truth,
-            reward_scale: 1.0,
             num_envs: 8,
             rollout_steps: 500,
             chunk_len: 50,
             epochs: 4,
             minibatches: 4,
             lr: 3e-4,
-            adam_beta1: 0.9,
-            adam_beta2: 0.999,
-            adam_eps: 1e-5,
             gamma: 0.99,
             gae_lambda: 0.95,
             clip: 0.2,
-            value_clip: 0.2,
             value_coef: 0.5,
             ent_speed: 0.01,
             ent_turn: 0.001,
             max_grad_norm: 0.5,
-            value_norm: true,
-            adv_norm: true,
             total_steps: 2_000_000,
             bc_updates: 0,
-            bc_planner: "ws".into(),
             bc_beta_updates: 0,
             bc_aux_coef: 0.0,
             bc_aux_updates: 0,
             actor_freeze_updates: 0,
-            aux_memory_coef: 0.0,
-            bc_window: 1,
-            bc_greedy_student: false,
-            actor_heads_only: false,
             val_episodes: 4,
             val_every: 5,
             checkpoint_secs: 300,
@@ -221,13 +161,89 @@ impl Default for TrainConfig {
     }
 }
 
+/// A removed config key and the one value it may still carry in an old checkpoint: the value
+/// the code now hard-wires (`Same` = equal to another key's value).
+#[derive(Clone, Copy, Debug)]
+pub enum Retired {
+    /// This exact string.
+    Str(&'static str),
+    /// This number (compared as f32, as the field was one or as f64 when `f64`).
+    Num(f64),
+    /// This boolean.
+    Bool(bool),
+    /// The value of this (kept) key.
+    Same(&'static str),
+    /// Any value, when neither `bc_updates` nor `bc_aux_coef` uses a teacher.
+    Teacher(&'static str),
+}
+
+/// Keys of levers tried and removed (see `docs/experiments.md`), with the value an old
+/// checkpoint must carry to load: the one the code now hard-wires.
+pub const RETIRED: &[(&str, Retired)] = &[
+    ("task", Retired::Str("tracking")),
+    ("humans", Retired::Num(0.0)),
+    ("reward_scale", Retired::Num(1.0)),
+    ("adam_beta1", Retired::Num(0.9)),
+    ("adam_beta2", Retired::Num(0.999)),
+    ("adam_eps", Retired::Num(1e-5)),
+    ("value_clip", Retired::Same("clip")),
+    ("value_norm", Retired::Bool(true)),
+    ("adv_norm", Retired::Bool(true)),
+    ("bc_planner", Retired::Teacher("wsdci")),
+    ("aux_memory_coef", Retired::Num(0.0)),
+    ("bc_window", Retired::Num(1.0)),
+    ("bc_greedy_student", Retired::Bool(false)),
+    ("actor_heads_only", Retired::Bool(false)),
+];
+
 impl TrainConfig {
     /// Reads a TOML config.
-    pub fn load(path: &Path) -> Result<TrainConfig, String> {
-        let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
-        let c: TrainConfig =
-            toml::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+    pub fn load(path: &Path) -> Result<TrainConfig> {
+        let text = std::fs::read_to_string(path).map_err(|e| TrainError::io(path, e))?;
+        let c: TrainConfig = toml::from_str(&text).map_err(|e| TrainError::Config {
+            what: path.display().to_string(),
+            message: e.to_string(),
+        })?;
         c.validate()?;
+        Ok(c)
+    }
+
+    /// A config as a checkpoint header stores it (JSON), retired keys checked and dropped.
+    pub fn from_json(mut v: serde_json::Value) -> Result<TrainConfig> {
+        let bad = |k: &str, why: String| {
+            TrainError::Checkpoint(format!(
+                "config key `{k}` was removed from the trainer and this checkpoint uses it                  ({why}); train it with the revision that wrote it (git history)"
+            ))
+        };
+        if let Some(obj) = v.as_object_mut() {
+            let num = |obj: &serde_json::Map<String, serde_json::Value>, k: &str| {
+                obj.get(k).and_then(serde_json::Value::as_f64)
+            };
+            let teaches = num(obj, "bc_updates").unwrap_or(0.0) > 0.0
+                || num(obj, "bc_aux_coef").unwrap_or(0.0) > 0.0;
+            for (k, want) in RETIRED {
+                let Some(got) = obj.get(*k) else { continue };
+                let ok = match want {
+                    Retired::Str(s) => got.as_str() == Some(s),
+                    Retired::Bool(b) => got.as_bool() == Some(*b),
+                    Retired::Num(x) => got.as_f64().map(|g| g as f32) == Some(*x as f32),
+                    Retired::Same(o) => {
+                        got.as_f64().map(|g| g as f32) == num(obj, o).map(|g| g as f32)
+                    }
+                    Retired::Teacher(s) => !teaches || got.as_str() == Some(s),
+                };
+                if !ok {
+                    return Err(bad(k, format!("{k} = {got}")));
+                }
+            }
+            for (k, _) in RETIRED {
+                obj.remove(*k);
+            }
+        }
+        let c: TrainConfig = serde_json::from_value(v).map_err(|e| TrainError::Config {
+            what: "checkpoint header".into(),
+            message: e.to_string(),
+        })?;
         Ok(c)
     }
 
@@ -237,8 +253,14 @@ impl TrainConfig {
     }
 
     /// Checks the shape constraints between fields.
-    pub fn validate(&self) -> Result<(), String> {
-        let chk = |ok: bool, m: &str| if ok { Ok(()) } else { Err(m.to_string()) };
+    pub fn validate(&self) -> Result<()> {
+        let chk = |ok: bool, m: &str| {
+            if ok {
+                Ok(())
+            } else {
+                Err(TrainError::Invalid(m.to_string()))
+            }
+        };
         chk(
             self.robots >= 1 && self.robots <= cisense_runtime::config::MAX_ROBOTS,
             "robots out of range",
@@ -255,22 +277,9 @@ impl TrainConfig {
         )?;
         let chunks = self.num_envs * self.rollout_steps / self.chunk_len;
         chk(self.minibatches <= chunks, "more minibatches than chunks")?;
-        let teaches = self.bc_updates > 0 || self.bc_aux_coef > 0.0;
-        chk(
-            !teaches || TEACHERS.contains(&self.bc_planner.as_str()),
-            "bc_planner must be one of ws, wsd, wsdc, wsdci, wsdco, wsdcn, random, still",
-        )?;
         chk(
             self.bc_aux_coef.is_finite() && self.bc_aux_coef >= 0.0,
             "bc_aux_coef must be ≥ 0",
-        )?;
-        chk(
-            self.bc_window >= 1 && self.bc_window <= 64,
-            "bc_window must be in 1..=64",
-        )?;
-        chk(
-            self.aux_memory_coef.is_finite() && self.aux_memory_coef >= 0.0,
-            "aux_memory_coef must be ≥ 0",
         )?;
         Ok(())
     }

@@ -6,6 +6,7 @@
 //! training, validation and evaluation); `cisense_runtime::policy::export::write_blob`
 //! quantises and writes the blob; `check::agreement` measures float ≡ integer on other
 //! episodes.
+use crate::error::{Result, TrainError};
 use crate::planner::{FloatPlanner, QuantPlanner};
 use cisense_runtime::policy::check::{agreement, team_steps, Agreement};
 use cisense_runtime::policy::export::{calibrate, write_blob, Episode};
@@ -31,7 +32,7 @@ pub fn record_episodes<T: AsRef<[f32]> + Sync>(
     episodes: usize,
     seed_base: u64,
     steps: Option<u32>,
-) -> Result<Vec<Episode>, String> {
+) -> Result<Vec<Episode>> {
     let jobs: Vec<(usize, u64)> = (0..episodes)
         .map(|i| (robots[i % robots.len()], seed_base + i as u64))
         .collect();
@@ -39,7 +40,7 @@ pub fn record_episodes<T: AsRef<[f32]> + Sync>(
         .map(|&(n, seed)| {
             let mut s = scenario.clone();
             s.robots.count = n;
-            let mut w = World::new(&s, site.clone(), seed, vec![]).map_err(|e| e.to_string())?;
+            let mut w = World::new(&s, site.clone(), seed, vec![]).map_err(TrainError::sim)?;
             let mut p = FloatPlanner::new(fw);
             let mut ep: Episode = Vec::new();
             let opts = EpisodeOptions {
@@ -49,7 +50,7 @@ pub fn record_episodes<T: AsRef<[f32]> + Sync>(
             run_episode_with(&mut w, &mut p, &opts, &mut |_, v| {
                 ep.push(v.output.frames.clone());
             })
-            .map_err(|e| e.to_string())?;
+            .map_err(TrainError::sim)?;
             Ok(ep)
         })
         .collect()
@@ -72,11 +73,11 @@ pub fn export_blob<T: AsRef<[f32]> + Sync>(
     site: &Arc<Site>,
     episodes: usize,
     steps: Option<u32>,
-) -> Result<Exported, String> {
+) -> Result<Exported> {
     let sizes = [3, 4, 5];
     let cal_eps = record_episodes(fw, scenario, site, &sizes, episodes, CALIB_SEED_BASE, steps)?;
     let cal = calibrate(fw, &cal_eps);
-    let blob = write_blob(fw, &cal).map_err(|e| e.to_string())?;
+    let blob = write_blob(fw, &cal).map_err(TrainError::runtime)?;
     let held = record_episodes(
         fw,
         scenario,
@@ -86,7 +87,7 @@ pub fn export_blob<T: AsRef<[f32]> + Sync>(
         CALIB_SEED_BASE + 10_000,
         steps,
     )?;
-    let qw = Weights::from_bytes(&blob).map_err(|e| e.to_string())?;
+    let qw = Weights::from_bytes(&blob).map_err(TrainError::runtime)?;
     let agreement = agreement(fw, &qw, team_steps(&held));
     Ok(Exported {
         blob,
@@ -120,17 +121,17 @@ pub fn compare<T: AsRef<[f32]> + Sync>(
     sizes: &[usize],
     episodes: usize,
     seed_base: u64,
-) -> Result<Vec<Row>, String> {
-    let qw = Weights::from_bytes(blob).map_err(|e| e.to_string())?;
+) -> Result<Vec<Row>> {
+    let qw = Weights::from_bytes(blob).map_err(TrainError::runtime)?;
     let base: Vec<Method> = methods
         .iter()
         .filter(|m| !m.starts_with("marl"))
-        .map(|m| Method::parse(m).map_err(|e| e.to_string()))
-        .collect::<Result<_, _>>()?;
-    let baselines = Baselines::prepare(site.clone(), &base, sizes).map_err(|e| e.to_string())?;
+        .map(|m| Method::parse(m).map_err(TrainError::sim))
+        .collect::<Result<_>>()?;
+    let baselines = Baselines::prepare(site.clone(), &base, sizes).map_err(TrainError::sim)?;
     let shield = Arc::new(
         cisense_sim_host::planners::shield::for_site(&site.map.grid, scenario)
-            .map_err(|e| format!("wall shield: {e}"))?,
+            .map_err(TrainError::sim)?,
     );
     let mut jobs = Vec::new();
     for m in methods {
@@ -158,18 +159,16 @@ pub fn compare<T: AsRef<[f32]> + Sync>(
                 ),
                 "marl-sample" => (*n, vec![], Box::new(FloatPlanner::sampling(fw))),
                 other => {
-                    let meth = Method::parse(other).map_err(|e| e.to_string())?;
+                    let meth = Method::parse(other).map_err(TrainError::sim)?;
                     let team = baselines.team(meth, *n);
-                    let p = baselines
-                        .make_planner(meth, *n)
-                        .map_err(|e| e.to_string())?;
+                    let p = baselines.make_planner(meth, *n).map_err(TrainError::sim)?;
                     (team.robots, team.fixed_cameras, p)
                 }
             };
             s.robots.count = robots;
-            let mut w = World::new(&s, site.clone(), *seed, fixed).map_err(|e| e.to_string())?;
+            let mut w = World::new(&s, site.clone(), *seed, fixed).map_err(TrainError::sim)?;
             let result = run_episode(&mut w, planner.as_mut(), &EpisodeOptions::default())
-                .map_err(|e| e.to_string())?;
+                .map_err(TrainError::sim)?;
             Ok(Row {
                 method: m.clone(),
                 robots: *n,
@@ -179,7 +178,7 @@ pub fn compare<T: AsRef<[f32]> + Sync>(
         .collect()
 }
 
-/// Mean ± std per (method, n) as a Markdown table.
+/// Mean ± sample std (n − 1) per (method, n) as a Markdown table.
 pub fn summary(rows: &[Row], methods: &[String], sizes: &[usize]) -> String {
     let mut out = String::from(
         "| method | n | episodes | tracking (m) | occupancy | flow |\n|---|---|---|---|---|---|\n",
@@ -196,7 +195,9 @@ pub fn summary(rows: &[Row], methods: &[String], sizes: &[usize]) -> String {
             let stat = |f: &dyn Fn(&EpisodeResult) -> f64| {
                 let v: Vec<f64> = sel.iter().map(|r| f(&r.result)).collect();
                 let mean = v.iter().sum::<f64>() / v.len() as f64;
-                let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / v.len() as f64;
+                // Sample standard deviation (n − 1), as `cisense eval`'s summary.
+                let var =
+                    v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (v.len().max(2) - 1) as f64;
                 format!("{mean:.3} ± {:.3}", var.sqrt())
             };
             out.push_str(&format!(

@@ -157,45 +157,19 @@ impl ParamStore {
         s
     }
 
-    /// Name of the auxiliary memory read-out (kept in the critic's store: training only, never
-    /// exported; see `TrainConfig::aux_memory_coef`).
-    pub const MEMORY_HEAD: &'static str = "aux.memory";
-
-    /// Whether the store holds the memory read-out.
-    pub fn has_memory_head(&self) -> bool {
-        let w = format!("{}.w", Self::MEMORY_HEAD);
-        self.specs.iter().any(|s| s.name == w)
-    }
-
-    /// Appends the memory read-out `h_int → MEMORY_TARGETS` (orthogonal, gain 1; bias zero)
-    /// unless it is there; returns how many values were added (so optimiser state can grow).
-    pub fn add_memory_head(&mut self, rng: &mut impl RngCore) -> usize {
-        if self.has_memory_head() {
-            return 0;
-        }
-        let before = self.data.len();
-        self.linear(
-            Self::MEMORY_HEAD,
-            crate::rollout::MEMORY_TARGETS,
-            D,
-            1.0,
-            rng,
-        );
-        self.data.len() - before
-    }
-
     /// A tensor's values by name, mutable; an unknown name or a spec outside the data is an
     /// error (stores read from checkpoints are not trusted).
-    pub fn get_mut_checked(&mut self, name: &str) -> Result<&mut [f32], String> {
+    pub fn get_mut_checked(&mut self, name: &str) -> crate::error::Result<&mut [f32]> {
+        use crate::error::TrainError;
         let s = self
             .specs
             .iter()
             .find(|s| s.name == name)
-            .ok_or_else(|| format!("no parameter `{name}`"))?;
+            .ok_or_else(|| TrainError::Checkpoint(format!("no parameter `{name}`")))?;
         let range = s.offset..s.offset + s.len();
-        self.data
-            .get_mut(range)
-            .ok_or_else(|| format!("`{name}` lies outside the store's data"))
+        self.data.get_mut(range).ok_or_else(|| {
+            TrainError::Checkpoint(format!("`{name}` lies outside the store's data"))
+        })
     }
 
     /// A tensor's values by name.

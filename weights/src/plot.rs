@@ -1,5 +1,6 @@
 //! `plot-training`: learning curves from a run's `log.csv` (PNG): episode reward, the three
 //! validation errors, the losses and the throughput, each against environment steps.
+use crate::error::{Result, TrainError};
 use cisense_sim_host::render::{de, save, Picture};
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -15,12 +16,12 @@ pub struct Log {
 
 impl Log {
     /// Reads `log.csv`.
-    pub fn read(path: &Path) -> Result<Log, String> {
-        let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    pub fn read(path: &Path) -> Result<Log> {
+        let text = std::fs::read_to_string(path).map_err(|e| TrainError::io(path, e))?;
         let mut lines = text.lines();
         let columns: Vec<String> = lines
             .next()
-            .ok_or("empty log")?
+            .ok_or_else(|| TrainError::Plot(format!("{}: empty log", path.display())))?
             .split(',')
             .map(str::to_string)
             .collect();
@@ -85,7 +86,10 @@ impl Picture for Curves<'_> {
     fn size(&self) -> (u32, u32) {
         (1200, 760)
     }
-    fn draw<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> Result<(), String> {
+    fn draw<DB: DrawingBackend>(
+        &self,
+        area: &DrawingArea<DB, Shift>,
+    ) -> std::result::Result<(), String> {
         area.fill(&WHITE).map_err(de)?;
         let (top, rest) = area.split_vertically(36);
         top.titled(&self.title, ("sans-serif", 20)).map_err(de)?;
@@ -150,12 +154,12 @@ impl Picture for Curves<'_> {
 }
 
 /// Draws `dir/log.csv` to `out` (PNG, or SVG by extension).
-pub fn plot_training(dir: &Path, out: &Path) -> Result<(), String> {
+pub fn plot_training(dir: &Path, out: &Path) -> Result<()> {
     let log = Log::read(&dir.join("log.csv"))?;
     let title = format!(
         "{} — {} updates",
         dir.file_name().and_then(|s| s.to_str()).unwrap_or("run"),
         log.rows.len()
     );
-    save(out, &Curves { log: &log, title })
+    save(out, &Curves { log: &log, title }).map_err(TrainError::Plot)
 }

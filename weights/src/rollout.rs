@@ -1,18 +1,20 @@
 //! Rollouts: many sim-host worlds stepped in parallel (rayon), every robot acting through the
 //! runtime's own f32 reference ([`FloatPolicy`]), the team reward from the runtime's
-//! [`TeamBelief`] fed with ground-truth detections of the humans some robot sees (as the paper
-//! trains), and preallocated per-world buffers shaped `(steps, agents, …)`.
+//! [`TeamBelief`] (fed ground-truth detections of the humans some robot sees, as the paper
+//! trains, or the team's own noisy ones), and preallocated per-world buffers shaped
+//! `(steps, agents, …)`. The rewarded task is tracking.
 //!
 //! Seeds: the evaluation suites use seeds ≥ 10⁹ (`cisense_sim_host::eval`, `EVAL_SEED_MIN`);
 //! training episodes use [`train_seed`] in [10⁸, 10⁹), validation [`val_seed`] 5·10⁷ + i, so
 //! the three sets are disjoint.
-use crate::config::{RewardDetections, RewardKind};
+use crate::config::{RewardDetections, RewardKind, TrainConfig};
+use crate::error::{Result, TrainError};
+use crate::model::ActorBatch;
 use crate::params::CRITIC_HUM_IN;
 use cisense_runtime::action::Action;
 use cisense_runtime::belief::Task;
-use cisense_runtime::belief::NEVER;
-use cisense_runtime::config::{MAX_HUMANS, MAX_ZONES};
-use cisense_runtime::metrics::{GroundTruth, StepErrors};
+use cisense_runtime::config::MAX_HUMANS;
+use cisense_runtime::metrics::GroundTruth;
 use cisense_runtime::policy::arch::{D, EGO_IN, HUM_IN, N_SPEEDS, N_TURNS};
 use cisense_runtime::policy::features::{dequantised, ego_features, human_features, Norm};
 use cisense_runtime::policy::float::{FloatLogits, FloatMessage, FloatPolicy, FloatWeights};
@@ -22,19 +24,42 @@ use cisense_sim_host::scenario::rng::{substream, Rng};
 use cisense_sim_host::scenario::Scenario;
 use cisense_sim_host::world::{Site, StepOutput, World};
 use rand_core::RngCore;
+use std::path::Path;
 use std::sync::Arc;
 
 /// First training episode seed.
 pub const TRAIN_SEED_BASE: u64 = 100_000_000;
 /// First validation episode seed.
 pub const VAL_SEED_BASE: u64 = 50_000_000;
-/// Evaluation seeds start here (sim-host's `eval::EVAL_SEED_MIN`); training stays below.
-pub const EVAL_SEED_MIN: u64 = 1_000_000_000;
+/// Evaluation seeds start here; training stays below.
+pub use cisense_sim_host::eval::EVAL_SEED_MIN;
 
 /// Seed of training episode `episode` of world slot `env` under master seed `seed`.
 pub fn train_seed(seed: u64, env: usize, episode: u64, envs: usize) -> u64 {
     let k = (seed % 8) * 100_000_000 + episode * envs as u64 + env as u64;
     TRAIN_SEED_BASE + k % (EVAL_SEED_MIN - TRAIN_SEED_BASE)
+}
+
+/// The scenario a config trains on (robots and horizon overridden) and the validation
+/// scenario (same, with the scenario's own horizon).
+pub fn scenarios(cfg: &TrainConfig, root: &Path) -> Result<(Scenario, Scenario)> {
+    let mut s = match cfg.scenario_path(root) {
+        Some(p) => Scenario::load(&p).map_err(TrainError::sim)?,
+        None => Scenario::default(),
+    };
+    s.robots.count = cfg.robots;
+    let val = s.clone();
+    if cfg.horizon > 0 {
+        s.episode.horizon = cfg.horizon;
+    }
+    let h = s.episode.horizon as usize;
+    if h % cfg.rollout_steps != 0 {
+        return Err(TrainError::Invalid(format!(
+            "the horizon ({h}) must be a multiple of rollout_steps ({})",
+            cfg.rollout_steps
+        )));
+    }
+    Ok((s, val))
 }
 
 /// Seed of validation episode `i`.
@@ -98,69 +123,6 @@ pub fn critic_humans(out: &StepOutput, belief: &TeamBelief, n: &Norm, dst: &mut 
     }
 }
 
-/// Width of the auxiliary memory target (see [`memory_target`]): two maps over the zone bins.
-pub const MEMORY_TARGETS: usize = 2 * MAX_ZONES;
-/// Steps at which a bin's idle time saturates in the memory target (0.4 of an episode).
-pub const IDLE_SATURATION: f32 = 200.0;
-/// Stale humans per bin at which the second map saturates.
-pub const STALE_SATURATION: f32 = 4.0;
-
-/// The auxiliary memory target of one step (training only, ground truth): for each zone bin
-/// `b < bins`, `dst[b]` = steps since any robot stood in `b` / [`IDLE_SATURATION`], and
-/// `dst[MAX_ZONES + b]` = Σ over the humans truly in `b` of their belief staleness (steps since
-/// last seen / [`IDLE_SATURATION`], each ≤ 1; never seen = 1) / [`STALE_SATURATION`]; all
-/// clamped to [0, 1], bins past `bins` 0. The first map is what the WS teachers plan on, the
-/// second where the tracking error actually sits.
-pub fn memory_target(
-    out: &StepOutput,
-    belief: &TeamBelief,
-    visited: &[u32; MAX_ZONES],
-    dst: &mut [f32],
-) {
-    dst.fill(0.0);
-    let zones = belief.zone_map();
-    let bins = zones.bins().min(MAX_ZONES);
-    let step = out.step;
-    for (b, v) in visited.iter().enumerate().take(bins) {
-        dst[b] = (step.saturating_sub(*v) as f32 / IDLE_SATURATION).min(1.0);
-    }
-    let last = belief.last_seen();
-    for (j, h) in out.truth.humans.iter().enumerate() {
-        let b = zones.bin_of(h.x as f32, h.y as f32);
-        let stale = match last.get(j) {
-            Some(&l) if l != NEVER => (step.saturating_sub(l) as f32 / IDLE_SATURATION).min(1.0),
-            _ => 1.0,
-        };
-        if b < bins {
-            dst[MAX_ZONES + b] += stale / STALE_SATURATION;
-        }
-    }
-    for v in &mut dst[MAX_ZONES..MAX_ZONES + bins] {
-        *v = v.min(1.0);
-    }
-}
-
-/// Marks every robot's current bin as visited at `out.step`.
-pub fn mark_visited(out: &StepOutput, belief: &TeamBelief, visited: &mut [u32; MAX_ZONES]) {
-    for f in &out.frames {
-        if let Some(v) = visited.get_mut(belief.zone_map().bin_of(f.x, f.y)) {
-            *v = out.step;
-        }
-    }
-}
-
-/// Where a world's actions come from.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum ActMode {
-    /// Sample from the policy (training).
-    Sample,
-    /// The policy's greedy action (the deployed one); with a DAgger β the teacher's action on
-    /// a β coin.
-    Greedy,
-    /// The expert planner's action, discretised (behaviour cloning).
-    Expert,
-}
-
 /// One world slot's buffer for one rollout, preallocated, `(steps, agents, …)` row-major.
 #[derive(Clone, Debug, Default)]
 pub struct EnvBuf {
@@ -186,11 +148,6 @@ pub struct EnvBuf {
     pub h_int: Vec<f32>,
     /// Critic human features `[T + 1, M, CRITIC_HUM_IN]`.
     pub chum: Vec<f32>,
-    /// Auxiliary memory target `[T, MEMORY_TARGETS]` (one per team-step; see
-    /// [`memory_target`]).
-    pub memory: Vec<f32>,
-    /// Live zone bins of the map (the memory target's mask).
-    pub bins: usize,
     /// Team reward `[T]` (scaled).
     pub reward: Vec<f32>,
     /// Episode ended after step t `[T]`.
@@ -224,8 +181,6 @@ impl EnvBuf {
             logits: vec![0.0; t * n * (N_SPEEDS + N_TURNS)],
             h_int: vec![0.0; (t + 1) * n * D],
             chum: vec![0.0; (t + 1) * m * CRITIC_HUM_IN],
-            memory: vec![0.0; t * MEMORY_TARGETS],
-            bins: 0,
             reward: vec![0.0; t],
             done: vec![false; t],
             h0_ego: vec![0.0; t / l * n * D],
@@ -252,12 +207,10 @@ pub struct Env {
     pub episode: u64,
     /// Reward sum of the running episode (unscaled).
     pub ep_reward: f32,
-    /// The expert (behaviour cloning), if any.
+    /// The warm start's teacher, if the run has one ([`crate::warmstart::teacher`]).
     pub expert: Option<Box<dyn Planner>>,
     /// Ground truth of the task measures (the `error` reward).
     pub truth: GroundTruth,
-    /// Step at which some robot last stood in each zone bin (the memory target's first map).
-    pub visited: [u32; MAX_ZONES],
     /// Which detections feed `belief`.
     pub sensing: RewardDetections,
     dets: Vec<Detection>,
@@ -274,20 +227,6 @@ fn belief_detections(out: &StepOutput, sensing: RewardDetections, dets: &mut Vec
     }
 }
 
-/// Per-task active-improvement reward of a step.
-fn task_reward(r: &cisense_runtime::StepReward, task: Task) -> f32 {
-    r.get(task)
-}
-
-/// Minus a step's error on `task` (metres for tracking, counts otherwise).
-pub fn error_reward(e: &StepErrors, task: Task) -> f32 {
-    -(match task {
-        Task::Tracking => e.tracking as f32,
-        Task::Occupancy => e.occupancy as f32,
-        Task::Flow => e.flow as f32,
-    })
-}
-
 impl Env {
     /// A slot at episode `episode` with the given episode seed.
     pub fn new(
@@ -297,16 +236,16 @@ impl Env {
         seed: u64,
         episode: u64,
         expert: Option<Box<dyn Planner>>,
-    ) -> Result<Env, String> {
-        let world = World::new(scenario, site.clone(), seed, vec![]).map_err(|e| e.to_string())?;
+    ) -> Result<Env> {
+        let world = World::new(scenario, site.clone(), seed, vec![]).map_err(TrainError::sim)?;
         let belief = TeamBelief::new(
             scenario.belief_config(),
             site.zone_map.clone(),
             &world.initial_belief(),
         )
-        .map_err(|e| e.to_string())?;
+        .map_err(TrainError::sim)?;
         let truth = GroundTruth::new(site.zone_map.clone(), &world.observe().truth.positions)
-            .map_err(|e| e.to_string())?;
+            .map_err(TrainError::sim)?;
         let mut env = Env {
             index,
             world,
@@ -316,7 +255,6 @@ impl Env {
             episode,
             ep_reward: 0.0,
             expert,
-            visited: [0; MAX_ZONES],
             sensing: RewardDetections::Truth,
             dets: Vec::new(),
         };
@@ -325,7 +263,7 @@ impl Env {
     }
 
     /// The same slot with its belief fed `sensing` (restarts the running episode's belief).
-    pub fn sensing(mut self, sensing: RewardDetections) -> Result<Env, String> {
+    pub fn sensing(mut self, sensing: RewardDetections) -> Result<Env> {
         if sensing != self.sensing {
             self.sensing = sensing;
             let site = self.world.site().clone();
@@ -334,7 +272,7 @@ impl Env {
                 site.zone_map.clone(),
                 &self.world.initial_belief(),
             )
-            .map_err(|e| e.to_string())?;
+            .map_err(TrainError::sim)?;
             self.start_episode();
         }
         Ok(self)
@@ -347,24 +285,23 @@ impl Env {
             .iter_mut()
             .for_each(|s| *s = ([0.0; D], [0.0; D]));
         self.ep_reward = 0.0;
-        self.visited = [0; MAX_ZONES];
         if let Some(p) = self.expert.as_mut() {
             p.reset(&self.world.episode_context());
         }
     }
 
     /// Replaces the world with a new episode.
-    pub fn reset(&mut self, scenario: &Scenario, seed: u64) -> Result<(), String> {
+    pub fn reset(&mut self, scenario: &Scenario, seed: u64) -> Result<()> {
         let site = self.world.site().clone();
-        self.world = World::new(scenario, site.clone(), seed, vec![]).map_err(|e| e.to_string())?;
+        self.world = World::new(scenario, site.clone(), seed, vec![]).map_err(TrainError::sim)?;
         self.belief = TeamBelief::new(
             scenario.belief_config(),
             site.zone_map.clone(),
             &self.world.initial_belief(),
         )
-        .map_err(|e| e.to_string())?;
+        .map_err(TrainError::sim)?;
         self.truth = GroundTruth::new(site.zone_map.clone(), &self.world.observe().truth.positions)
-            .map_err(|e| e.to_string())?;
+            .map_err(TrainError::sim)?;
         self.episode += 1;
         self.start_episode();
         Ok(())
@@ -433,31 +370,12 @@ pub fn logp_of(logits: &[f32], k: u8) -> f32 {
     logits.get(usize::from(k)).copied().unwrap_or(m) - lse
 }
 
-fn argmax(v: &[f32]) -> u8 {
-    cisense_runtime::policy::float::argmax_f32(v)
-}
-
-/// Index of the value nearest `x`.
-fn nearest(values: &[f64], x: f64) -> u8 {
-    let mut best = 0;
-    for (i, v) in values.iter().enumerate() {
-        if (v - x).abs() < (values[best] - x).abs() {
-            best = i;
-        }
-    }
-    best as u8
-}
-
-/// A planner's command as the discrete action nearest to it.
-pub fn discretise(c: &Command, s: &Scenario) -> Action {
+/// The teacher's command as a discrete action (the WS-D teacher only ever gives discrete
+/// ones; anything else labels "stop").
+fn label_of(c: &Command) -> Action {
     match c {
         Command::Discrete(a) => *a,
-        Command::Continuous { v_cmd, delta_cmd } => {
-            let sp = nearest(&s.robots.speeds, *v_cmd);
-            let tu = nearest(&s.robots.turn_rates, *delta_cmd);
-            Action::new(sp.min(N_SPEEDS as u8 - 1), tu.min(N_TURNS as u8 - 1))
-                .unwrap_or(Action::STILL)
-        }
+        Command::Continuous { .. } => Action::STILL,
     }
 }
 
@@ -477,16 +395,10 @@ pub struct RolloutCtx<'a, T> {
     pub steps: usize,
     /// Chunk length.
     pub chunk: usize,
-    /// Rewarded task.
-    pub task: Task,
     /// Which reward.
     pub reward: RewardKind,
-    /// Reward multiplier.
-    pub reward_scale: f32,
-    /// Acting mode.
-    pub mode: ActMode,
-    /// With [`ActMode::Sample`]: probability that a robot executes the teacher's action
-    /// instead of its sample (DAgger's β; 0 draws no coin).
+    /// Probability that a robot executes the teacher's action instead of its sample (DAgger's
+    /// β; 0 draws no coin).
     pub teacher_beta: f32,
     /// Run the teacher on every step and store its actions as labels.
     pub labels: bool,
@@ -497,7 +409,7 @@ pub fn rollout_env<T: AsRef<[f32]>>(
     cx: &RolloutCtx<'_, T>,
     env: &mut Env,
     buf: &mut EnvBuf,
-) -> Result<(), String> {
+) -> Result<()> {
     let n = cx.scenario.robots.count;
     let m = cx.scenario.humans.count;
     let norm = cx.fw.norm;
@@ -540,16 +452,8 @@ pub fn rollout_env<T: AsRef<[f32]>>(
             &norm,
             &mut buf.chum[t * m * CRITIC_HUM_IN..(t + 1) * m * CRITIC_HUM_IN],
         );
-        mark_visited(out, &env.belief, &mut env.visited);
-        memory_target(
-            out,
-            &env.belief,
-            &env.visited,
-            &mut buf.memory[t * MEMORY_TARGETS..(t + 1) * MEMORY_TARGETS],
-        );
-        buf.bins = env.belief.zone_map().bins().min(MAX_ZONES);
         let (state, logits) = team_forward(cx.fw, &env.state, &out.frames);
-        let teach = cx.mode == ActMode::Expert || cx.labels || cx.teacher_beta > 0.0;
+        let teach = cx.labels || cx.teacher_beta > 0.0;
         if teach {
             if let Some(p) = env.expert.as_mut() {
                 expert_cmd.fill(Command::STILL);
@@ -558,38 +462,19 @@ pub fn rollout_env<T: AsRef<[f32]>>(
         }
         for (i, l) in logits.iter().enumerate() {
             let row = t * n + i;
-            let label = discretise(&expert_cmd[i], cx.scenario);
+            let label = label_of(&expert_cmd[i]);
             buf.label_speed[row] = label.speed_index();
             buf.label_turn[row] = label.turn_index();
-            // DAgger's coin (β): the teacher's action instead of the student's.
-            let coin = |rng: &mut Rng| {
-                cx.teacher_beta > 0.0
-                    && ((rng.next_u64() >> 40) as f32 / (1u64 << 24) as f32) < cx.teacher_beta
-            };
-            let teacher = (label.speed_index(), label.turn_index());
-            let (s, t_, lp) = match cx.mode {
-                ActMode::Sample => {
-                    let (s, a) = sample(&l.speed, &mut rng);
-                    let (t_, b) = sample(&l.turn, &mut rng);
-                    if coin(&mut rng) {
-                        let (s, t_) = teacher;
-                        (s, t_, logp_of(&l.speed, s) + logp_of(&l.turn, t_))
-                    } else {
-                        (s, t_, a + b)
-                    }
-                }
-                ActMode::Greedy => {
-                    let (s, t_) = if coin(&mut rng) {
-                        teacher
-                    } else {
-                        (argmax(&l.speed), argmax(&l.turn))
-                    };
-                    (s, t_, logp_of(&l.speed, s) + logp_of(&l.turn, t_))
-                }
-                ActMode::Expert => {
-                    let (s, t_) = (label.speed_index(), label.turn_index());
-                    (s, t_, logp_of(&l.speed, s) + logp_of(&l.turn, t_))
-                }
+            // The student's sample, then DAgger's coin (β): the teacher's action instead.
+            let (s, a) = sample(&l.speed, &mut rng);
+            let (t_, b) = sample(&l.turn, &mut rng);
+            let coin = cx.teacher_beta > 0.0
+                && ((rng.next_u64() >> 40) as f32 / (1u64 << 24) as f32) < cx.teacher_beta;
+            let (s, t_, lp) = if coin {
+                let (s, t_) = (label.speed_index(), label.turn_index());
+                (s, t_, logp_of(&l.speed, s) + logp_of(&l.turn, t_))
+            } else {
+                (s, t_, a + b)
             };
             buf.act_speed[row] = s;
             buf.act_turn[row] = t_;
@@ -607,16 +492,16 @@ pub fn rollout_env<T: AsRef<[f32]>>(
         let r = env
             .belief
             .update(out.step, &env.dets)
-            .map_err(|e| e.to_string())?;
+            .map_err(TrainError::sim)?;
         env.truth
             .update(out.step, &out.truth.positions)
-            .map_err(|e| e.to_string())?;
+            .map_err(TrainError::sim)?;
         let r = match cx.reward {
-            RewardKind::Improvement => task_reward(&r, cx.task),
-            RewardKind::Error => error_reward(&env.truth.errors(&env.belief), cx.task),
+            RewardKind::Improvement => r.get(Task::Tracking),
+            RewardKind::Error => -(env.truth.errors(&env.belief).tracking as f32),
         };
         env.ep_reward += r;
-        buf.reward[t] = r * cx.reward_scale;
+        buf.reward[t] = r;
         let done = out.step >= horizon;
         buf.done[t] = done;
         if done {
@@ -640,4 +525,52 @@ pub fn rollout_env<T: AsRef<[f32]>>(
         buf.h_int[o..o + D].copy_from_slice(&s.1);
     }
     Ok(())
+}
+
+/// The actor's minibatch of chunks `sel` (`(world, chunk)` pairs), step-major rows, human
+/// tokens padded to the batch's longest set.
+pub fn actor_batch(bufs: &[EnvBuf], sel: &[(usize, usize)], n: usize, l: usize) -> ActorBatch {
+    let b_len = sel.len();
+    let rows = l * b_len * n;
+    let hmax = sel
+        .iter()
+        .flat_map(|&(e, c)| bufs[e].counts[c * l * n..(c + 1) * l * n].iter().copied())
+        .max()
+        .unwrap_or(0) as usize;
+    let mut ab = ActorBatch {
+        steps: l,
+        chunks: b_len,
+        agents: n,
+        hmax,
+        ego: Vec::with_capacity(rows * EGO_IN),
+        hum: vec![0.0; rows * hmax * HUM_IN],
+        counts: Vec::with_capacity(rows),
+        h0_ego: Vec::with_capacity(b_len * n * D),
+        h0_int: Vec::with_capacity(b_len * n * D),
+    };
+    for &(e, c) in sel {
+        let b = &bufs[e];
+        ab.h0_ego
+            .extend_from_slice(&b.h0_ego[c * n * D..(c + 1) * n * D]);
+        ab.h0_int
+            .extend_from_slice(&b.h0_int[c * n * D..(c + 1) * n * D]);
+    }
+    for tau in 0..l {
+        for &(e, c) in sel {
+            let b = &bufs[e];
+            let t = c * l + tau;
+            for i in 0..n {
+                let row = t * n + i;
+                let out_row = ab.counts.len();
+                ab.ego
+                    .extend_from_slice(&b.ego[row * EGO_IN..(row + 1) * EGO_IN]);
+                let k = usize::from(b.counts[row]);
+                let src = row * MAX_HUMANS * HUM_IN;
+                let dst = out_row * hmax * HUM_IN;
+                ab.hum[dst..dst + k * HUM_IN].copy_from_slice(&b.hum[src..src + k * HUM_IN]);
+                ab.counts.push(b.counts[row]);
+            }
+        }
+    }
+    ab
 }

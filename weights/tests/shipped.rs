@@ -9,7 +9,7 @@ use cisense_sim_host::world::Site;
 use cisense_weights::checkpoint;
 use cisense_weights::export::export_blob;
 use cisense_weights::rollout::norm_of;
-use cisense_weights::train::scenarios;
+use cisense_weights::rollout::scenarios;
 use std::path::Path;
 
 #[test]

@@ -1,22 +1,25 @@
 //! Trainer tests (release, each well under a minute): export → runtime equivalence (float
-//! logits within 1e-4, quantised greedy actions ≥ 99 %), checkpoint → resume equivalence, and a
-//! smoke training run that beats the random policy. GAE and value normalisation are unit tests
-//! in `src/gae.rs`.
+//! logits within 1e-4, quantised greedy actions ≥ 99 %), checkpoint → resume equivalence (plain
+//! and across the warm start), a smoke training run that beats the random policy, DAgger's
+//! labels, the checkpoint tools (average, temper, priors), the critic-only updates and the two
+//! rewards. GAE, value normalisation and the warm start's schedule are unit tests in `src/`.
 use burn::tensor::Device;
-use cisense_runtime::policy::arch::{N_SPEEDS, N_TURNS};
+use cisense_runtime::policy::arch::{D, N_SPEEDS, N_TURNS};
 use cisense_sim_host::planners::RandomPlanner;
 use cisense_sim_host::scenario::rng::substream;
 use cisense_sim_host::scenario::Scenario;
 use cisense_sim_host::world::Site;
+use cisense_weights::checkpoint;
 use cisense_weights::config::{RewardKind, TrainConfig};
-use cisense_weights::export::export_blob;
+use cisense_weights::export::{export_blob, record_episodes};
+use cisense_weights::log::{is_timing_column, LOG_COLUMNS};
+use cisense_weights::mappo::{train, LegOptions};
 use cisense_weights::model::{actor_forward, to_vec, Net};
 use cisense_weights::params::ParamStore;
 use cisense_weights::rollout::{
-    norm_of, rollout_env, train_seed, ActMode, Env, EnvBuf, RolloutCtx,
+    actor_batch, norm_of, rollout_env, team_forward, train_seed, Env, EnvBuf, RolloutCtx,
 };
-use cisense_weights::train::{actor_batch, train, validate_with, LegOptions, LOG_COLUMNS};
-use cisense_weights::{checkpoint, train::is_timing_column};
+use cisense_weights::validate::validate_with;
 use std::path::Path;
 
 /// A small building: 40 × 20 m, 4 rooms, 5 humans, 2 robots, 100-step episodes.
@@ -43,7 +46,6 @@ fn tiny_config(dir: &Path) -> (TrainConfig, std::path::PathBuf) {
         seed: 7,
         scenario: sc.display().to_string(),
         robots: 2,
-        humans: 5,
         horizon: 100,
         num_envs: 4,
         rollout_steps: 100,
@@ -60,15 +62,14 @@ fn tiny_config(dir: &Path) -> (TrainConfig, std::path::PathBuf) {
     (cfg, sc)
 }
 
-/// A one-world rollout context on the tracking task (seed, steps, chunk and mode given; no
-/// DAgger coin, no labels, the paper's reward) — tests override fields with `..`.
+/// A one-world rollout context (seed, steps and chunk given; no DAgger coin, no labels, the
+/// paper's reward) — tests override fields with `..`.
 fn one_world<'a>(
     fw: &'a cisense_runtime::policy::float::FloatWeights<Vec<f32>>,
     sc: &'a Scenario,
     seed: u64,
     steps: usize,
     chunk: usize,
-    mode: ActMode,
 ) -> RolloutCtx<'a, Vec<f32>> {
     RolloutCtx {
         fw,
@@ -78,13 +79,19 @@ fn one_world<'a>(
         update: 0,
         steps,
         chunk,
-        task: cisense_runtime::belief::Task::Tracking,
         reward: RewardKind::Improvement,
-        reward_scale: 1.0,
-        mode,
         teacher_beta: 0.0,
         labels: false,
     }
+}
+
+/// The warm start's teacher (WS-DC following the student's intent) on `site`.
+fn teacher(site: &std::sync::Arc<Site>) -> Option<Box<dyn cisense_sim_host::planners::Planner>> {
+    Some(Box::new(
+        cisense_sim_host::planners::wsd::WsdPlanner::intent_teacher(std::sync::Arc::new(
+            cisense_sim_host::planners::ws::WsSite::new(site),
+        )),
+    ))
 }
 
 /// Actor weights with decisive heads (the init's 0.01-gain heads make every logit ~0).
@@ -111,7 +118,7 @@ fn export_matches_the_runtime_float_and_quantised_paths() {
     let (t, l, n) = (100usize, 25usize, 2usize);
     let mut env = Env::new(0, &sc, &site, train_seed(1, 0, 0, 1), 0, None).unwrap();
     let mut buf = EnvBuf::new(t, n, sc.humans.count, l);
-    let cx = one_world(&fw, &sc, 1, t, l, ActMode::Sample);
+    let cx = one_world(&fw, &sc, 1, t, l);
     rollout_env(&cx, &mut env, &mut buf).unwrap();
     let sel: Vec<(usize, usize)> = (0..t / l).map(|c| (0, c)).collect();
     let ab = actor_batch(std::slice::from_ref(&buf), &sel, n, l);
@@ -228,10 +235,9 @@ fn smoke_training_beats_the_random_policy() {
         ..LegOptions::default()
     };
     let tr = train(cfg.clone(), &dir, Path::new("."), false, &opts).unwrap();
-    let task = cfg.task;
     let mk_random =
         || -> Box<dyn cisense_sim_host::planners::Planner> { Box::new(RandomPlanner::default()) };
-    let random = validate_with(&tr.val_scenario, &tr.site, 6, task, &mk_random).unwrap();
+    let random = validate_with(&tr.val_scenario, &tr.site, 6, &mk_random).unwrap();
     let trained = {
         let mut t = tr;
         t.st.config.val_episodes = 6;
@@ -246,29 +252,22 @@ fn smoke_training_beats_the_random_policy() {
     );
 }
 
-/// DAgger labels: the teacher (`wsd`) labels every visited state; with β = 1 it drives (the
-/// executed actions are its labels), with β = 0 the student drives and the labels are still
-/// the teacher's (they differ from a random student's actions on most steps).
+/// DAgger labels: the teacher labels every visited state; with β = 1 it drives (the executed
+/// actions are its labels), with β = 0 the student drives and the labels are still the
+/// teacher's (they differ from a random student's actions on most steps).
 #[test]
 fn dagger_labels_the_students_states() {
     let sc = tiny();
     let site = Site::generate(&sc).unwrap();
     let fw = test_actor(5).to_float_weights(norm_of(&sc));
     let (t, l, n) = (100usize, 25usize, 2usize);
-    let teacher = || -> Option<Box<dyn cisense_sim_host::planners::Planner>> {
-        Some(Box::new(
-            cisense_sim_host::planners::wsd::WsdPlanner::teacher(std::sync::Arc::new(
-                cisense_sim_host::planners::ws::WsSite::new(&site),
-            )),
-        ))
-    };
     let run = |beta: f32| {
-        let mut env = Env::new(0, &sc, &site, train_seed(1, 0, 0, 1), 0, teacher()).unwrap();
+        let mut env = Env::new(0, &sc, &site, train_seed(1, 0, 0, 1), 0, teacher(&site)).unwrap();
         let mut buf = EnvBuf::new(t, n, sc.humans.count, l);
         let cx = RolloutCtx {
             teacher_beta: beta,
             labels: true,
-            ..one_world(&fw, &sc, 1, t, l, ActMode::Sample)
+            ..one_world(&fw, &sc, 1, t, l)
         };
         rollout_env(&cx, &mut env, &mut buf).unwrap();
         buf
@@ -304,7 +303,6 @@ fn dagger_run_resumes_exactly() {
         total_steps: 4 * 100 * 4,
         epochs: 1,
         bc_updates: 2,
-        bc_planner: "wsd".into(),
         bc_beta_updates: 2,
         bc_aux_coef: 0.5,
         bc_aux_updates: 2,
@@ -404,26 +402,33 @@ fn temper_divides_the_logits_and_keeps_the_greedy_policy() {
     let hot = checkpoint::temper(&st, t).unwrap();
     assert_eq!(hot.critic, st.critic);
     assert_eq!(hot.update, st.update);
+    // The original's greedy episode (100 steps), then both actors along its frames.
+    let fw0 = st.actor.to_float_weights(norm_of(&sc));
+    let frames = record_episodes(&fw0, &sc, &site, &[2], 1, 1, Some(100))
+        .unwrap()
+        .remove(0);
     let logits = |actor: &ParamStore| {
         let fw = actor.to_float_weights(norm_of(&sc));
-        let (steps, n) = (100usize, 2usize);
-        let mut env = Env::new(0, &sc, &site, train_seed(1, 0, 0, 1), 0, None).unwrap();
-        let mut buf = EnvBuf::new(steps, n, sc.humans.count, 25);
-        let cx = one_world(&fw, &sc, 1, steps, 25, ActMode::Greedy);
-        rollout_env(&cx, &mut env, &mut buf).unwrap();
-        (
-            buf.logits.clone(),
-            buf.act_speed.clone(),
-            buf.act_turn.clone(),
-        )
+        let mut state = vec![([0.0f32; D], [0.0f32; D]); 2];
+        let (mut all, mut greedy) = (vec![], vec![]);
+        for f in &frames {
+            let (next, ls) = team_forward(&fw, &state, f);
+            state = next;
+            for l in ls {
+                all.extend_from_slice(&l.speed);
+                all.extend_from_slice(&l.turn);
+                greedy.push((
+                    cisense_runtime::policy::float::argmax_f32(&l.speed),
+                    cisense_runtime::policy::float::argmax_f32(&l.turn),
+                ));
+            }
+        }
+        (all, greedy)
     };
-    let (a, sa, ta) = logits(&st.actor);
-    let (b, sb, tb) = logits(&hot.actor);
-    assert_eq!(
-        (sa, ta),
-        (sb, tb),
-        "greedy actions (hence the trajectory) unchanged"
-    );
+    let (a, ga) = logits(&st.actor);
+    let (b, gb) = logits(&hot.actor);
+    assert_eq!(ga.len(), 200);
+    assert_eq!(ga, gb, "greedy actions (hence the trajectory) unchanged");
     let mut worst = 0.0f32;
     for (x, y) in a.iter().zip(&b) {
         worst = worst.max((x / t - y).abs() / (1.0 + (x / t).abs()));
@@ -492,301 +497,6 @@ fn actor_freeze_steps_only_the_critic() {
     );
 }
 
-/// `actor_heads_only` steps the two heads and leaves every trunk tensor bit for bit as it was,
-/// also when Adam carries moments from earlier all-parameter updates.
-#[test]
-fn heads_only_training_leaves_the_trunk_untouched() {
-    let tmp = tempfile::tempdir().unwrap();
-    let (cfg, _) = tiny_config(tmp.path());
-    let per = (cfg.num_envs * cfg.rollout_steps) as u64;
-    let opts = LegOptions {
-        no_validation: true,
-        ..LegOptions::default()
-    };
-    let c = TrainConfig {
-        total_steps: per,
-        epochs: 1,
-        ..cfg.clone()
-    };
-    let dir = tmp.path().join("run");
-    let before = train(c.clone(), &dir, Path::new("."), false, &opts)
-        .unwrap()
-        .st;
-    let c = TrainConfig {
-        total_steps: 3 * per,
-        actor_heads_only: true,
-        ..c
-    };
-    let mut st = checkpoint::load(&dir.join(checkpoint::FILE)).unwrap();
-    st.config = c;
-    checkpoint::save(&dir.join(checkpoint::FILE), &st).unwrap();
-    let after = train(st.config.clone(), &dir, Path::new("."), true, &opts)
-        .unwrap()
-        .st;
-    assert_eq!(after.update, 3);
-    let (mut heads, mut trunk) = (0, 0);
-    for s in &before.actor.specs {
-        let r = s.offset..s.offset + s.len();
-        if s.name.starts_with("head_") {
-            assert_ne!(
-                before.actor.data[r.clone()],
-                after.actor.data[r],
-                "{} moves",
-                s.name
-            );
-            heads += 1;
-        } else {
-            assert_eq!(
-                before.actor.data[r.clone()],
-                after.actor.data[r],
-                "{} moved",
-                s.name
-            );
-            trunk += 1;
-        }
-    }
-    assert_eq!(heads, 4);
-    assert!(trunk > 10);
-    assert_ne!(before.critic, after.critic, "the critic trains");
-}
-
-/// The auxiliary memory target against its definition on a real world: bins where a robot
-/// stands read 0 idle, unvisited bins `step / IDLE_SATURATION`, bins past the map's 0; the
-/// staleness map counts the humans truly in each bin (never seen = stale 1; just seen = 0).
-#[test]
-fn memory_target_reads_idle_time_and_belief_staleness() {
-    use cisense_runtime::config::MAX_ZONES;
-    use cisense_runtime::TeamBelief;
-    use cisense_sim_host::planners::Command;
-    use cisense_sim_host::world::World;
-    use cisense_weights::rollout::{
-        mark_visited, memory_target, IDLE_SATURATION, MEMORY_TARGETS, STALE_SATURATION,
-    };
-    let sc = tiny();
-    let site = Site::generate(&sc).unwrap();
-    let mut world = World::new(&sc, site.clone(), train_seed(3, 0, 0, 1), vec![]).unwrap();
-    let mut belief = TeamBelief::new(
-        sc.belief_config(),
-        site.zone_map.clone(),
-        &world.initial_belief(),
-    )
-    .unwrap();
-    let bins = belief.zone_map().bins();
-    assert!(bins < MAX_ZONES);
-    let mut visited = [0u32; MAX_ZONES];
-    for _ in 0..40 {
-        world.step(&vec![Command::STILL; sc.robots.count]);
-    }
-    let out = world.observe();
-    assert_eq!(out.step, 40);
-    mark_visited(out, &belief, &mut visited);
-    let mut m = [0.0f32; MEMORY_TARGETS];
-    memory_target(out, &belief, &visited, &mut m);
-    let here: Vec<usize> = out
-        .frames
-        .iter()
-        .map(|f| belief.zone_map().bin_of(f.x, f.y))
-        .collect();
-    for b in 0..MAX_ZONES {
-        let want = if b >= bins {
-            0.0
-        } else if here.contains(&b) {
-            0.0
-        } else {
-            40.0 / IDLE_SATURATION
-        };
-        assert_eq!(m[b], want, "idle of bin {b}");
-    }
-    // Nobody was ever seen (no update yet): each human counts 1 / STALE_SATURATION in its bin.
-    let mut count = [0.0f32; MAX_ZONES];
-    for h in &out.truth.humans {
-        count[belief.zone_map().bin_of(h.x as f32, h.y as f32)] += 1.0;
-    }
-    for b in 0..MAX_ZONES {
-        let want = if b < bins {
-            (count[b] / STALE_SATURATION).min(1.0)
-        } else {
-            0.0
-        };
-        assert!((m[MAX_ZONES + b] - want).abs() < 1e-6, "stale of bin {b}");
-    }
-    assert!(count.iter().sum::<f32>() > 0.0);
-    // Everyone seen now: the staleness map empties.
-    let all: Vec<cisense_runtime::Detection> = out
-        .truth
-        .humans
-        .iter()
-        .enumerate()
-        .map(|(j, h)| cisense_runtime::Detection {
-            id: j as u16,
-            x: h.x as f32,
-            y: h.y as f32,
-            heading: h.heading as f32,
-            speed: h.speed as f32,
-        })
-        .collect();
-    belief.update(out.step, &all).unwrap();
-    memory_target(out, &belief, &visited, &mut m);
-    assert!(m[MAX_ZONES..].iter().all(|v| *v == 0.0));
-}
-
-/// Turning the memory target on from a checkpoint trained without it: the read-out is added to
-/// the critic's store (Adam state grown to match; the actor and its export untouched), its loss
-/// is logged and falls, the run resumes exactly, and a log written before the column existed is
-/// carried over by column name.
-#[test]
-fn memory_target_run_resumes_exactly() {
-    let tmp = tempfile::tempdir().unwrap();
-    let (cfg, _) = tiny_config(tmp.path());
-    let per = (cfg.num_envs * cfg.rollout_steps) as u64;
-    let base = TrainConfig {
-        total_steps: 2 * per,
-        epochs: 1,
-        bc_updates: 100,
-        bc_planner: "wsd".into(),
-        ..cfg
-    };
-    let on = TrainConfig {
-        total_steps: 6 * per,
-        aux_memory_coef: 2.0,
-        ..base.clone()
-    };
-    let opts = LegOptions {
-        no_validation: true,
-        ..LegOptions::default()
-    };
-    let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
-    let a0 = train(base.clone(), &a, Path::new("."), false, &opts).unwrap();
-    let critic_len = a0.st.critic.len();
-    assert!(!a0.st.critic.has_memory_head());
-    for d in [&b] {
-        std::fs::create_dir_all(d).unwrap();
-        for f in [checkpoint::FILE, "log.csv", "config.toml"] {
-            std::fs::copy(a.join(f), d.join(f)).unwrap();
-        }
-    }
-    // b's log as an older trainer wrote it: without the memory column.
-    let col = LOG_COLUMNS
-        .iter()
-        .position(|c| *c == "losses/aux_memory")
-        .unwrap();
-    let old: String = std::fs::read_to_string(b.join("log.csv"))
-        .unwrap()
-        .lines()
-        .map(|l| {
-            let mut f: Vec<&str> = l.split(',').collect();
-            f.remove(col);
-            f.join(",") + "\n"
-        })
-        .collect();
-    std::fs::write(b.join("log.csv"), old).unwrap();
-    let ta = train(on.clone(), &a, Path::new("."), true, &opts).unwrap();
-    assert!(ta.st.critic.has_memory_head());
-    let added = ta.st.critic.len() - critic_len;
-    assert_eq!(added, cisense_weights::rollout::MEMORY_TARGETS * 65);
-    assert_eq!(ta.st.adam_critic.m.len(), ta.st.critic.len());
-    assert_eq!(
-        ta.st.actor.len(),
-        a0.st.actor.len(),
-        "nothing of it in the actor"
-    );
-    let _ = ta.st.actor.to_float_weights(norm_of(&ta.scenario));
-    // b: the same in two legs.
-    let first = LegOptions {
-        max_updates: Some(2),
-        ..opts.clone()
-    };
-    train(on.clone(), &b, Path::new("."), true, &first).unwrap();
-    let tb = train(on, &b, Path::new("."), true, &opts).unwrap();
-    assert_eq!((ta.st.update, tb.st.update), (6, 6));
-    assert!(ta.st.actor.data == tb.st.actor.data, "actor differs");
-    assert!(ta.st.critic.data == tb.st.critic.data, "critic differs");
-    let la = std::fs::read_to_string(a.join("log.csv")).unwrap();
-    let lb = std::fs::read_to_string(b.join("log.csv")).unwrap();
-    let rows = |t: &str| -> Vec<Vec<String>> {
-        t.lines()
-            .map(|l| {
-                l.split(',')
-                    .zip(LOG_COLUMNS)
-                    .filter(|(_, c)| !is_timing_column(c))
-                    .map(|(v, _)| v.to_string())
-                    .collect()
-            })
-            .collect()
-    };
-    assert_eq!(lb.lines().next().unwrap(), LOG_COLUMNS.join(","));
-    assert_eq!(
-        rows(&la),
-        rows(&lb),
-        "logs differ (carried-over rows included)"
-    );
-    let mem: Vec<f64> = la
-        .lines()
-        .skip(1)
-        .map(|l| {
-            l.split(',')
-                .nth(col)
-                .unwrap_or("")
-                .parse()
-                .unwrap_or(f64::NAN)
-        })
-        .collect();
-    assert!(mem[..2].iter().all(|v| v.is_nan()), "off before: {mem:?}");
-    assert!(mem[2..].iter().all(|v| v.is_finite()), "on after: {mem:?}");
-    assert!(mem[5] < mem[2], "the read-out learns: {mem:?}");
-}
-
-/// DAgger data aggregation (`bc_window`): a leg asked to stop inside a block runs on to the
-/// block's end (checkpoints only between blocks), the resumed run equals the straight one bit
-/// for bit, and training on the window differs from training on the latest rollout alone.
-#[test]
-fn dagger_window_resumes_exactly_at_block_ends() {
-    let tmp = tempfile::tempdir().unwrap();
-    let (cfg, _) = tiny_config(tmp.path());
-    let per = (cfg.num_envs * cfg.rollout_steps) as u64;
-    let cfg = TrainConfig {
-        total_steps: 4 * per,
-        epochs: 1,
-        bc_updates: 100,
-        bc_planner: "wsd".into(),
-        bc_window: 2,
-        ..cfg
-    };
-    let opts = LegOptions {
-        no_validation: true,
-        ..LegOptions::default()
-    };
-    let (a, b, c) = (
-        tmp.path().join("a"),
-        tmp.path().join("b"),
-        tmp.path().join("c"),
-    );
-    let ta = train(cfg.clone(), &a, Path::new("."), false, &opts).unwrap();
-    let first = LegOptions {
-        max_updates: Some(1),
-        ..opts.clone()
-    };
-    let tb1 = train(cfg.clone(), &b, Path::new("."), false, &first).unwrap();
-    assert_eq!(tb1.st.update, 2, "a leg ends at a block end");
-    assert_eq!(
-        checkpoint::load(&b.join(checkpoint::FILE)).unwrap().update,
-        2
-    );
-    let tb = train(cfg.clone(), &b, Path::new("."), true, &opts).unwrap();
-    assert_eq!((ta.st.update, tb.st.update), (4, 4));
-    assert!(ta.st.actor.data == tb.st.actor.data, "actor differs");
-    assert!(ta.st.critic.data == tb.st.critic.data, "critic differs");
-    let plain = TrainConfig {
-        bc_window: 1,
-        ..cfg
-    };
-    let tc = train(plain, &c, Path::new("."), false, &opts).unwrap();
-    assert!(
-        tc.st.actor.data != ta.st.actor.data,
-        "the window changes the fit"
-    );
-}
-
 /// The `error` reward is minus the step's tracking error of the (ground-truth-fed) team belief
 /// against the true positions after the step, the evaluation metric's own definition; the
 /// trajectory does not depend on which reward is recorded.
@@ -801,7 +511,7 @@ fn error_reward_is_minus_the_step_error() {
         let mut buf = EnvBuf::new(steps, n, sc.humans.count, steps);
         let cx = RolloutCtx {
             reward,
-            ..one_world(&fw, &sc, 2, steps, steps, ActMode::Greedy)
+            ..one_world(&fw, &sc, 2, steps, steps)
         };
         rollout_env(&cx, &mut env, &mut buf).unwrap();
         (env, buf)
@@ -856,7 +566,7 @@ fn team_detections_make_the_error_reward_the_evaluated_error() {
         let mut buf = EnvBuf::new(steps, n, sc.humans.count, steps);
         let cx = RolloutCtx {
             reward: RewardKind::Error,
-            ..one_world(&fw, &sc, 2, steps, steps, ActMode::Greedy)
+            ..one_world(&fw, &sc, 2, steps, steps)
         };
         rollout_env(&cx, &mut env, &mut buf).unwrap();
         buf
@@ -898,51 +608,4 @@ fn team_detections_make_the_error_reward_the_evaluated_error() {
         truth.reward.iter().zip(&team.reward).any(|(a, b)| a != b),
         "ground-truth and noisy detections gave the same belief"
     );
-}
-
-/// A greedy DAgger student (`bc_greedy_student`) executes its argmax actions (the deployed
-/// ones) and still records the teacher's labels; with β = 1 the teacher drives.
-#[test]
-fn greedy_student_drives_with_its_argmax() {
-    let sc = tiny();
-    let site = Site::generate(&sc).unwrap();
-    let fw = test_actor(5).to_float_weights(norm_of(&sc));
-    let (t, n) = (60usize, 2usize);
-    let run = |beta: f32| {
-        let teacher = cisense_sim_host::planners::wsd::WsdPlanner::teacher(std::sync::Arc::new(
-            cisense_sim_host::planners::ws::WsSite::new(&site),
-        ));
-        let mut env = Env::new(
-            0,
-            &sc,
-            &site,
-            train_seed(1, 0, 0, 1),
-            0,
-            Some(Box::new(teacher)),
-        )
-        .unwrap();
-        let mut buf = EnvBuf::new(t, n, sc.humans.count, t);
-        let cx = RolloutCtx {
-            teacher_beta: beta,
-            labels: true,
-            ..one_world(&fw, &sc, 1, t, t, ActMode::Greedy)
-        };
-        rollout_env(&cx, &mut env, &mut buf).unwrap();
-        buf
-    };
-    let arg = |v: &[f32]| cisense_runtime::policy::float::argmax_f32(v);
-    let b = run(0.0);
-    let k = N_SPEEDS + N_TURNS;
-    for r in 0..t * n {
-        let l = &b.logits[r * k..(r + 1) * k];
-        assert_eq!(b.act_speed[r], arg(&l[..N_SPEEDS]), "row {r}");
-        assert_eq!(b.act_turn[r], arg(&l[N_SPEEDS..]), "row {r}");
-    }
-    let differs = (0..t * n)
-        .filter(|&r| b.act_speed[r] != b.label_speed[r])
-        .count();
-    assert!(differs > 0, "labels are the teacher's, not the student's");
-    let d = run(1.0);
-    assert_eq!(d.act_speed, d.label_speed);
-    assert_eq!(d.act_turn, d.label_turn);
 }

@@ -1,9 +1,11 @@
 //! `cisense-train`: the trainer's command line (`cisense train …` and `cisense plot-training …`
 //! forward here).
 use cisense_weights::config::TrainConfig;
+use cisense_weights::error::{Result, TrainError};
 use cisense_weights::export::{compare, export_blob, summary};
+use cisense_weights::mappo::{default_dir, train, LegOptions, FIXED_ON_RESUME};
 use cisense_weights::plot::plot_training;
-use cisense_weights::train::{default_dir, scenarios, train, LegOptions};
+use cisense_weights::rollout::scenarios;
 use cisense_weights::{checkpoint, rollout};
 use clap::{Parser, Subcommand};
 use std::path::{Path, PathBuf};
@@ -22,7 +24,7 @@ enum Cmd {
     /// Train (or continue) a run. Writes config.toml, log.csv, checkpoint.bin to the run folder.
     Train {
         /// Config TOML (ignored with --resume: the checkpoint carries its config).
-        #[arg(long, default_value = "weights/configs/marl-n5.toml")]
+        #[arg(long, default_value = "weights/configs/marl-n5-dagger-wsdci.toml")]
         config: PathBuf,
         /// Continue the run in this folder from its checkpoint.
         #[arg(long)]
@@ -138,7 +140,7 @@ enum Cmd {
     },
 }
 
-fn run(cli: Cli) -> Result<(), String> {
+fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Cmd::Train {
             config,
@@ -188,10 +190,10 @@ fn run(cli: Cli) -> Result<(), String> {
         Cmd::Average { checkpoints, out } => {
             let sts = checkpoints
                 .iter()
-                .map(|p| checkpoint::load(p).map_err(|e| format!("{}: {e}", p.display())))
-                .collect::<Result<Vec<_>, _>>()?;
+                .map(|p| checkpoint::load(p))
+                .collect::<Result<Vec<_>>>()?;
             let st = cisense_weights::checkpoint::average(&sts)?;
-            std::fs::create_dir_all(&out).map_err(|e| e.to_string())?;
+            std::fs::create_dir_all(&out).map_err(|e| TrainError::io(&out, e))?;
             checkpoint::save(&out.join(checkpoint::FILE), &st)?;
             let ups: Vec<String> = sts.iter().map(|s| s.update.to_string()).collect();
             println!(
@@ -216,11 +218,7 @@ fn run(cli: Cli) -> Result<(), String> {
             let before = st.config.clone();
             st.config = apply_set(st.config, &set, false)?;
             let (a, b) = (&before, &st.config);
-            if a.reward != b.reward
-                || a.reward_detections != b.reward_detections
-                || a.task != b.task
-                || a.reward_scale != b.reward_scale
-            {
+            if a.reward != b.reward || a.reward_detections != b.reward_detections {
                 // The returns are a different quantity now: the running statistics of the old
                 // ones would mis-scale the value targets for thousands of updates.
                 st.value_norm = cisense_weights::gae::ValueNorm::default();
@@ -240,15 +238,16 @@ fn run(cli: Cli) -> Result<(), String> {
             if let Some(n) = out.file_name().and_then(|n| n.to_str()) {
                 st.config.name = n.to_string();
             }
-            std::fs::create_dir_all(&out).map_err(|e| format!("{}: {e}", out.display()))?;
+            std::fs::create_dir_all(&out).map_err(|e| TrainError::io(&out, e))?;
             // The curve continues: the source's log up to the checkpoint comes along.
             if let Ok(log) = std::fs::read_to_string(run.join("log.csv")) {
-                checkpoint::write_atomic(&out.join("log.csv"), log.as_bytes())
-                    .map_err(|e| e.to_string())?;
+                let p = out.join("log.csv");
+                checkpoint::write_atomic(&p, log.as_bytes()).map_err(|e| TrainError::io(&p, e))?;
             }
             checkpoint::save(&out.join(checkpoint::FILE), &st)?;
-            checkpoint::write_atomic(&out.join("config.toml"), st.config.to_toml().as_bytes())
-                .map_err(|e| e.to_string())?;
+            let p = out.join("config.toml");
+            checkpoint::write_atomic(&p, st.config.to_toml().as_bytes())
+                .map_err(|e| TrainError::io(&p, e))?;
             println!(
                 "wrote {} (update {}, heads / {t}, speed prior {speed_prior}, turn prior {turn_prior})",
                 out.join(checkpoint::FILE).display(),
@@ -265,14 +264,14 @@ fn run(cli: Cli) -> Result<(), String> {
         } => {
             let st = checkpoint::load(&run.join(checkpoint::FILE))?;
             let (_, val) = scenarios(&st.config, &root)?;
-            let site = cisense_sim_host::world::Site::generate(&val).map_err(|e| e.to_string())?;
+            let site = cisense_sim_host::world::Site::generate(&val).map_err(TrainError::sim)?;
             site.warm_routes();
             let fw = st.actor.to_float_weights(rollout::norm_of(&val));
             let ex = export_blob(&fw, &val, &site, episodes, steps)?;
             if let Some(d) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
-                std::fs::create_dir_all(d).map_err(|e| e.to_string())?;
+                std::fs::create_dir_all(d).map_err(|e| TrainError::io(d, e))?;
             }
-            checkpoint::write_atomic(&out, &ex.blob).map_err(|e| e.to_string())?;
+            checkpoint::write_atomic(&out, &ex.blob).map_err(|e| TrainError::io(&out, e))?;
             let a = &ex.agreement;
             let report = serde_json::json!({
                 "run": run.display().to_string(),
@@ -290,7 +289,7 @@ fn run(cli: Cli) -> Result<(), String> {
                 &rp,
                 serde_json::to_string_pretty(&report).unwrap_or_default(),
             )
-            .map_err(|e| e.to_string())?;
+            .map_err(|e| TrainError::io(&rp, e))?;
             println!(
                 "wrote {} ({} bytes): greedy float≡int agreement {:.4} over {} robot-steps, max logit err {:.4}",
                 out.display(),
@@ -313,15 +312,19 @@ fn run(cli: Cli) -> Result<(), String> {
         } => {
             let st = checkpoint::load(&run.join(checkpoint::FILE))?;
             let (_, val) = scenarios(&st.config, &root)?;
-            let site = cisense_sim_host::world::Site::generate(&val).map_err(|e| e.to_string())?;
+            let site = cisense_sim_host::world::Site::generate(&val).map_err(TrainError::sim)?;
             site.warm_routes();
             let fw = st.actor.to_float_weights(rollout::norm_of(&val));
-            let bytes = std::fs::read(&blob).map_err(|e| format!("{}: {e}", blob.display()))?;
+            let bytes = std::fs::read(&blob).map_err(|e| TrainError::io(&blob, e))?;
             let methods: Vec<String> = methods.split(',').map(|s| s.trim().to_string()).collect();
             let sizes: Vec<usize> = robots
                 .split(',')
-                .map(|s| s.trim().parse().map_err(|_| format!("bad team size `{s}`")))
-                .collect::<Result<_, _>>()?;
+                .map(|s| {
+                    s.trim()
+                        .parse()
+                        .map_err(|_| TrainError::Usage(format!("bad team size `{s}`")))
+                })
+                .collect::<Result<_>>()?;
             let t0 = std::time::Instant::now();
             let rows = compare(
                 &val, &site, &fw, &bytes, &methods, &sizes, episodes, seed_base,
@@ -340,7 +343,7 @@ fn run(cli: Cli) -> Result<(), String> {
                         r.result.flow_error
                     ));
                 }
-                std::fs::write(&p, s).map_err(|e| e.to_string())?;
+                std::fs::write(&p, s).map_err(|e| TrainError::io(&p, e))?;
             }
             println!("{}", summary(&rows, &methods, &sizes));
             println!(
@@ -353,38 +356,34 @@ fn run(cli: Cli) -> Result<(), String> {
     }
 }
 
-/// Keys fixed for the life of a run (buffers, seeds, world).
-const FIXED_ON_RESUME: &[&str] = &[
-    "seed",
-    "scenario",
-    "robots",
-    "humans",
-    "horizon",
-    "num_envs",
-    "rollout_steps",
-    "chunk_len",
-];
-
-fn apply_set(cfg: TrainConfig, set: &[String], resume: bool) -> Result<TrainConfig, String> {
+fn apply_set(cfg: TrainConfig, set: &[String], resume: bool) -> Result<TrainConfig> {
     if set.is_empty() {
         return Ok(cfg);
     }
-    let mut table: toml::Table = toml::from_str(&cfg.to_toml()).map_err(|e| e.to_string())?;
+    let bad = |what: &str, message: String| TrainError::Config {
+        what: format!("--set {what}"),
+        message,
+    };
+    let mut table: toml::Table =
+        toml::from_str(&cfg.to_toml()).map_err(|e| bad("(config)", e.to_string()))?;
     for kv in set {
         let (k, v) = kv
             .split_once('=')
-            .ok_or_else(|| format!("--set wants KEY=VALUE, got `{kv}`"))?;
+            .ok_or_else(|| bad(kv, "wants KEY=VALUE".into()))?;
         let k = k.trim();
         if resume && FIXED_ON_RESUME.contains(&k) {
-            return Err(format!("`{k}` cannot change on resume"));
+            return Err(TrainError::FixedOnResume(k.to_string()));
         }
         let doc: toml::Table =
-            toml::from_str(&format!("x = {}", v.trim())).map_err(|e| format!("--set {kv}: {e}"))?;
-        let val = doc.get("x").cloned().ok_or("empty value")?;
+            toml::from_str(&format!("x = {}", v.trim())).map_err(|e| bad(kv, e.to_string()))?;
+        let val = doc
+            .get("x")
+            .cloned()
+            .ok_or_else(|| bad(kv, "empty value".into()))?;
         table.insert(k.to_string(), val);
     }
-    let c: TrainConfig = toml::from_str(&toml::to_string(&table).map_err(|e| e.to_string())?)
-        .map_err(|e| format!("--set: {e}"))?;
+    let text = toml::to_string(&table).map_err(|e| bad("(config)", e.to_string()))?;
+    let c: TrainConfig = toml::from_str(&text).map_err(|e| bad("", e.to_string()))?;
     c.validate()?;
     Ok(c)
 }

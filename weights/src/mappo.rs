@@ -1,0 +1,615 @@
+//! MAPPO, readable top to bottom (CleanRL's `ppo.py` shape): the run's state and SEEDING, then
+//! per update the phases ROLLOUT → VALUES → GAE → UPDATE, then the leg loop that does
+//! LOG / VALIDATE / CHECKPOINT.
+//!
+//! * One shared actor (the runtime's architecture), one separately parameterised centralised
+//!   critic ([`crate::model::critic_forward`]); separate Adam states and grad-norm clips, as the
+//!   reference's separate actor / critic optimisers.
+//! * Clipped surrogate on the joint log-probability of the two heads, GAE, value normalisation,
+//!   clipped value loss (½·max of squared errors, in normalised space), advantages normalised
+//!   over the rollout, an entropy bonus per head.
+//! * The warm start (behaviour cloning with DAgger, a decaying imitation term, critic-only
+//!   updates) enters only as the update's [`Phase`] (see [`crate::warmstart`]).
+//! * Rollouts act through the runtime's f32 reference on a rayon pool; the update runs
+//!   single-threaded on burn's flex backend with autodiff (per-op overhead dominates at this
+//!   size, so more threads would not help it).
+//! * Exact resume: a checkpoint is only written at an episode boundary of every world (worlds
+//!   step in lockstep and rollouts divide the horizon), so the whole training state is the
+//!   parameters, the optimiser moments, the value normaliser and two counters; everything
+//!   random derives from (seed, update). Resuming reproduces the uninterrupted run bit for bit.
+use crate::checkpoint::{self, TrainState};
+use crate::config::TrainConfig;
+use crate::error::{Result, TrainError};
+use crate::gae::{gae, ValueNorm};
+use crate::log::{csv_row, truncate_log, Metrics, LOG_COLUMNS};
+use crate::model::{self, CriticBatch, Net};
+use crate::params::{clip_grad_norm, Adam, ParamStore, CRITIC_HUM_IN};
+use crate::rollout::{
+    actor_batch, norm_of, rollout_env, scenarios, train_seed, Env, EnvBuf, RolloutCtx,
+};
+use crate::validate::{validate, ValResult};
+use crate::warmstart::{self, Phase};
+use burn::tensor::{Device, Tensor};
+use cisense_runtime::policy::arch::{D, N_SPEEDS, N_TURNS};
+use cisense_runtime::policy::features::Norm;
+use cisense_runtime::policy::float::FloatWeights;
+use cisense_sim_host::scenario::rng::{substream, Rng};
+use cisense_sim_host::scenario::Scenario;
+use cisense_sim_host::world::Site;
+use rand_core::RngCore;
+use rayon::prelude::*;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::Instant;
+
+/// Adam's β₁, β₂ and ε (PyTorch's defaults but ε, which is the reference's 1e-5).
+pub const ADAM: (f64, f64, f64) = (0.9, 0.999, 1e-5);
+
+/// A training run in memory.
+pub struct Trainer {
+    /// The checkpointed state.
+    pub st: TrainState,
+    /// Training scenario.
+    pub scenario: Scenario,
+    /// Validation scenario.
+    pub val_scenario: Scenario,
+    /// The site (map, routes) shared by every world.
+    pub site: Arc<Site>,
+    /// Feature normalisation.
+    pub norm: Norm,
+    envs: Vec<Env>,
+    /// One rollout buffer per world, shaped `(steps, agents, …)`.
+    bufs: Vec<EnvBuf>,
+    device: Device,
+    pool: rayon::ThreadPool,
+}
+
+impl Trainer {
+    /// A fresh run (seeded init) or one continued from `resume`.
+    pub fn new(cfg: TrainConfig, root: &Path, resume: Option<TrainState>) -> Result<Trainer> {
+        cfg.validate()?;
+        let (scenario, val_scenario) = scenarios(&cfg, root)?;
+        let site = Site::generate(&scenario).map_err(TrainError::sim)?;
+        site.warm_routes();
+        let norm = norm_of(&scenario);
+        // ---- SEEDING -----------------------------------------------------------------------
+        let st = match resume {
+            Some(st) => st,
+            None => {
+                let mut rng = substream(cfg.seed, "train.init", 0);
+                let actor = ParamStore::actor(&mut rng);
+                let critic = ParamStore::critic(&mut rng);
+                TrainState {
+                    adam_actor: Adam::new(actor.len()),
+                    adam_critic: Adam::new(critic.len()),
+                    actor,
+                    critic,
+                    value_norm: ValueNorm::default(),
+                    update: 0,
+                    env_steps: 0,
+                    wall_s: 0.0,
+                    config: cfg.clone(),
+                }
+            }
+        };
+        let horizon = scenario.episode.horizon as u64;
+        let per_env = st.update * cfg.rollout_steps as u64;
+        if per_env % horizon != 0 {
+            return Err(TrainError::Checkpoint(
+                "checkpoint is not at an episode boundary".into(),
+            ));
+        }
+        let episode = per_env / horizon;
+        let threads = match cfg.rollout_threads {
+            0 => rayon::current_num_threads(),
+            t => t,
+        };
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .map_err(|e| TrainError::Usage(e.to_string()))?;
+        let mut envs = Vec::with_capacity(cfg.num_envs);
+        for e in 0..cfg.num_envs {
+            let seed = train_seed(cfg.seed, e, episode, cfg.num_envs);
+            let teacher = warmstart::teacher(&cfg, &site);
+            envs.push(
+                Env::new(e, &scenario, &site, seed, episode, teacher)?
+                    .sensing(cfg.reward_detections)?,
+            );
+        }
+        let m = scenario.humans.count;
+        let bufs = (0..cfg.num_envs)
+            .map(|_| EnvBuf::new(cfg.rollout_steps, cfg.robots, m, cfg.chunk_len))
+            .collect();
+        Ok(Trainer {
+            st,
+            scenario,
+            val_scenario,
+            site,
+            norm,
+            envs,
+            bufs,
+            device: Device::flex().autodiff(),
+            pool,
+        })
+    }
+
+    /// The config.
+    pub fn cfg(&self) -> &TrainConfig {
+        &self.st.config
+    }
+
+    /// Updates in the whole schedule.
+    pub fn total_updates(&self) -> u64 {
+        let c = self.cfg();
+        let per = (c.num_envs * c.rollout_steps) as u64;
+        c.total_steps.div_ceil(per.max(1))
+    }
+
+    /// Whether the worlds are all at an episode start (a checkpoint may be written).
+    pub fn at_boundary(&self) -> bool {
+        let per_env = self.st.update * self.cfg().rollout_steps as u64;
+        per_env % u64::from(self.scenario.episode.horizon) == 0
+    }
+
+    /// The actor as runtime float weights.
+    pub fn float_weights(&self) -> FloatWeights<Vec<f32>> {
+        self.st.actor.to_float_weights(self.norm)
+    }
+
+    /// Validation of the current actor (greedy, float) on the validation seeds.
+    pub fn validate(&self) -> Result<ValResult> {
+        let fw = self.float_weights();
+        let (n, vs, site) = (self.cfg().val_episodes, &self.val_scenario, &self.site);
+        self.pool.install(|| validate(vs, site, n, &fw))
+    }
+
+    /// One full update (rollout → values → GAE → epochs of minibatches); returns metrics.
+    pub fn update(&mut self) -> Result<Metrics> {
+        let cfg = self.st.config.clone();
+        let phase = warmstart::phase(&cfg, self.st.update);
+        let mut mx = Metrics::default();
+        mx.set("charts/phase", if phase.cloning { 0.0 } else { 1.0 });
+        let (t_len, e_len, n, m, l) = (
+            cfg.rollout_steps,
+            cfg.num_envs,
+            cfg.robots,
+            self.scenario.humans.count,
+            cfg.chunk_len,
+        );
+        // ---- ROLLOUT -----------------------------------------------------------------------
+        let t0 = Instant::now();
+        let fw = self.float_weights();
+        let cx = RolloutCtx {
+            fw: &fw,
+            scenario: &self.scenario,
+            seed: cfg.seed,
+            envs: e_len,
+            update: self.st.update,
+            steps: t_len,
+            chunk: l,
+            reward: cfg.reward,
+            teacher_beta: phase.beta,
+            labels: phase.labels(),
+        };
+        let (envs, bufs) = (&mut self.envs, &mut self.bufs);
+        let res: Vec<Result<()>> = self.pool.install(|| {
+            envs.par_iter_mut()
+                .zip(bufs.par_iter_mut())
+                .map(|(e, b)| rollout_env(&cx, e, b))
+                .collect()
+        });
+        res.into_iter().collect::<Result<Vec<()>>>()?;
+        let rollout_s = t0.elapsed().as_secs_f64();
+        let finished: Vec<f32> = self.bufs.iter().flat_map(|b| b.finished.clone()).collect();
+        mx.set("charts/episodes", finished.len() as f64);
+        mx.set(
+            "charts/episode_reward",
+            if finished.is_empty() {
+                f64::NAN
+            } else {
+                finished.iter().map(|v| f64::from(*v)).sum::<f64>() / finished.len() as f64
+            },
+        );
+        // ---- VALUES (critic, no graph) ----------------------------------------------------
+        let t1 = Instant::now();
+        let cdev = Device::flex();
+        let cnet = Net::new(&self.st.critic, &cdev, false);
+        let mut vraw: Vec<Vec<f32>> = Vec::with_capacity(e_len);
+        for b in &self.bufs {
+            let cb = CriticBatch {
+                samples: t_len + 1,
+                agents: n,
+                humans: m,
+                h_int: b.h_int.clone(),
+                hum: b.chum.clone(),
+            };
+            vraw.push(model::to_vec(model::critic_forward(&cnet, &cb)));
+        }
+        // ---- GAE ---------------------------------------------------------------------------
+        for (b, vr) in self.bufs.iter_mut().zip(&vraw) {
+            for (v, r) in b.values.iter_mut().zip(vr) {
+                *v = self.st.value_norm.denormalize(*r);
+            }
+            gae(
+                &b.reward,
+                &b.values,
+                &b.done,
+                cfg.gamma,
+                cfg.gae_lambda,
+                &mut b.adv,
+                &mut b.ret,
+            );
+        }
+        let all_ret: Vec<f32> = self.bufs.iter().flat_map(|b| b.ret.clone()).collect();
+        self.st.value_norm.update(&all_ret);
+        let adv_norm = {
+            let a: Vec<f64> = self
+                .bufs
+                .iter()
+                .flat_map(|b| b.adv.iter().map(|v| f64::from(*v)))
+                .collect();
+            let mean = a.iter().sum::<f64>() / a.len() as f64;
+            let var = a.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / a.len() as f64;
+            (mean as f32, var.sqrt() as f32)
+        };
+        let values_s = t1.elapsed().as_secs_f64();
+        // ---- UPDATE: epochs × minibatches of whole chunks ----------------------------------
+        let t2 = Instant::now();
+        let mut chunks: Vec<(usize, usize)> = (0..e_len)
+            .flat_map(|e| (0..t_len / l).map(move |c| (e, c)))
+            .collect();
+        let mut rng = substream(cfg.seed, "train.shuffle", self.st.update);
+        let mut sums = [0.0f64; 9];
+        let mut count = 0.0f64;
+        for _epoch in 0..cfg.epochs {
+            shuffle(&mut chunks, &mut rng);
+            let per = chunks.len() / cfg.minibatches;
+            for mb in 0..cfg.minibatches {
+                let end = if mb + 1 == cfg.minibatches {
+                    chunks.len()
+                } else {
+                    (mb + 1) * per
+                };
+                let s = self.minibatch_step(&chunks[mb * per..end], &phase, adv_norm, &vraw)?;
+                for (a, b) in sums.iter_mut().zip(s) {
+                    *a += b;
+                }
+                count += 1.0;
+            }
+        }
+        let update_s = t2.elapsed().as_secs_f64();
+        // ---- METRICS -----------------------------------------------------------------------
+        for (k, v) in STEP_METRICS.iter().zip(sums) {
+            mx.set(k, v / count);
+        }
+        if phase.cloning {
+            mx.set("losses/policy_loss", f64::NAN);
+            mx.set("losses/approx_kl", f64::NAN);
+            mx.set("losses/clipfrac", f64::NAN);
+        } else if phase.imitation <= 0.0 {
+            mx.set("losses/bc_loss", f64::NAN);
+        }
+        let samples = (e_len * t_len) as f64;
+        mx.set("perf/rollout_samples_per_s", samples / rollout_s);
+        mx.set("perf/update_samples_per_s", samples / update_s);
+        mx.set(
+            "perf/samples_per_s",
+            samples / (rollout_s + values_s + update_s),
+        );
+        mx.set("perf/rollout_s", rollout_s);
+        mx.set("perf/values_s", values_s);
+        mx.set("perf/update_s", update_s);
+        self.st.update += 1;
+        self.st.env_steps += samples as u64;
+        self.st.wall_s += rollout_s + values_s + update_s;
+        mx.set("update", self.st.update as f64);
+        mx.set("global_step", self.st.env_steps as f64);
+        mx.set("wall_s", self.st.wall_s);
+        Ok(mx)
+    }
+
+    /// One gradient step on the chunks `sel`; returns the metrics in [`STEP_METRICS`] order.
+    fn minibatch_step(
+        &mut self,
+        sel: &[(usize, usize)],
+        phase: &Phase,
+        (adv_mean, adv_std): (f32, f32),
+        vraw: &[Vec<f32>],
+    ) -> Result<[f64; 9]> {
+        let cfg = self.st.config.clone();
+        let (n, m, l) = (cfg.robots, self.scenario.humans.count, cfg.chunk_len);
+        let b_len = sel.len();
+        let rows = l * b_len * n;
+        // Gather the minibatch, step-major: row (τ, chunk, robot).
+        let ab = actor_batch(&self.bufs, sel, n, l);
+        let mut cb = CriticBatch {
+            samples: l * b_len,
+            agents: n,
+            humans: m,
+            h_int: Vec::with_capacity(l * b_len * n * D),
+            hum: Vec::with_capacity(l * b_len * m * CRITIC_HUM_IN),
+        };
+        let mut act_s = Vec::with_capacity(rows);
+        let mut act_t = Vec::with_capacity(rows);
+        let mut lab_s = Vec::with_capacity(rows);
+        let mut lab_t = Vec::with_capacity(rows);
+        let mut old_logp = Vec::with_capacity(rows);
+        let mut adv = Vec::with_capacity(rows);
+        let mut vold = Vec::with_capacity(l * b_len);
+        let mut ret = Vec::with_capacity(l * b_len);
+        for tau in 0..l {
+            for &(e, c) in sel {
+                let b = &self.bufs[e];
+                let t = c * l + tau;
+                for i in 0..n {
+                    let row = t * n + i;
+                    act_s.push(b.act_speed[row]);
+                    act_t.push(b.act_turn[row]);
+                    lab_s.push(b.label_speed[row]);
+                    lab_t.push(b.label_turn[row]);
+                    old_logp.push(b.logp[row]);
+                    adv.push((b.adv[t] - adv_mean) / (adv_std + 1e-5));
+                }
+                cb.h_int
+                    .extend_from_slice(&b.h_int[t * n * D..(t + 1) * n * D]);
+                cb.hum
+                    .extend_from_slice(&b.chum[t * m * CRITIC_HUM_IN..(t + 1) * m * CRITIC_HUM_IN]);
+                vold.push(vraw[e][t]);
+                ret.push(self.st.value_norm.normalize(b.ret[t]));
+            }
+        }
+        // Forward: actor over the chunks from their stored hidden states, critic per step.
+        let dev = self.device.clone();
+        let anet = Net::new(&self.st.actor, &dev, true);
+        let cnet = Net::new(&self.st.critic, &dev, true);
+        let out = model::actor_forward(&anet, &ab);
+        let hs = model::head_stats(
+            &out,
+            model::one_hot(&act_s, N_SPEEDS, &dev),
+            model::one_hot(&act_t, N_TURNS, &dev),
+        );
+        // Value loss: clipped, ½·max of the squared errors, on normalised values.
+        let s_len = l * b_len;
+        let v = model::critic_forward(&cnet, &cb);
+        let vold_t = model::tensor(vold, [s_len], &dev);
+        let ret_t = model::tensor(ret, [s_len], &dev);
+        let vclip = vold_t.clone() + (v.clone() - vold_t).clamp(-cfg.clip, cfg.clip);
+        let e1 = (v - ret_t.clone()).powi_scalar(2);
+        let e2 = (vclip - ret_t).powi_scalar(2);
+        let vloss = e1.max_pair(e2).mean() * 0.5;
+        let ent_s = hs.ent_speed.clone().mean();
+        let ent_t = hs.ent_turn.clone().mean();
+        let old_t = model::tensor(old_logp, [rows], &dev);
+        let logratio = hs.logp.clone() - old_t;
+        let ratio = logratio.clone().exp();
+        // The loss: behaviour cloning (imitation + value) during the warm start, else the
+        // clipped surrogate − entropy bonus + value, plus the decaying imitation term.
+        let (loss, ploss, bcloss) = if phase.cloning {
+            let bcl = warmstart::imitation_loss(&out, &lab_s, &lab_t, &dev);
+            let b = scalar(&bcl);
+            (bcl + vloss.clone() * cfg.value_coef, f64::NAN, b)
+        } else {
+            let adv_t = model::tensor(adv, [rows], &dev);
+            let s1 = ratio.clone() * adv_t.clone();
+            let s2 = ratio.clone().clamp(1.0 - cfg.clip, 1.0 + cfg.clip) * adv_t;
+            let pl = -s1.min_pair(s2).mean();
+            let loss = pl.clone() - ent_s.clone() * cfg.ent_speed - ent_t.clone() * cfg.ent_turn
+                + vloss.clone() * cfg.value_coef;
+            let p = scalar(&pl);
+            if phase.imitation > 0.0 {
+                let bcl = warmstart::imitation_loss(&out, &lab_s, &lab_t, &dev);
+                let b = scalar(&bcl);
+                (loss + bcl * phase.imitation, p, b)
+            } else {
+                (loss, p, f64::NAN)
+            }
+        };
+        // Diagnostics: approximate KL ((r − 1) − log r) and the clipped fraction.
+        let lr_host = model::to_vec(logratio.detach());
+        let (mut kl, mut cf) = (0.0f64, 0.0f64);
+        for x in &lr_host {
+            let r = f64::from(*x).exp();
+            kl += (r - 1.0) - f64::from(*x);
+            if (r - 1.0).abs() > f64::from(cfg.clip) {
+                cf += 1.0;
+            }
+        }
+        let nr = lr_host.len().max(1) as f64;
+        let pre = [
+            ploss,
+            scalar(&vloss),
+            bcloss,
+            scalar(&ent_s),
+            scalar(&ent_t),
+            kl / nr,
+            cf / nr,
+        ];
+        // Backward, clip each network's gradient, Adam steps.
+        let grads = loss.backward();
+        let mut ga = anet.grads(&grads, &self.st.actor);
+        let mut gc = cnet.grads(&grads, &self.st.critic);
+        let na = clip_grad_norm(&mut ga, cfg.max_grad_norm);
+        let nc = clip_grad_norm(&mut gc, cfg.max_grad_norm);
+        if !(na.is_finite() && nc.is_finite()) {
+            return Err(TrainError::NonFinite(self.st.update));
+        }
+        let (b1, b2, eps) = ADAM;
+        if phase.actor_steps {
+            self.st
+                .adam_actor
+                .step(&mut self.st.actor.data, &ga, cfg.lr, b1, b2, eps);
+        }
+        self.st
+            .adam_critic
+            .step(&mut self.st.critic.data, &gc, cfg.lr, b1, b2, eps);
+        let mut out = [f64::from(na); 9];
+        out[..7].copy_from_slice(&pre);
+        out[8] = f64::from(nc);
+        Ok(out)
+    }
+}
+
+/// The per-minibatch metrics, averaged over the update's minibatches.
+const STEP_METRICS: [&str; 9] = [
+    "losses/policy_loss",
+    "losses/value_loss",
+    "losses/bc_loss",
+    "losses/entropy_speed",
+    "losses/entropy_turn",
+    "losses/approx_kl",
+    "losses/clipfrac",
+    "losses/grad_norm_actor",
+    "losses/grad_norm_critic",
+];
+
+/// Fisher–Yates.
+fn shuffle(chunks: &mut [(usize, usize)], rng: &mut Rng) {
+    for i in (1..chunks.len()).rev() {
+        let j = (rng.next_u64() % (i as u64 + 1)) as usize;
+        chunks.swap(i, j);
+    }
+}
+
+fn scalar(t: &Tensor<1>) -> f64 {
+    model::to_vec(t.clone().detach())
+        .first()
+        .map_or(f64::NAN, |v| f64::from(*v))
+}
+
+/// Options of one training leg.
+#[derive(Clone, Debug, Default)]
+pub struct LegOptions {
+    /// Stop after this many updates in this leg (then checkpoint); `None` = to the schedule's
+    /// end.
+    pub max_updates: Option<u64>,
+    /// Stop at the first boundary after this many seconds (then checkpoint).
+    pub max_secs: Option<f64>,
+    /// Show a progress bar.
+    pub progress: bool,
+    /// Skip validation (tests).
+    pub no_validation: bool,
+}
+
+/// Keys fixed for the life of a run (they shape the buffers, the seeds or the world); the
+/// others (schedule, learning rate, coefficients) may change between legs.
+pub const FIXED_ON_RESUME: &[&str] = &[
+    "seed",
+    "scenario",
+    "robots",
+    "horizon",
+    "num_envs",
+    "rollout_steps",
+    "chunk_len",
+];
+
+/// Runs (or continues) the training run in `dir`: `config.toml`, `log.csv`,
+/// `checkpoint.bin` live there.
+pub fn train(
+    cfg: TrainConfig,
+    dir: &Path,
+    root: &Path,
+    resume: bool,
+    opts: &LegOptions,
+) -> Result<Trainer> {
+    std::fs::create_dir_all(dir).map_err(|e| TrainError::io(dir, e))?;
+    let ck = dir.join(checkpoint::FILE);
+    let log = dir.join("log.csv");
+    let state = if resume {
+        let mut st = checkpoint::load(&ck)?;
+        let (a, b) = (&st.config, &cfg);
+        let same = a.seed == b.seed
+            && a.scenario == b.scenario
+            && a.robots == b.robots
+            && a.horizon == b.horizon
+            && a.num_envs == b.num_envs
+            && a.rollout_steps == b.rollout_steps
+            && a.chunk_len == b.chunk_len;
+        if !same {
+            return Err(TrainError::FixedOnResume(FIXED_ON_RESUME.join(", ")));
+        }
+        st.config = cfg.clone();
+        truncate_log(&log, st.update).map_err(|e| TrainError::io(&log, e))?;
+        Some(st)
+    } else {
+        None
+    };
+    let cfg_path = dir.join("config.toml");
+    checkpoint::write_atomic(&cfg_path, cfg.to_toml().as_bytes())
+        .map_err(|e| TrainError::io(&cfg_path, e))?;
+    let mut tr = Trainer::new(cfg, root, state)?;
+    if !log.exists() || !resume {
+        checkpoint::write_atomic(&log, format!("{}\n", LOG_COLUMNS.join(",")).as_bytes())
+            .map_err(|e| TrainError::io(&log, e))?;
+    }
+    let total = tr.total_updates();
+    let bar = opts.progress.then(|| {
+        let b = indicatif::ProgressBar::new(total);
+        b.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{elapsed_precise} [{bar:30}] {pos}/{len} updates  {msg}",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        b.set_position(tr.st.update);
+        b
+    });
+    let leg_start = Instant::now();
+    let mut last_ck = Instant::now();
+    let mut done_here = 0u64;
+    while tr.st.update < total {
+        let mut mx = tr.update()?;
+        done_here += 1;
+        let cfg = tr.cfg().clone();
+        let last = tr.st.update >= total
+            || opts.max_updates.is_some_and(|n| done_here >= n)
+            || opts
+                .max_secs
+                .is_some_and(|s| leg_start.elapsed().as_secs_f64() >= s);
+        // ---- VALIDATE ----------------------------------------------------------------------
+        if !opts.no_validation && (tr.st.update % cfg.val_every.max(1) == 0 || last) {
+            let v = tr.validate()?;
+            mx.set("val/tracking_error", v.tracking);
+            mx.set("val/occupancy_error", v.occupancy);
+            mx.set("val/flow_error", v.flow);
+            mx.set("val/episode_reward", v.reward);
+        }
+        // ---- LOG ---------------------------------------------------------------------------
+        let mut f = std::fs::OpenOptions::new()
+            .append(true)
+            .open(&log)
+            .map_err(|e| TrainError::io(&log, e))?;
+        writeln!(f, "{}", csv_row(&mx)).map_err(|e| TrainError::io(&log, e))?;
+        if let Some(b) = &bar {
+            b.set_position(tr.st.update);
+            b.set_message(format!(
+                "reward {:.1}  val track {:.2} m  {:.0} samples/s",
+                mx.get("charts/episode_reward"),
+                mx.get("val/tracking_error"),
+                mx.get("perf/samples_per_s")
+            ));
+        }
+        // ---- CHECKPOINT --------------------------------------------------------------------
+        let ck_due = last_ck.elapsed().as_secs() >= cfg.checkpoint_secs;
+        if tr.at_boundary() && (ck_due || last) {
+            checkpoint::save(&ck, &tr.st)?;
+            last_ck = Instant::now();
+        }
+        if last && tr.at_boundary() {
+            break;
+        }
+    }
+    if tr.at_boundary() {
+        checkpoint::save(&ck, &tr.st)?;
+    }
+    if let Some(b) = bar {
+        b.finish();
+    }
+    Ok(tr)
+}
+
+/// Default run directory of a config: `weights/runs/<name>`.
+pub fn default_dir(root: &Path, cfg: &TrainConfig) -> PathBuf {
+    root.join("weights").join("runs").join(&cfg.name)
+}
