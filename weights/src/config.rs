@@ -294,3 +294,43 @@ impl TrainConfig {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn retired_keys_load_only_at_the_hard_wired_value() {
+        let mut v = serde_json::to_value(TrainConfig::default()).unwrap();
+        let obj = v.as_object_mut().unwrap();
+        obj.insert("value_clip".into(), serde_json::json!(0.2f32));
+        obj.insert("task".into(), serde_json::json!("tracking"));
+        obj.insert("bc_window".into(), serde_json::json!(1));
+        obj.insert("bc_planner".into(), serde_json::json!("ws"));
+        assert_eq!(
+            TrainConfig::from_json(v.clone()).unwrap(),
+            TrainConfig::default()
+        );
+        for (k, bad) in [
+            ("aux_memory_coef", serde_json::json!(5.0)),
+            ("bc_greedy_student", serde_json::json!(true)),
+            ("task", serde_json::json!("flow")),
+            ("value_clip", serde_json::json!(0.1)),
+        ] {
+            let mut w = v.clone();
+            w.as_object_mut().unwrap().insert(k.into(), bad);
+            assert!(TrainConfig::from_json(w).is_err(), "{k}");
+        }
+        // A teacher other than wsdci is refused once the run uses one.
+        let mut w = v.clone();
+        w.as_object_mut()
+            .unwrap()
+            .insert("bc_updates".into(), serde_json::json!(10));
+        assert!(TrainConfig::from_json(w).is_err());
+        let mut u = v;
+        u.as_object_mut()
+            .unwrap()
+            .insert("no_such_key".into(), serde_json::json!(1));
+        assert!(TrainConfig::from_json(u).is_err());
+    }
+}

@@ -1,4 +1,5 @@
-//! Export (checkpoint → `.cisw`) and the comparison of the shipped policy with the baselines.
+//! Export (checkpoint → `.cisw`) and the comparison of the shipped policy with the baselines
+//! (a thin use of `cisense eval`'s method registry and harness).
 //!
 //! Export is a mapping, not a guess: [`crate::params::ParamStore::to_float_weights`] hands the
 //! actor's named tensors to the runtime's `FloatWeights`; calibration runs the runtime's f32
@@ -7,25 +8,26 @@
 //! quantises and writes the blob; `check::agreement` measures float ≡ integer on other
 //! episodes.
 use crate::error::{Result, TrainError};
-use crate::planner::{FloatPlanner, QuantPlanner};
 use cisense_runtime::policy::check::{agreement, team_steps, Agreement};
 use cisense_runtime::policy::export::{calibrate, write_blob, Episode};
 use cisense_runtime::policy::float::FloatWeights;
 use cisense_runtime::Weights;
-use cisense_sim_host::episode::{run_episode, run_episode_with, EpisodeOptions, EpisodeResult};
+use cisense_sim_host::episode::{run_episode_with, Env, EpisodeOptions, Sensing};
 use cisense_sim_host::eval::methods::{Baselines, Method};
-use cisense_sim_host::planners::Planner;
+use cisense_sim_host::eval::{run_prepared, Row, Shard, SuiteConfig};
+use cisense_sim_host::planners::marl::{Acting, MarlModel, MarlPlanner, PolicyWeights};
 use cisense_sim_host::scenario::Scenario;
-use cisense_sim_host::world::{Site, World};
+use cisense_sim_host::world::Site;
 use rayon::prelude::*;
+use std::path::Path;
 use std::sync::Arc;
 
 /// First calibration / agreement seed (below the training range, above validation).
 pub const CALIB_SEED_BASE: u64 = 60_000_000;
 
 /// Records the frames of `episodes` greedy float episodes with `robots` robots.
-pub fn record_episodes<T: AsRef<[f32]> + Sync>(
-    fw: &FloatWeights<T>,
+pub fn record_episodes(
+    fw: &FloatWeights<Vec<f32>>,
     scenario: &Scenario,
     site: &Arc<Site>,
     robots: &[usize],
@@ -40,14 +42,15 @@ pub fn record_episodes<T: AsRef<[f32]> + Sync>(
         .map(|&(n, seed)| {
             let mut s = scenario.clone();
             s.robots.count = n;
-            let mut w = World::new(&s, site.clone(), seed, vec![]).map_err(TrainError::sim)?;
-            let mut p = FloatPlanner::new(fw);
+            let mut env =
+                Env::new(&s, site.clone(), seed, vec![], Sensing::Team).map_err(TrainError::sim)?;
+            let mut p = MarlPlanner::new(PolicyWeights::Float(fw), Acting::Greedy, None);
             let mut ep: Episode = Vec::new();
             let opts = EpisodeOptions {
                 steps,
                 ..EpisodeOptions::default()
             };
-            run_episode_with(&mut w, &mut p, &opts, &mut |_, v| {
+            run_episode_with(&mut env, &mut p, &opts, &mut |_, v| {
                 ep.push(v.output.frames.clone());
             })
             .map_err(TrainError::sim)?;
@@ -67,8 +70,8 @@ pub struct Exported {
 }
 
 /// Calibrates on simulator episodes, writes the blob, measures the agreement.
-pub fn export_blob<T: AsRef<[f32]> + Sync>(
-    fw: &FloatWeights<T>,
+pub fn export_blob(
+    fw: &FloatWeights<Vec<f32>>,
     scenario: &Scenario,
     site: &Arc<Site>,
     episodes: usize,
@@ -96,118 +99,47 @@ pub fn export_blob<T: AsRef<[f32]> + Sync>(
     })
 }
 
-/// One method's scores on one (team size, seed).
-#[derive(Clone, Debug)]
-pub struct Row {
-    /// Method name.
-    pub method: String,
-    /// Team size n.
-    pub robots: usize,
-    /// The episode's result.
-    pub result: EpisodeResult,
-}
-
-/// Runs `methods` (baseline names, `marl` = quantised blob, `marl-float` = the float
-/// reference, both greedy as they are; `marl-shielded` / `marl-float-shielded` = the same
-/// behind the wall shield, as `cisense eval`'s `marl`) on `episodes` seeds from `seed_base`
-/// for each team size.
+/// Runs `methods` (names of `cisense eval`'s registry: the baselines, `marl` / `marl-raw` the
+/// quantised blob behind the shield / raw, `marl-float` / `marl-float-raw` its f32 reference,
+/// `marl-sampled`) on `episodes` evaluation seeds from `seed_base` per team size, through
+/// eval's own harness; returns the suite's configuration and rows (summarise them with
+/// `cisense_sim_host::eval::summary`).
 #[allow(clippy::too_many_arguments)]
-pub fn compare<T: AsRef<[f32]> + Sync>(
+pub fn compare(
     scenario: &Scenario,
     site: &Arc<Site>,
-    fw: &FloatWeights<T>,
-    blob: &[u8],
+    fw: &FloatWeights<Vec<f32>>,
+    blob: (&Path, Vec<u8>),
     methods: &[String],
     sizes: &[usize],
     episodes: usize,
     seed_base: u64,
-) -> Result<Vec<Row>> {
-    let qw = Weights::from_bytes(blob).map_err(TrainError::runtime)?;
-    let base: Vec<Method> = methods
+) -> Result<(SuiteConfig, Vec<Row>)> {
+    let parsed = methods
         .iter()
-        .filter(|m| !m.starts_with("marl"))
-        .map(|m| Method::parse(m).map_err(TrainError::sim))
-        .collect::<Result<_>>()?;
-    let baselines = Baselines::prepare(site.clone(), &base, sizes).map_err(TrainError::sim)?;
-    let shield = Arc::new(
-        cisense_sim_host::planners::shield::for_site(&site.map.grid, scenario)
-            .map_err(TrainError::sim)?,
-    );
-    let mut jobs = Vec::new();
-    for m in methods {
-        for &n in sizes {
-            for i in 0..episodes {
-                jobs.push((m.clone(), n, seed_base + i as u64));
-            }
-        }
+        .map(|m| Method::parse(m))
+        .collect::<std::result::Result<Vec<_>, _>>()
+        .map_err(TrainError::sim)?;
+    let cfg = SuiteConfig {
+        suite: "compare".into(),
+        methods: parsed.iter().map(|m| m.name().to_string()).collect(),
+        robots: sizes.to_vec(),
+        scenarios: episodes,
+        seed_base,
+        horizon: scenario.episode.horizon,
+        scenario_digest: scenario.digest(),
+        version: env!("CARGO_PKG_VERSION").to_string(),
+        policy: None,
+    };
+    let mut base = Baselines::prepare(site.clone(), &parsed, sizes).map_err(TrainError::sim)?;
+    if parsed.iter().any(|m| m.needs_policy()) {
+        let model = MarlModel::from_bytes(blob.0, blob.1).map_err(TrainError::sim)?;
+        base.set_marl(model).map_err(TrainError::sim)?;
     }
-    jobs.par_iter()
-        .map(|(m, n, seed)| {
-            let mut s = scenario.clone();
-            let (robots, fixed, mut planner): (usize, _, Box<dyn Planner + '_>) = match m.as_str() {
-                "marl" => (*n, vec![], Box::new(QuantPlanner::new(&qw))),
-                "marl-float" => (*n, vec![], Box::new(FloatPlanner::new(fw))),
-                "marl-shielded" => (
-                    *n,
-                    vec![],
-                    Box::new(QuantPlanner::shielded(&qw, shield.clone())),
-                ),
-                "marl-float-shielded" => (
-                    *n,
-                    vec![],
-                    Box::new(FloatPlanner::shielded(fw, shield.clone())),
-                ),
-                "marl-sample" => (*n, vec![], Box::new(FloatPlanner::sampling(fw))),
-                other => {
-                    let meth = Method::parse(other).map_err(TrainError::sim)?;
-                    let team = baselines.team(meth, *n);
-                    let p = baselines.make_planner(meth, *n).map_err(TrainError::sim)?;
-                    (team.robots, team.fixed_cameras, p)
-                }
-            };
-            s.robots.count = robots;
-            let mut w = World::new(&s, site.clone(), *seed, fixed).map_err(TrainError::sim)?;
-            let result = run_episode(&mut w, planner.as_mut(), &EpisodeOptions::default())
-                .map_err(TrainError::sim)?;
-            Ok(Row {
-                method: m.clone(),
-                robots: *n,
-                result,
-            })
-        })
-        .collect()
-}
-
-/// Mean ± sample std (n − 1) per (method, n) as a Markdown table.
-pub fn summary(rows: &[Row], methods: &[String], sizes: &[usize]) -> String {
-    let mut out = String::from(
-        "| method | n | episodes | tracking (m) | occupancy | flow |\n|---|---|---|---|---|---|\n",
-    );
-    for m in methods {
-        for &n in sizes {
-            let sel: Vec<&Row> = rows
-                .iter()
-                .filter(|r| &r.method == m && r.robots == n)
-                .collect();
-            if sel.is_empty() {
-                continue;
-            }
-            let stat = |f: &dyn Fn(&EpisodeResult) -> f64| {
-                let v: Vec<f64> = sel.iter().map(|r| f(&r.result)).collect();
-                let mean = v.iter().sum::<f64>() / v.len() as f64;
-                // Sample standard deviation (n − 1), as `cisense eval`'s summary.
-                let var =
-                    v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (v.len().max(2) - 1) as f64;
-                format!("{mean:.3} ± {:.3}", var.sqrt())
-            };
-            out.push_str(&format!(
-                "| {m} | {n} | {} | {} | {} | {} |\n",
-                sel.len(),
-                stat(&|r| r.tracking_error),
-                stat(&|r| r.occupancy_error),
-                stat(&|r| r.flow_error)
-            ));
-        }
+    if parsed.iter().any(|m| m.needs_float()) {
+        base.set_float(fw.clone()).map_err(TrainError::sim)?;
     }
-    out
+    let (rows, _) =
+        run_prepared(scenario, &cfg, &base, Shard::ALL, &|| {}).map_err(TrainError::sim)?;
+    Ok((cfg, rows))
 }

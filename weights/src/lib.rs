@@ -20,7 +20,6 @@
 //!   logit priors.
 //! * [`validate`] — the greedy policy on the validation seeds; [`log`] — `log.csv`.
 //! * [`export`] — checkpoint → calibrated, quantised `.cisw`; comparison with the baselines.
-//! * [`planner`] — the learned policy (float or quantised) as a sim-host planner.
 //! * [`plot`] — learning curves.
 //! * [`error`] — [`TrainError`], the one error type.
 //!
@@ -35,7 +34,6 @@ pub mod log;
 pub mod mappo;
 pub mod model;
 pub mod params;
-pub mod planner;
 pub mod plot;
 pub mod rollout;
 pub mod validate;

@@ -25,7 +25,7 @@ use crate::log::{csv_row, truncate_log, Metrics, LOG_COLUMNS};
 use crate::model::{self, CriticBatch, Net};
 use crate::params::{clip_grad_norm, Adam, ParamStore, CRITIC_HUM_IN};
 use crate::rollout::{
-    actor_batch, norm_of, rollout_env, scenarios, train_seed, Env, EnvBuf, RolloutCtx,
+    actor_batch, norm_of, rollout_env, scenarios, train_seed, EnvBuf, RolloutCtx, Slot,
 };
 use crate::validate::{validate, ValResult};
 use crate::warmstart::{self, Phase};
@@ -58,7 +58,7 @@ pub struct Trainer {
     pub site: Arc<Site>,
     /// Feature normalisation.
     pub norm: Norm,
-    envs: Vec<Env>,
+    envs: Vec<Slot>,
     /// One rollout buffer per world, shaped `(steps, agents, …)`.
     bufs: Vec<EnvBuf>,
     device: Device,
@@ -113,10 +113,10 @@ impl Trainer {
         for e in 0..cfg.num_envs {
             let seed = train_seed(cfg.seed, e, episode, cfg.num_envs);
             let teacher = warmstart::teacher(&cfg, &site);
-            envs.push(
-                Env::new(e, &scenario, &site, seed, episode, teacher)?
-                    .sensing(cfg.reward_detections)?,
-            );
+            let sensing = cfg.reward_detections;
+            envs.push(Slot::new(
+                e, &scenario, &site, seed, episode, sensing, teacher,
+            )?);
         }
         let m = scenario.humans.count;
         let bufs = (0..cfg.num_envs)

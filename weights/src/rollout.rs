@@ -1,7 +1,8 @@
-//! Rollouts: many sim-host worlds stepped in parallel (rayon), every robot acting through the
-//! runtime's own f32 reference ([`FloatPolicy`]), the team reward from the runtime's
-//! [`TeamBelief`] (fed ground-truth detections of the humans some robot sees, as the paper
-//! trains, or the team's own noisy ones), and preallocated per-world buffers shaped
+//! Rollouts: many sim-host episode environments ([`Env`]: world, team belief, ground truth)
+//! stepped in parallel (rayon), every robot acting through the runtime's own f32 reference
+//! (sim-host's [`float_team_step`], the deployed two-phase team step), the team reward from
+//! the runtime's `TeamBelief` (fed ground-truth detections of the humans some robot sees, as
+//! the paper trains, or the team's own noisy ones), and preallocated per-world buffers shaped
 //! `(steps, agents, …)`. The rewarded task is tracking.
 //!
 //! Seeds: the evaluation suites use seeds ≥ 10⁹ (`cisense_sim_host::eval`, `EVAL_SEED_MIN`);
@@ -14,15 +15,16 @@ use crate::params::CRITIC_HUM_IN;
 use cisense_runtime::action::Action;
 use cisense_runtime::belief::Task;
 use cisense_runtime::config::MAX_HUMANS;
-use cisense_runtime::metrics::GroundTruth;
 use cisense_runtime::policy::arch::{D, EGO_IN, HUM_IN, N_SPEEDS, N_TURNS};
 use cisense_runtime::policy::features::{dequantised, ego_features, human_features, Norm};
-use cisense_runtime::policy::float::{FloatLogits, FloatMessage, FloatPolicy, FloatWeights};
-use cisense_runtime::{Detection, Frame, TeamBelief};
+use cisense_runtime::policy::float::FloatWeights;
+use cisense_runtime::TeamBelief;
+use cisense_sim_host::episode::{Env, Sensing};
+use cisense_sim_host::planners::marl::float_team_step;
 use cisense_sim_host::planners::{Command, Planner};
 use cisense_sim_host::scenario::rng::{substream, Rng};
 use cisense_sim_host::scenario::Scenario;
-use cisense_sim_host::world::{Site, StepOutput, World};
+use cisense_sim_host::world::{Site, StepOutput};
 use rand_core::RngCore;
 use std::path::Path;
 use std::sync::Arc;
@@ -76,22 +78,6 @@ pub fn norm_of(s: &Scenario) -> Norm {
         lidar_range: s.lidar.range as f32,
         camera_range: s.camera.range as f32,
         max_human_speed: Norm::DEFAULT.max_human_speed,
-    }
-}
-
-/// Ground-truth detections of every human some robot sees this step (exact positions).
-pub fn truth_detections(out: &StepOutput, dets: &mut Vec<Detection>) {
-    dets.clear();
-    for (j, h) in out.truth.humans.iter().enumerate() {
-        if out.truth.visible(j) {
-            dets.push(Detection {
-                id: j as u16,
-                x: h.x as f32,
-                y: h.y as f32,
-                heading: h.heading as f32,
-                speed: h.speed as f32,
-            });
-        }
     }
 }
 
@@ -193,156 +179,75 @@ impl EnvBuf {
     }
 }
 
-/// One world slot: the world, the team belief, the team's recurrent states.
-pub struct Env {
+/// One world slot: sim-host's episode environment (world, team belief, ground truth) and
+/// what the trainer keeps beside it — the team's recurrent states, the episode counter, the
+/// running reward sum and the warm start's teacher.
+pub struct Slot {
     /// Slot index.
     pub index: usize,
-    /// The world.
-    pub world: World,
-    /// The team belief (fed the detections `sensing` names: ground truth by default).
-    pub belief: TeamBelief,
+    /// The episode environment (the belief fed as the config's `reward_detections` says).
+    pub env: Env,
     /// `(h_ego, h_int)` per robot.
     pub state: Vec<([f32; D], [f32; D])>,
     /// Episodes started in this slot.
     pub episode: u64,
-    /// Reward sum of the running episode (unscaled).
+    /// Reward sum of the running episode.
     pub ep_reward: f32,
     /// The warm start's teacher, if the run has one ([`crate::warmstart::teacher`]).
-    pub expert: Option<Box<dyn Planner>>,
-    /// Ground truth of the task measures (the `error` reward).
-    pub truth: GroundTruth,
-    /// Which detections feed `belief`.
-    pub sensing: RewardDetections,
-    dets: Vec<Detection>,
+    pub teacher: Option<Box<dyn Planner>>,
 }
 
-/// The detections of a step that feed the training belief.
-fn belief_detections(out: &StepOutput, sensing: RewardDetections, dets: &mut Vec<Detection>) {
-    match sensing {
-        RewardDetections::Truth => truth_detections(out, dets),
-        RewardDetections::Team => {
-            dets.clear();
-            dets.extend_from_slice(&out.team);
+impl From<RewardDetections> for Sensing {
+    fn from(d: RewardDetections) -> Sensing {
+        match d {
+            RewardDetections::Truth => Sensing::Truth,
+            RewardDetections::Team => Sensing::Team,
         }
     }
 }
 
-impl Env {
-    /// A slot at episode `episode` with the given episode seed.
+impl Slot {
+    /// Slot `index` at episode `episode` with the given episode seed.
     pub fn new(
         index: usize,
         scenario: &Scenario,
         site: &Arc<Site>,
         seed: u64,
         episode: u64,
-        expert: Option<Box<dyn Planner>>,
-    ) -> Result<Env> {
-        let world = World::new(scenario, site.clone(), seed, vec![]).map_err(TrainError::sim)?;
-        let belief = TeamBelief::new(
-            scenario.belief_config(),
-            site.zone_map.clone(),
-            &world.initial_belief(),
-        )
-        .map_err(TrainError::sim)?;
-        let truth = GroundTruth::new(site.zone_map.clone(), &world.observe().truth.positions)
+        sensing: RewardDetections,
+        teacher: Option<Box<dyn Planner>>,
+    ) -> Result<Slot> {
+        let env = Env::new(scenario, site.clone(), seed, vec![], sensing.into())
             .map_err(TrainError::sim)?;
-        let mut env = Env {
+        let mut slot = Slot {
             index,
-            world,
-            belief,
-            truth,
+            env,
             state: vec![([0.0; D], [0.0; D]); scenario.robots.count],
             episode,
             ep_reward: 0.0,
-            expert,
-            sensing: RewardDetections::Truth,
-            dets: Vec::new(),
+            teacher,
         };
-        env.start_episode();
-        Ok(env)
-    }
-
-    /// The same slot with its belief fed `sensing` (restarts the running episode's belief).
-    pub fn sensing(mut self, sensing: RewardDetections) -> Result<Env> {
-        if sensing != self.sensing {
-            self.sensing = sensing;
-            let site = self.world.site().clone();
-            self.belief = TeamBelief::new(
-                self.world.scenario().belief_config(),
-                site.zone_map.clone(),
-                &self.world.initial_belief(),
-            )
-            .map_err(TrainError::sim)?;
-            self.start_episode();
-        }
-        Ok(self)
+        slot.start_episode();
+        Ok(slot)
     }
 
     fn start_episode(&mut self) {
-        belief_detections(self.world.observe(), self.sensing, &mut self.dets);
-        let _ = self.belief.update(0, &self.dets);
         self.state
             .iter_mut()
             .for_each(|s| *s = ([0.0; D], [0.0; D]));
         self.ep_reward = 0.0;
-        if let Some(p) = self.expert.as_mut() {
-            p.reset(&self.world.episode_context());
+        if let Some(p) = self.teacher.as_mut() {
+            p.reset(&self.env.episode_context());
         }
     }
 
-    /// Replaces the world with a new episode.
-    pub fn reset(&mut self, scenario: &Scenario, seed: u64) -> Result<()> {
-        let site = self.world.site().clone();
-        self.world = World::new(scenario, site.clone(), seed, vec![]).map_err(TrainError::sim)?;
-        self.belief = TeamBelief::new(
-            scenario.belief_config(),
-            site.zone_map.clone(),
-            &self.world.initial_belief(),
-        )
-        .map_err(TrainError::sim)?;
-        self.truth = GroundTruth::new(site.zone_map.clone(), &self.world.observe().truth.positions)
-            .map_err(TrainError::sim)?;
+    /// The next episode, with seed `seed`.
+    pub fn reset(&mut self, seed: u64) -> Result<()> {
+        self.env.reset(seed).map_err(TrainError::sim)?;
         self.episode += 1;
         self.start_episode();
         Ok(())
     }
-
-    /// Observe + act for the whole team on the current output without committing the
-    /// recurrent state; returns each robot's new `(h_ego, h_int)` and logits.
-    pub fn forward<T: AsRef<[f32]>>(
-        &self,
-        fw: &FloatWeights<T>,
-    ) -> (Vec<([f32; D], [f32; D])>, Vec<FloatLogits>) {
-        team_forward(fw, &self.state, &self.world.observe().frames)
-    }
-}
-
-/// The deployed two-phase step for a team in f32: every robot observes, then every robot acts
-/// on the team's messages.
-pub fn team_forward<T: AsRef<[f32]>>(
-    fw: &FloatWeights<T>,
-    state: &[([f32; D], [f32; D])],
-    frames: &[Frame],
-) -> (Vec<([f32; D], [f32; D])>, Vec<FloatLogits>) {
-    let mut pols: Vec<FloatPolicy<'_, T>> = state
-        .iter()
-        .map(|(e, i)| {
-            let mut p = FloatPolicy::new(fw);
-            p.set_state(*e, *i);
-            p
-        })
-        .collect();
-    let msgs: Vec<FloatMessage> = pols
-        .iter_mut()
-        .zip(frames)
-        .map(|(p, f)| p.observe(f))
-        .collect();
-    let logits: Vec<FloatLogits> = pols
-        .iter_mut()
-        .map(|p| p.act(&msgs).unwrap_or_default())
-        .collect();
-    let st = pols.iter().map(|p| (*p.h_ego(), *p.h_int())).collect();
-    (st, logits)
 }
 
 /// Samples an index from softmax(logits); returns it and its log-probability.
@@ -407,7 +312,7 @@ pub struct RolloutCtx<'a, T> {
 /// Steps one slot for a whole rollout, filling its buffer.
 pub fn rollout_env<T: AsRef<[f32]>>(
     cx: &RolloutCtx<'_, T>,
-    env: &mut Env,
+    env: &mut Slot,
     buf: &mut EnvBuf,
 ) -> Result<()> {
     let n = cx.scenario.robots.count;
@@ -431,7 +336,7 @@ pub fn rollout_env<T: AsRef<[f32]>>(
                 buf.h0_int[o..o + D].copy_from_slice(hi);
             }
         }
-        let out = env.world.observe();
+        let out = env.env.output();
         // Features exactly as the runtime computes them (quantised at the door).
         for (i, f) in out.frames.iter().enumerate() {
             let row = t * n + i;
@@ -448,16 +353,16 @@ pub fn rollout_env<T: AsRef<[f32]>>(
         }
         critic_humans(
             out,
-            &env.belief,
+            env.env.belief(),
             &norm,
             &mut buf.chum[t * m * CRITIC_HUM_IN..(t + 1) * m * CRITIC_HUM_IN],
         );
-        let (state, logits) = team_forward(cx.fw, &env.state, &out.frames);
+        let (state, logits) = float_team_step(cx.fw, &env.state, &out.frames);
         let teach = cx.labels || cx.teacher_beta > 0.0;
         if teach {
-            if let Some(p) = env.expert.as_mut() {
+            if let Some(p) = env.teacher.as_mut() {
                 expert_cmd.fill(Command::STILL);
-                p.act(&env.world.observation(), &mut expert_cmd);
+                p.act(&env.env.observation(), &mut expert_cmd);
             }
         }
         for (i, l) in logits.iter().enumerate() {
@@ -487,39 +392,31 @@ pub fn rollout_env<T: AsRef<[f32]>>(
             buf.h_int[o..o + D].copy_from_slice(&state[i].1);
         }
         env.state = state;
-        let out = env.world.step(&commands);
-        belief_detections(out, env.sensing, &mut env.dets);
-        let r = env
-            .belief
-            .update(out.step, &env.dets)
-            .map_err(TrainError::sim)?;
-        env.truth
-            .update(out.step, &out.truth.positions)
-            .map_err(TrainError::sim)?;
+        env.env.step(&commands).map_err(TrainError::sim)?;
         let r = match cx.reward {
-            RewardKind::Improvement => r.get(Task::Tracking),
-            RewardKind::Error => -(env.truth.errors(&env.belief).tracking as f32),
+            RewardKind::Improvement => env.env.reward().get(Task::Tracking),
+            RewardKind::Error => -(env.env.errors().tracking as f32),
         };
         env.ep_reward += r;
         buf.reward[t] = r;
-        let done = out.step >= horizon;
+        let done = env.env.step_index() >= horizon;
         buf.done[t] = done;
         if done {
             buf.finished.push(env.ep_reward);
             let seed = train_seed(cx.seed, env.index, env.episode + 1, cx.envs);
-            env.reset(cx.scenario, seed)?;
+            env.reset(seed)?;
         }
     }
     // Bootstrap inputs at T (state not committed).
     let t = cx.steps;
-    let out = env.world.observe();
+    let out = env.env.output();
     critic_humans(
         out,
-        &env.belief,
+        env.env.belief(),
         &norm,
         &mut buf.chum[t * m * CRITIC_HUM_IN..(t + 1) * m * CRITIC_HUM_IN],
     );
-    let (state, _) = env.forward(cx.fw);
+    let (state, _) = float_team_step(cx.fw, &env.state, &out.frames);
     for (i, s) in state.iter().enumerate() {
         let o = (t * n + i) * D;
         buf.h_int[o..o + D].copy_from_slice(&s.1);

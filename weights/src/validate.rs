@@ -2,13 +2,13 @@
 //! by sim-host's episode runner exactly as `cisense eval` scores a method (noisy detections,
 //! the runtime's belief and metrics).
 use crate::error::{Result, TrainError};
-use crate::planner::FloatPlanner;
 use crate::rollout::val_seed;
 use cisense_runtime::policy::float::FloatWeights;
-use cisense_sim_host::episode::{run_episode, EpisodeOptions};
+use cisense_sim_host::episode::{run_episode, Env, EpisodeOptions, Sensing};
+use cisense_sim_host::planners::marl::{Acting, MarlPlanner, PolicyWeights};
 use cisense_sim_host::planners::Planner;
 use cisense_sim_host::scenario::Scenario;
-use cisense_sim_host::world::{Site, World};
+use cisense_sim_host::world::Site;
 use rayon::prelude::*;
 use std::sync::Arc;
 
@@ -26,13 +26,19 @@ pub struct ValResult {
 }
 
 /// The greedy f32 reference of `fw` on `episodes` validation seeds.
-pub fn validate<T: AsRef<[f32]> + Sync>(
+pub fn validate(
     scenario: &Scenario,
     site: &Arc<Site>,
     episodes: usize,
-    fw: &FloatWeights<T>,
+    fw: &FloatWeights<Vec<f32>>,
 ) -> Result<ValResult> {
-    let make = || -> Box<dyn Planner + '_> { Box::new(FloatPlanner::new(fw)) };
+    let make = || -> Box<dyn Planner + '_> {
+        Box::new(MarlPlanner::new(
+            PolicyWeights::Float(fw),
+            Acting::Greedy,
+            None,
+        ))
+    };
     validate_with(scenario, site, episodes, &make)
 }
 
@@ -46,10 +52,10 @@ pub fn validate_with<'a>(
     let rs: Vec<Result<ValResult>> = (0..episodes)
         .into_par_iter()
         .map(|i| {
-            let mut w =
-                World::new(scenario, site.clone(), val_seed(i), vec![]).map_err(TrainError::sim)?;
+            let mut env = Env::new(scenario, site.clone(), val_seed(i), vec![], Sensing::Team)
+                .map_err(TrainError::sim)?;
             let mut p = make();
-            let r = run_episode(&mut w, p.as_mut(), &EpisodeOptions::default())
+            let r = run_episode(&mut env, p.as_mut(), &EpisodeOptions::default())
                 .map_err(TrainError::sim)?;
             Ok(ValResult {
                 tracking: r.tracking_error,

@@ -5,11 +5,13 @@
 //! rewards. GAE, value normalisation and the warm start's schedule are unit tests in `src/`.
 use burn::tensor::Device;
 use cisense_runtime::policy::arch::{D, N_SPEEDS, N_TURNS};
+use cisense_sim_host::planners::marl::float_team_step;
 use cisense_sim_host::planners::RandomPlanner;
 use cisense_sim_host::scenario::rng::substream;
 use cisense_sim_host::scenario::Scenario;
 use cisense_sim_host::world::Site;
 use cisense_weights::checkpoint;
+use cisense_weights::config::RewardDetections;
 use cisense_weights::config::{RewardKind, TrainConfig};
 use cisense_weights::export::{export_blob, record_episodes};
 use cisense_weights::log::{is_timing_column, LOG_COLUMNS};
@@ -17,7 +19,7 @@ use cisense_weights::mappo::{train, LegOptions};
 use cisense_weights::model::{actor_forward, to_vec, Net};
 use cisense_weights::params::ParamStore;
 use cisense_weights::rollout::{
-    actor_batch, norm_of, rollout_env, team_forward, train_seed, Env, EnvBuf, RolloutCtx,
+    actor_batch, norm_of, rollout_env, train_seed, EnvBuf, RolloutCtx, Slot,
 };
 use cisense_weights::validate::validate_with;
 use std::path::Path;
@@ -116,7 +118,16 @@ fn export_matches_the_runtime_float_and_quantised_paths() {
     fw.check().unwrap();
     // Trainer forward (burn) vs the runtime's f32 reference on the same rollout.
     let (t, l, n) = (100usize, 25usize, 2usize);
-    let mut env = Env::new(0, &sc, &site, train_seed(1, 0, 0, 1), 0, None).unwrap();
+    let mut env = Slot::new(
+        0,
+        &sc,
+        &site,
+        train_seed(1, 0, 0, 1),
+        0,
+        RewardDetections::Truth,
+        None,
+    )
+    .unwrap();
     let mut buf = EnvBuf::new(t, n, sc.humans.count, l);
     let cx = one_world(&fw, &sc, 1, t, l);
     rollout_env(&cx, &mut env, &mut buf).unwrap();
@@ -262,7 +273,16 @@ fn dagger_labels_the_students_states() {
     let fw = test_actor(5).to_float_weights(norm_of(&sc));
     let (t, l, n) = (100usize, 25usize, 2usize);
     let run = |beta: f32| {
-        let mut env = Env::new(0, &sc, &site, train_seed(1, 0, 0, 1), 0, teacher(&site)).unwrap();
+        let mut env = Slot::new(
+            0,
+            &sc,
+            &site,
+            train_seed(1, 0, 0, 1),
+            0,
+            RewardDetections::Truth,
+            teacher(&site),
+        )
+        .unwrap();
         let mut buf = EnvBuf::new(t, n, sc.humans.count, l);
         let cx = RolloutCtx {
             teacher_beta: beta,
@@ -412,7 +432,7 @@ fn temper_divides_the_logits_and_keeps_the_greedy_policy() {
         let mut state = vec![([0.0f32; D], [0.0f32; D]); 2];
         let (mut all, mut greedy) = (vec![], vec![]);
         for f in &frames {
-            let (next, ls) = team_forward(&fw, &state, f);
+            let (next, ls) = float_team_step(&fw, &state, f);
             state = next;
             for l in ls {
                 all.extend_from_slice(&l.speed);
@@ -427,7 +447,7 @@ fn temper_divides_the_logits_and_keeps_the_greedy_policy() {
     };
     let (a, ga) = logits(&st.actor);
     let (b, gb) = logits(&hot.actor);
-    assert_eq!(ga.len(), 200);
+    assert!(frames.len() > 100 && ga.len() == 2 * frames.len());
     assert_eq!(ga, gb, "greedy actions (hence the trajectory) unchanged");
     let mut worst = 0.0f32;
     for (x, y) in a.iter().zip(&b) {
@@ -507,7 +527,16 @@ fn error_reward_is_minus_the_step_error() {
     let fw = test_actor(9).to_float_weights(norm_of(&sc));
     let n = sc.robots.count;
     let run = |reward: RewardKind, steps: usize| {
-        let mut env = Env::new(0, &sc, &site, train_seed(2, 0, 0, 1), 0, None).unwrap();
+        let mut env = Slot::new(
+            0,
+            &sc,
+            &site,
+            train_seed(2, 0, 0, 1),
+            0,
+            RewardDetections::Truth,
+            None,
+        )
+        .unwrap();
         let mut buf = EnvBuf::new(steps, n, sc.humans.count, steps);
         let cx = RolloutCtx {
             reward,
@@ -518,8 +547,9 @@ fn error_reward_is_minus_the_step_error() {
     };
     for steps in [1usize, 7, 40] {
         let (env, buf) = run(RewardKind::Error, steps);
-        let truth = &env.world.observe().truth.positions;
-        let want = -cisense_runtime::metrics::tracking_error(env.belief.positions(), truth) as f32;
+        let truth = &env.env.output().truth.positions;
+        let want =
+            -cisense_runtime::metrics::tracking_error(env.env.belief().positions(), truth) as f32;
         assert!((buf.reward[steps - 1] - want).abs() < 1e-6, "step {steps}");
         assert!(buf.reward.iter().all(|r| r.is_finite() && *r <= 0.0));
         let (_, imp) = run(RewardKind::Improvement, steps);
@@ -559,10 +589,7 @@ fn team_detections_make_the_error_reward_the_evaluated_error() {
     let (n, steps) = (sc.robots.count, 40usize);
     let seed = train_seed(2, 0, 0, 1);
     let run = |sensing: RewardDetections| {
-        let mut env = Env::new(0, &sc, &site, seed, 0, None)
-            .unwrap()
-            .sensing(sensing)
-            .unwrap();
+        let mut env = Slot::new(0, &sc, &site, seed, 0, sensing, None).unwrap();
         let mut buf = EnvBuf::new(steps, n, sc.humans.count, steps);
         let cx = RolloutCtx {
             reward: RewardKind::Error,
@@ -579,7 +606,14 @@ fn team_detections_make_the_error_reward_the_evaluated_error() {
         .map(|(s, t)| (*s, *t))
         .collect();
     assert_eq!(actions.len(), steps * n);
-    let mut world = cisense_sim_host::world::World::new(&sc, site.clone(), seed, vec![]).unwrap();
+    let mut world = cisense_sim_host::episode::Env::new(
+        &sc,
+        site.clone(),
+        seed,
+        vec![],
+        cisense_sim_host::episode::Sensing::Team,
+    )
+    .unwrap();
     let mut replay = Replay(actions, 0, 0);
     let mut evaluated = vec![];
     let opts = EpisodeOptions {

@@ -1,8 +1,9 @@
 //! `cisense-train`: the trainer's command line (`cisense train …` and `cisense plot-training …`
 //! forward here).
+use cisense_sim_host::eval::summary::{summarise, summary_md};
 use cisense_weights::config::TrainConfig;
 use cisense_weights::error::{Result, TrainError};
-use cisense_weights::export::{compare, export_blob, summary};
+use cisense_weights::export::{compare, export_blob};
 use cisense_weights::mappo::{default_dir, train, LegOptions, FIXED_ON_RESUME};
 use cisense_weights::plot::plot_training;
 use cisense_weights::rollout::scenarios;
@@ -111,7 +112,9 @@ enum Cmd {
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
     },
-    /// Compare the exported policy (quantised `marl`, float `marl-float`) with baselines.
+    /// Compare the exported policy with baselines through `cisense eval`'s registry and harness
+    /// (`marl`, `marl-raw`: the quantised blob behind the shield / raw; `marl-float`,
+    /// `marl-float-raw`: its f32 reference; `marl-sampled`; any baseline).
     Compare {
         /// Run folder (float weights, scenario).
         #[arg(long)]
@@ -120,7 +123,7 @@ enum Cmd {
         #[arg(long)]
         blob: PathBuf,
         /// Methods.
-        #[arg(long, default_value = "marl,marl-float,ws,mcpp,pm,fc,random")]
+        #[arg(long, default_value = "marl,marl-raw,marl-float,ws,mcpp,pm,fc,random")]
         methods: String,
         /// Team sizes.
         #[arg(long, default_value = "3,4,5")]
@@ -326,8 +329,15 @@ fn run(cli: Cli) -> Result<()> {
                 })
                 .collect::<Result<_>>()?;
             let t0 = std::time::Instant::now();
-            let rows = compare(
-                &val, &site, &fw, &bytes, &methods, &sizes, episodes, seed_base,
+            let (cfg, rows) = compare(
+                &val,
+                &site,
+                &fw,
+                (&blob, bytes),
+                &methods,
+                &sizes,
+                episodes,
+                seed_base,
             )?;
             if let Some(p) = csv {
                 let mut s =
@@ -337,15 +347,15 @@ fn run(cli: Cli) -> Result<()> {
                         "{},{},{},{},{},{}\n",
                         r.method,
                         r.robots,
-                        r.result.seed,
-                        r.result.tracking_error,
-                        r.result.occupancy_error,
-                        r.result.flow_error
+                        r.seed,
+                        r.tracking_error,
+                        r.occupancy_error,
+                        r.flow_error
                     ));
                 }
                 std::fs::write(&p, s).map_err(|e| TrainError::io(&p, e))?;
             }
-            println!("{}", summary(&rows, &methods, &sizes));
+            println!("{}", summary_md(&cfg, &summarise(&cfg, &rows)));
             println!(
                 "({} episodes in {:.0} s)",
                 rows.len(),
