@@ -134,7 +134,7 @@ pub struct EnvBuf {
     pub h_int: Vec<f32>,
     /// Critic human features `[T + 1, M, CRITIC_HUM_IN]`.
     pub chum: Vec<f32>,
-    /// Team reward `[T]` (scaled).
+    /// Team reward `[T]`.
     pub reward: Vec<f32>,
     /// Episode ended after step t `[T]`.
     pub done: Vec<bool>,
@@ -148,7 +148,7 @@ pub struct EnvBuf {
     pub adv: Vec<f32>,
     /// Returns `[T]`.
     pub ret: Vec<f32>,
-    /// Undiscounted (unscaled) reward sums of the episodes that ended in this rollout.
+    /// Undiscounted reward sums of the episodes that ended in this rollout.
     pub finished: Vec<f32>,
 }
 
