@@ -1,40 +1,67 @@
-//! Rollouts: many sim-host worlds stepped in parallel (rayon), every robot acting through the
-//! runtime's own f32 reference ([`FloatPolicy`]), the team reward from the runtime's
-//! [`TeamBelief`] fed with ground-truth detections of the humans some robot sees (as the paper
-//! trains), and preallocated per-world buffers shaped `(steps, agents, …)`.
+//! Rollouts: many sim-host episode environments ([`Env`]: world, team belief, ground truth)
+//! stepped in parallel (rayon), every robot acting through the runtime's own f32 reference
+//! (sim-host's [`float_team_step`], the deployed two-phase team step), the team reward from
+//! the runtime's `TeamBelief` (fed ground-truth detections of the humans some robot sees, as
+//! the paper trains, or the team's own noisy ones), and preallocated per-world buffers shaped
+//! `(steps, agents, …)`. The rewarded task is tracking.
 //!
 //! Seeds: the evaluation suites use seeds ≥ 10⁹ (`cisense_sim_host::eval`, `EVAL_SEED_MIN`);
 //! training episodes use [`train_seed`] in [10⁸, 10⁹), validation [`val_seed`] 5·10⁷ + i, so
 //! the three sets are disjoint.
-use crate::config::{RewardDetections, RewardKind};
+use crate::config::{RewardDetections, RewardKind, TrainConfig};
+use crate::error::{Result, TrainError};
+use crate::model::ActorBatch;
 use crate::params::CRITIC_HUM_IN;
 use cisense_runtime::action::Action;
 use cisense_runtime::belief::Task;
-use cisense_runtime::belief::NEVER;
-use cisense_runtime::config::{MAX_HUMANS, MAX_ZONES};
-use cisense_runtime::metrics::{GroundTruth, StepErrors};
+use cisense_runtime::config::MAX_HUMANS;
 use cisense_runtime::policy::arch::{D, EGO_IN, HUM_IN, N_SPEEDS, N_TURNS};
 use cisense_runtime::policy::features::{dequantised, ego_features, human_features, Norm};
-use cisense_runtime::policy::float::{FloatLogits, FloatMessage, FloatPolicy, FloatWeights};
-use cisense_runtime::{Detection, Frame, TeamBelief};
+use cisense_runtime::policy::float::FloatWeights;
+use cisense_runtime::TeamBelief;
+use cisense_sim_host::episode::{Env, Sensing};
+use cisense_sim_host::planners::marl::float_team_step;
 use cisense_sim_host::planners::{Command, Planner};
 use cisense_sim_host::scenario::rng::{substream, Rng};
 use cisense_sim_host::scenario::Scenario;
-use cisense_sim_host::world::{Site, StepOutput, World};
+use cisense_sim_host::world::{Site, StepOutput};
 use rand_core::RngCore;
+use std::path::Path;
 use std::sync::Arc;
 
 /// First training episode seed.
 pub const TRAIN_SEED_BASE: u64 = 100_000_000;
 /// First validation episode seed.
 pub const VAL_SEED_BASE: u64 = 50_000_000;
-/// Evaluation seeds start here (sim-host's `eval::EVAL_SEED_MIN`); training stays below.
-pub const EVAL_SEED_MIN: u64 = 1_000_000_000;
+/// Evaluation seeds start here; training stays below.
+pub use cisense_sim_host::eval::EVAL_SEED_MIN;
 
 /// Seed of training episode `episode` of world slot `env` under master seed `seed`.
 pub fn train_seed(seed: u64, env: usize, episode: u64, envs: usize) -> u64 {
     let k = (seed % 8) * 100_000_000 + episode * envs as u64 + env as u64;
     TRAIN_SEED_BASE + k % (EVAL_SEED_MIN - TRAIN_SEED_BASE)
+}
+
+/// The scenario a config trains on (robots and horizon overridden) and the validation
+/// scenario (same, with the scenario's own horizon).
+pub fn scenarios(cfg: &TrainConfig, root: &Path) -> Result<(Scenario, Scenario)> {
+    let mut s = match cfg.scenario_path(root) {
+        Some(p) => Scenario::load(&p).map_err(TrainError::sim)?,
+        None => Scenario::default(),
+    };
+    s.robots.count = cfg.robots;
+    let val = s.clone();
+    if cfg.horizon > 0 {
+        s.episode.horizon = cfg.horizon;
+    }
+    let h = s.episode.horizon as usize;
+    if h % cfg.rollout_steps != 0 {
+        return Err(TrainError::Invalid(format!(
+            "the horizon ({h}) must be a multiple of rollout_steps ({})",
+            cfg.rollout_steps
+        )));
+    }
+    Ok((s, val))
 }
 
 /// Seed of validation episode `i`.
@@ -51,22 +78,6 @@ pub fn norm_of(s: &Scenario) -> Norm {
         lidar_range: s.lidar.range as f32,
         camera_range: s.camera.range as f32,
         max_human_speed: Norm::DEFAULT.max_human_speed,
-    }
-}
-
-/// Ground-truth detections of every human some robot sees this step (exact positions).
-pub fn truth_detections(out: &StepOutput, dets: &mut Vec<Detection>) {
-    dets.clear();
-    for (j, h) in out.truth.humans.iter().enumerate() {
-        if out.truth.visible(j) {
-            dets.push(Detection {
-                id: j as u16,
-                x: h.x as f32,
-                y: h.y as f32,
-                heading: h.heading as f32,
-                speed: h.speed as f32,
-            });
-        }
     }
 }
 
@@ -98,69 +109,6 @@ pub fn critic_humans(out: &StepOutput, belief: &TeamBelief, n: &Norm, dst: &mut 
     }
 }
 
-/// Width of the auxiliary memory target (see [`memory_target`]): two maps over the zone bins.
-pub const MEMORY_TARGETS: usize = 2 * MAX_ZONES;
-/// Steps at which a bin's idle time saturates in the memory target (0.4 of an episode).
-pub const IDLE_SATURATION: f32 = 200.0;
-/// Stale humans per bin at which the second map saturates.
-pub const STALE_SATURATION: f32 = 4.0;
-
-/// The auxiliary memory target of one step (training only, ground truth): for each zone bin
-/// `b < bins`, `dst[b]` = steps since any robot stood in `b` / [`IDLE_SATURATION`], and
-/// `dst[MAX_ZONES + b]` = Σ over the humans truly in `b` of their belief staleness (steps since
-/// last seen / [`IDLE_SATURATION`], each ≤ 1; never seen = 1) / [`STALE_SATURATION`]; all
-/// clamped to [0, 1], bins past `bins` 0. The first map is what the WS teachers plan on, the
-/// second where the tracking error actually sits.
-pub fn memory_target(
-    out: &StepOutput,
-    belief: &TeamBelief,
-    visited: &[u32; MAX_ZONES],
-    dst: &mut [f32],
-) {
-    dst.fill(0.0);
-    let zones = belief.zone_map();
-    let bins = zones.bins().min(MAX_ZONES);
-    let step = out.step;
-    for (b, v) in visited.iter().enumerate().take(bins) {
-        dst[b] = (step.saturating_sub(*v) as f32 / IDLE_SATURATION).min(1.0);
-    }
-    let last = belief.last_seen();
-    for (j, h) in out.truth.humans.iter().enumerate() {
-        let b = zones.bin_of(h.x as f32, h.y as f32);
-        let stale = match last.get(j) {
-            Some(&l) if l != NEVER => (step.saturating_sub(l) as f32 / IDLE_SATURATION).min(1.0),
-            _ => 1.0,
-        };
-        if b < bins {
-            dst[MAX_ZONES + b] += stale / STALE_SATURATION;
-        }
-    }
-    for v in &mut dst[MAX_ZONES..MAX_ZONES + bins] {
-        *v = v.min(1.0);
-    }
-}
-
-/// Marks every robot's current bin as visited at `out.step`.
-pub fn mark_visited(out: &StepOutput, belief: &TeamBelief, visited: &mut [u32; MAX_ZONES]) {
-    for f in &out.frames {
-        if let Some(v) = visited.get_mut(belief.zone_map().bin_of(f.x, f.y)) {
-            *v = out.step;
-        }
-    }
-}
-
-/// Where a world's actions come from.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum ActMode {
-    /// Sample from the policy (training).
-    Sample,
-    /// The policy's greedy action (the deployed one); with a DAgger β the teacher's action on
-    /// a β coin.
-    Greedy,
-    /// The expert planner's action, discretised (behaviour cloning).
-    Expert,
-}
-
 /// One world slot's buffer for one rollout, preallocated, `(steps, agents, …)` row-major.
 #[derive(Clone, Debug, Default)]
 pub struct EnvBuf {
@@ -186,12 +134,7 @@ pub struct EnvBuf {
     pub h_int: Vec<f32>,
     /// Critic human features `[T + 1, M, CRITIC_HUM_IN]`.
     pub chum: Vec<f32>,
-    /// Auxiliary memory target `[T, MEMORY_TARGETS]` (one per team-step; see
-    /// [`memory_target`]).
-    pub memory: Vec<f32>,
-    /// Live zone bins of the map (the memory target's mask).
-    pub bins: usize,
-    /// Team reward `[T]` (scaled).
+    /// Team reward `[T]`.
     pub reward: Vec<f32>,
     /// Episode ended after step t `[T]`.
     pub done: Vec<bool>,
@@ -205,7 +148,7 @@ pub struct EnvBuf {
     pub adv: Vec<f32>,
     /// Returns `[T]`.
     pub ret: Vec<f32>,
-    /// Undiscounted (unscaled) reward sums of the episodes that ended in this rollout.
+    /// Undiscounted reward sums of the episodes that ended in this rollout.
     pub finished: Vec<f32>,
 }
 
@@ -224,8 +167,6 @@ impl EnvBuf {
             logits: vec![0.0; t * n * (N_SPEEDS + N_TURNS)],
             h_int: vec![0.0; (t + 1) * n * D],
             chum: vec![0.0; (t + 1) * m * CRITIC_HUM_IN],
-            memory: vec![0.0; t * MEMORY_TARGETS],
-            bins: 0,
             reward: vec![0.0; t],
             done: vec![false; t],
             h0_ego: vec![0.0; t / l * n * D],
@@ -238,174 +179,75 @@ impl EnvBuf {
     }
 }
 
-/// One world slot: the world, the team belief, the team's recurrent states.
-pub struct Env {
+/// One world slot: sim-host's episode environment (world, team belief, ground truth) and
+/// what the trainer keeps beside it — the team's recurrent states, the episode counter, the
+/// running reward sum and the warm start's teacher.
+pub struct Slot {
     /// Slot index.
     pub index: usize,
-    /// The world.
-    pub world: World,
-    /// The team belief (fed the detections `sensing` names: ground truth by default).
-    pub belief: TeamBelief,
+    /// The episode environment (the belief fed as the config's `reward_detections` says).
+    pub env: Env,
     /// `(h_ego, h_int)` per robot.
     pub state: Vec<([f32; D], [f32; D])>,
     /// Episodes started in this slot.
     pub episode: u64,
-    /// Reward sum of the running episode (unscaled).
+    /// Reward sum of the running episode.
     pub ep_reward: f32,
-    /// The expert (behaviour cloning), if any.
-    pub expert: Option<Box<dyn Planner>>,
-    /// Ground truth of the task measures (the `error` reward).
-    pub truth: GroundTruth,
-    /// Step at which some robot last stood in each zone bin (the memory target's first map).
-    pub visited: [u32; MAX_ZONES],
-    /// Which detections feed `belief`.
-    pub sensing: RewardDetections,
-    dets: Vec<Detection>,
+    /// The warm start's teacher, if the run has one ([`crate::warmstart::teacher`]).
+    pub teacher: Option<Box<dyn Planner>>,
 }
 
-/// The detections of a step that feed the training belief.
-fn belief_detections(out: &StepOutput, sensing: RewardDetections, dets: &mut Vec<Detection>) {
-    match sensing {
-        RewardDetections::Truth => truth_detections(out, dets),
-        RewardDetections::Team => {
-            dets.clear();
-            dets.extend_from_slice(&out.team);
+impl From<RewardDetections> for Sensing {
+    fn from(d: RewardDetections) -> Sensing {
+        match d {
+            RewardDetections::Truth => Sensing::Truth,
+            RewardDetections::Team => Sensing::Team,
         }
     }
 }
 
-/// Per-task active-improvement reward of a step.
-fn task_reward(r: &cisense_runtime::StepReward, task: Task) -> f32 {
-    r.get(task)
-}
-
-/// Minus a step's error on `task` (metres for tracking, counts otherwise).
-pub fn error_reward(e: &StepErrors, task: Task) -> f32 {
-    -(match task {
-        Task::Tracking => e.tracking as f32,
-        Task::Occupancy => e.occupancy as f32,
-        Task::Flow => e.flow as f32,
-    })
-}
-
-impl Env {
-    /// A slot at episode `episode` with the given episode seed.
+impl Slot {
+    /// Slot `index` at episode `episode` with the given episode seed.
     pub fn new(
         index: usize,
         scenario: &Scenario,
         site: &Arc<Site>,
         seed: u64,
         episode: u64,
-        expert: Option<Box<dyn Planner>>,
-    ) -> Result<Env, String> {
-        let world = World::new(scenario, site.clone(), seed, vec![]).map_err(|e| e.to_string())?;
-        let belief = TeamBelief::new(
-            scenario.belief_config(),
-            site.zone_map.clone(),
-            &world.initial_belief(),
-        )
-        .map_err(|e| e.to_string())?;
-        let truth = GroundTruth::new(site.zone_map.clone(), &world.observe().truth.positions)
-            .map_err(|e| e.to_string())?;
-        let mut env = Env {
+        sensing: RewardDetections,
+        teacher: Option<Box<dyn Planner>>,
+    ) -> Result<Slot> {
+        let env = Env::new(scenario, site.clone(), seed, vec![], sensing.into())
+            .map_err(TrainError::sim)?;
+        let mut slot = Slot {
             index,
-            world,
-            belief,
-            truth,
+            env,
             state: vec![([0.0; D], [0.0; D]); scenario.robots.count],
             episode,
             ep_reward: 0.0,
-            expert,
-            visited: [0; MAX_ZONES],
-            sensing: RewardDetections::Truth,
-            dets: Vec::new(),
+            teacher,
         };
-        env.start_episode();
-        Ok(env)
-    }
-
-    /// The same slot with its belief fed `sensing` (restarts the running episode's belief).
-    pub fn sensing(mut self, sensing: RewardDetections) -> Result<Env, String> {
-        if sensing != self.sensing {
-            self.sensing = sensing;
-            let site = self.world.site().clone();
-            self.belief = TeamBelief::new(
-                self.world.scenario().belief_config(),
-                site.zone_map.clone(),
-                &self.world.initial_belief(),
-            )
-            .map_err(|e| e.to_string())?;
-            self.start_episode();
-        }
-        Ok(self)
+        slot.start_episode();
+        Ok(slot)
     }
 
     fn start_episode(&mut self) {
-        belief_detections(self.world.observe(), self.sensing, &mut self.dets);
-        let _ = self.belief.update(0, &self.dets);
         self.state
             .iter_mut()
             .for_each(|s| *s = ([0.0; D], [0.0; D]));
         self.ep_reward = 0.0;
-        self.visited = [0; MAX_ZONES];
-        if let Some(p) = self.expert.as_mut() {
-            p.reset(&self.world.episode_context());
+        if let Some(p) = self.teacher.as_mut() {
+            p.reset(&self.env.episode_context());
         }
     }
 
-    /// Replaces the world with a new episode.
-    pub fn reset(&mut self, scenario: &Scenario, seed: u64) -> Result<(), String> {
-        let site = self.world.site().clone();
-        self.world = World::new(scenario, site.clone(), seed, vec![]).map_err(|e| e.to_string())?;
-        self.belief = TeamBelief::new(
-            scenario.belief_config(),
-            site.zone_map.clone(),
-            &self.world.initial_belief(),
-        )
-        .map_err(|e| e.to_string())?;
-        self.truth = GroundTruth::new(site.zone_map.clone(), &self.world.observe().truth.positions)
-            .map_err(|e| e.to_string())?;
+    /// The next episode, with seed `seed`.
+    pub fn reset(&mut self, seed: u64) -> Result<()> {
+        self.env.reset(seed).map_err(TrainError::sim)?;
         self.episode += 1;
         self.start_episode();
         Ok(())
     }
-
-    /// Observe + act for the whole team on the current output without committing the
-    /// recurrent state; returns each robot's new `(h_ego, h_int)` and logits.
-    pub fn forward<T: AsRef<[f32]>>(
-        &self,
-        fw: &FloatWeights<T>,
-    ) -> (Vec<([f32; D], [f32; D])>, Vec<FloatLogits>) {
-        team_forward(fw, &self.state, &self.world.observe().frames)
-    }
-}
-
-/// The deployed two-phase step for a team in f32: every robot observes, then every robot acts
-/// on the team's messages.
-pub fn team_forward<T: AsRef<[f32]>>(
-    fw: &FloatWeights<T>,
-    state: &[([f32; D], [f32; D])],
-    frames: &[Frame],
-) -> (Vec<([f32; D], [f32; D])>, Vec<FloatLogits>) {
-    let mut pols: Vec<FloatPolicy<'_, T>> = state
-        .iter()
-        .map(|(e, i)| {
-            let mut p = FloatPolicy::new(fw);
-            p.set_state(*e, *i);
-            p
-        })
-        .collect();
-    let msgs: Vec<FloatMessage> = pols
-        .iter_mut()
-        .zip(frames)
-        .map(|(p, f)| p.observe(f))
-        .collect();
-    let logits: Vec<FloatLogits> = pols
-        .iter_mut()
-        .map(|p| p.act(&msgs).unwrap_or_default())
-        .collect();
-    let st = pols.iter().map(|p| (*p.h_ego(), *p.h_int())).collect();
-    (st, logits)
 }
 
 /// Samples an index from softmax(logits); returns it and its log-probability.
@@ -433,31 +275,12 @@ pub fn logp_of(logits: &[f32], k: u8) -> f32 {
     logits.get(usize::from(k)).copied().unwrap_or(m) - lse
 }
 
-fn argmax(v: &[f32]) -> u8 {
-    cisense_runtime::policy::float::argmax_f32(v)
-}
-
-/// Index of the value nearest `x`.
-fn nearest(values: &[f64], x: f64) -> u8 {
-    let mut best = 0;
-    for (i, v) in values.iter().enumerate() {
-        if (v - x).abs() < (values[best] - x).abs() {
-            best = i;
-        }
-    }
-    best as u8
-}
-
-/// A planner's command as the discrete action nearest to it.
-pub fn discretise(c: &Command, s: &Scenario) -> Action {
+/// The teacher's command as a discrete action (the WS-D teacher only ever gives discrete
+/// ones; anything else labels "stop").
+fn label_of(c: &Command) -> Action {
     match c {
         Command::Discrete(a) => *a,
-        Command::Continuous { v_cmd, delta_cmd } => {
-            let sp = nearest(&s.robots.speeds, *v_cmd);
-            let tu = nearest(&s.robots.turn_rates, *delta_cmd);
-            Action::new(sp.min(N_SPEEDS as u8 - 1), tu.min(N_TURNS as u8 - 1))
-                .unwrap_or(Action::STILL)
-        }
+        Command::Continuous { .. } => Action::STILL,
     }
 }
 
@@ -477,16 +300,10 @@ pub struct RolloutCtx<'a, T> {
     pub steps: usize,
     /// Chunk length.
     pub chunk: usize,
-    /// Rewarded task.
-    pub task: Task,
     /// Which reward.
     pub reward: RewardKind,
-    /// Reward multiplier.
-    pub reward_scale: f32,
-    /// Acting mode.
-    pub mode: ActMode,
-    /// With [`ActMode::Sample`]: probability that a robot executes the teacher's action
-    /// instead of its sample (DAgger's β; 0 draws no coin).
+    /// Probability that a robot executes the teacher's action instead of its sample (DAgger's
+    /// β; 0 draws no coin).
     pub teacher_beta: f32,
     /// Run the teacher on every step and store its actions as labels.
     pub labels: bool,
@@ -495,9 +312,9 @@ pub struct RolloutCtx<'a, T> {
 /// Steps one slot for a whole rollout, filling its buffer.
 pub fn rollout_env<T: AsRef<[f32]>>(
     cx: &RolloutCtx<'_, T>,
-    env: &mut Env,
+    env: &mut Slot,
     buf: &mut EnvBuf,
-) -> Result<(), String> {
+) -> Result<()> {
     let n = cx.scenario.robots.count;
     let m = cx.scenario.humans.count;
     let norm = cx.fw.norm;
@@ -519,7 +336,7 @@ pub fn rollout_env<T: AsRef<[f32]>>(
                 buf.h0_int[o..o + D].copy_from_slice(hi);
             }
         }
-        let out = env.world.observe();
+        let out = env.env.output();
         // Features exactly as the runtime computes them (quantised at the door).
         for (i, f) in out.frames.iter().enumerate() {
             let row = t * n + i;
@@ -536,60 +353,33 @@ pub fn rollout_env<T: AsRef<[f32]>>(
         }
         critic_humans(
             out,
-            &env.belief,
+            env.env.belief(),
             &norm,
             &mut buf.chum[t * m * CRITIC_HUM_IN..(t + 1) * m * CRITIC_HUM_IN],
         );
-        mark_visited(out, &env.belief, &mut env.visited);
-        memory_target(
-            out,
-            &env.belief,
-            &env.visited,
-            &mut buf.memory[t * MEMORY_TARGETS..(t + 1) * MEMORY_TARGETS],
-        );
-        buf.bins = env.belief.zone_map().bins().min(MAX_ZONES);
-        let (state, logits) = team_forward(cx.fw, &env.state, &out.frames);
-        let teach = cx.mode == ActMode::Expert || cx.labels || cx.teacher_beta > 0.0;
+        let (state, logits) = float_team_step(cx.fw, &env.state, &out.frames);
+        let teach = cx.labels || cx.teacher_beta > 0.0;
         if teach {
-            if let Some(p) = env.expert.as_mut() {
+            if let Some(p) = env.teacher.as_mut() {
                 expert_cmd.fill(Command::STILL);
-                p.act(&env.world.observation(), &mut expert_cmd);
+                p.act(&env.env.observation(), &mut expert_cmd);
             }
         }
         for (i, l) in logits.iter().enumerate() {
             let row = t * n + i;
-            let label = discretise(&expert_cmd[i], cx.scenario);
+            let label = label_of(&expert_cmd[i]);
             buf.label_speed[row] = label.speed_index();
             buf.label_turn[row] = label.turn_index();
-            // DAgger's coin (β): the teacher's action instead of the student's.
-            let coin = |rng: &mut Rng| {
-                cx.teacher_beta > 0.0
-                    && ((rng.next_u64() >> 40) as f32 / (1u64 << 24) as f32) < cx.teacher_beta
-            };
-            let teacher = (label.speed_index(), label.turn_index());
-            let (s, t_, lp) = match cx.mode {
-                ActMode::Sample => {
-                    let (s, a) = sample(&l.speed, &mut rng);
-                    let (t_, b) = sample(&l.turn, &mut rng);
-                    if coin(&mut rng) {
-                        let (s, t_) = teacher;
-                        (s, t_, logp_of(&l.speed, s) + logp_of(&l.turn, t_))
-                    } else {
-                        (s, t_, a + b)
-                    }
-                }
-                ActMode::Greedy => {
-                    let (s, t_) = if coin(&mut rng) {
-                        teacher
-                    } else {
-                        (argmax(&l.speed), argmax(&l.turn))
-                    };
-                    (s, t_, logp_of(&l.speed, s) + logp_of(&l.turn, t_))
-                }
-                ActMode::Expert => {
-                    let (s, t_) = (label.speed_index(), label.turn_index());
-                    (s, t_, logp_of(&l.speed, s) + logp_of(&l.turn, t_))
-                }
+            // The student's sample, then DAgger's coin (β): the teacher's action instead.
+            let (s, a) = sample(&l.speed, &mut rng);
+            let (t_, b) = sample(&l.turn, &mut rng);
+            let coin = cx.teacher_beta > 0.0
+                && ((rng.next_u64() >> 40) as f32 / (1u64 << 24) as f32) < cx.teacher_beta;
+            let (s, t_, lp) = if coin {
+                let (s, t_) = (label.speed_index(), label.turn_index());
+                (s, t_, logp_of(&l.speed, s) + logp_of(&l.turn, t_))
+            } else {
+                (s, t_, a + b)
             };
             buf.act_speed[row] = s;
             buf.act_turn[row] = t_;
@@ -602,42 +392,82 @@ pub fn rollout_env<T: AsRef<[f32]>>(
             buf.h_int[o..o + D].copy_from_slice(&state[i].1);
         }
         env.state = state;
-        let out = env.world.step(&commands);
-        belief_detections(out, env.sensing, &mut env.dets);
-        let r = env
-            .belief
-            .update(out.step, &env.dets)
-            .map_err(|e| e.to_string())?;
-        env.truth
-            .update(out.step, &out.truth.positions)
-            .map_err(|e| e.to_string())?;
+        env.env.step(&commands).map_err(TrainError::sim)?;
         let r = match cx.reward {
-            RewardKind::Improvement => task_reward(&r, cx.task),
-            RewardKind::Error => error_reward(&env.truth.errors(&env.belief), cx.task),
+            RewardKind::Improvement => env.env.reward().get(Task::Tracking),
+            RewardKind::Error => -(env.env.errors().tracking as f32),
         };
         env.ep_reward += r;
-        buf.reward[t] = r * cx.reward_scale;
-        let done = out.step >= horizon;
+        buf.reward[t] = r;
+        let done = env.env.step_index() >= horizon;
         buf.done[t] = done;
         if done {
             buf.finished.push(env.ep_reward);
             let seed = train_seed(cx.seed, env.index, env.episode + 1, cx.envs);
-            env.reset(cx.scenario, seed)?;
+            env.reset(seed)?;
         }
     }
     // Bootstrap inputs at T (state not committed).
     let t = cx.steps;
-    let out = env.world.observe();
+    let out = env.env.output();
     critic_humans(
         out,
-        &env.belief,
+        env.env.belief(),
         &norm,
         &mut buf.chum[t * m * CRITIC_HUM_IN..(t + 1) * m * CRITIC_HUM_IN],
     );
-    let (state, _) = env.forward(cx.fw);
+    let (state, _) = float_team_step(cx.fw, &env.state, &out.frames);
     for (i, s) in state.iter().enumerate() {
         let o = (t * n + i) * D;
         buf.h_int[o..o + D].copy_from_slice(&s.1);
     }
     Ok(())
+}
+
+/// The actor's minibatch of chunks `sel` (`(world, chunk)` pairs), step-major rows, human
+/// tokens padded to the batch's longest set.
+pub fn actor_batch(bufs: &[EnvBuf], sel: &[(usize, usize)], n: usize, l: usize) -> ActorBatch {
+    let b_len = sel.len();
+    let rows = l * b_len * n;
+    let hmax = sel
+        .iter()
+        .flat_map(|&(e, c)| bufs[e].counts[c * l * n..(c + 1) * l * n].iter().copied())
+        .max()
+        .unwrap_or(0) as usize;
+    let mut ab = ActorBatch {
+        steps: l,
+        chunks: b_len,
+        agents: n,
+        hmax,
+        ego: Vec::with_capacity(rows * EGO_IN),
+        hum: vec![0.0; rows * hmax * HUM_IN],
+        counts: Vec::with_capacity(rows),
+        h0_ego: Vec::with_capacity(b_len * n * D),
+        h0_int: Vec::with_capacity(b_len * n * D),
+    };
+    for &(e, c) in sel {
+        let b = &bufs[e];
+        ab.h0_ego
+            .extend_from_slice(&b.h0_ego[c * n * D..(c + 1) * n * D]);
+        ab.h0_int
+            .extend_from_slice(&b.h0_int[c * n * D..(c + 1) * n * D]);
+    }
+    for tau in 0..l {
+        for &(e, c) in sel {
+            let b = &bufs[e];
+            let t = c * l + tau;
+            for i in 0..n {
+                let row = t * n + i;
+                let out_row = ab.counts.len();
+                ab.ego
+                    .extend_from_slice(&b.ego[row * EGO_IN..(row + 1) * EGO_IN]);
+                let k = usize::from(b.counts[row]);
+                let src = row * MAX_HUMANS * HUM_IN;
+                let dst = out_row * hmax * HUM_IN;
+                ab.hum[dst..dst + k * HUM_IN].copy_from_slice(&b.hum[src..src + k * HUM_IN]);
+                ab.counts.push(b.counts[row]);
+            }
+        }
+    }
+    ab
 }
