@@ -9,7 +9,7 @@
 //! episodes.
 use crate::error::{Result, TrainError};
 use cisense_runtime::policy::check::{agreement, team_steps, Agreement};
-use cisense_runtime::policy::export::{calibrate, write_blob, Episode};
+use cisense_runtime::policy::export::{calibrate, write_blob, RecordedFrames};
 use cisense_runtime::policy::float::FloatWeights;
 use cisense_runtime::Weights;
 use cisense_sim_host::episode::{run_episode_with, Env, EpisodeOptions, Sensing};
@@ -34,7 +34,7 @@ pub fn record_episodes(
     episodes: usize,
     seed_base: u64,
     steps: Option<u32>,
-) -> Result<Vec<Episode>> {
+) -> Result<Vec<RecordedFrames>> {
     let jobs: Vec<(usize, u64)> = (0..episodes)
         .map(|i| (robots[i % robots.len()], seed_base + i as u64))
         .collect();
@@ -45,7 +45,7 @@ pub fn record_episodes(
             let mut env =
                 Env::new(&s, site.clone(), seed, vec![], Sensing::Team).map_err(TrainError::sim)?;
             let mut p = MarlPlanner::new(PolicyWeights::Float(fw), Acting::Greedy, None);
-            let mut ep: Episode = Vec::new();
+            let mut ep: RecordedFrames = Vec::new();
             let opts = EpisodeOptions {
                 steps,
                 ..EpisodeOptions::default()

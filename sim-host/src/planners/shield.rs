@@ -6,7 +6,7 @@
 //!
 //! Why a shield: the learned policy chooses among 9 discrete actions from 16 LiDAR beams and
 //! was never told the contact rule; the shipped one drives into walls on ≈ 4 % of robot-steps
-//! (each contact stops the robot dead; `examples/behaviour.rs` counts them), while every
+//! (each contact stops the robot dead; the discarded `behaviour` probe counted them: `git show c02cf12:sim-host/examples/behaviour.rs`), while every
 //! baseline plans on the building map and touches none. The shield gives the robot that map
 //! for safety only: the greedy action is kept when holding it one step and braking keeps the
 //! robot clear, else the most likely safe joint action, else stop. It reads the robot's own

@@ -69,12 +69,7 @@ impl WsdPlanner {
 
 /// The discrete action for a continuous command `(v, δ)` at state `s` (see the module docs).
 pub fn discretise(kin: &Kinematics, grid: &Grid, s: RobotState, v: f64, delta: f64) -> Action {
-    let nearest = |vals: &[f64], x: f64| {
-        (0..vals.len())
-            .min_by(|&a, &b| (vals[a] - x).abs().total_cmp(&(vals[b] - x).abs()))
-            .unwrap_or(0)
-    };
-    let turn = nearest(&kin.turn_rates, delta);
+    let turn = crate::robots::nearest_index(&kin.turn_rates, delta);
     let speed = if v < 0.05 {
         0
     } else if v <= 1.2 {

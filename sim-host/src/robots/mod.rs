@@ -132,20 +132,6 @@ impl Kinematics {
         (v.clamp(0.0, self.max_speed), d.clamp(lo, hi))
     }
 
-    /// The discrete action nearest a command: the nearest speed and the nearest turn rate of
-    /// the action set (the first on ties); a discrete command is itself. Behaviour cloning
-    /// labels a continuous teacher with it.
-    pub fn nearest_action(&self, c: &Command) -> Action {
-        match c {
-            Command::Discrete(a) => *a,
-            Command::Continuous { v_cmd, delta_cmd } => Action::new(
-                nearest_index(&self.speeds, *v_cmd) as u8,
-                nearest_index(&self.turn_rates, *delta_cmd) as u8,
-            )
-            .unwrap_or(Action::STILL),
-        }
-    }
-
     /// One step of the unicycle under `(v_cmd, δ_cmd)` (already resolved), with wall contact.
     pub fn step(&self, s: &mut RobotState, v_cmd: f64, delta_cmd: f64, grid: &Grid) {
         let dt = self.dt;
