@@ -3,7 +3,7 @@
 use crate::policy_slot::{GOLDEN_POLICY_DIGEST, GOLDEN_POLICY_STEPS, GOLDEN_ROBOTS};
 use crate::TeamNode;
 use cisense_runtime::belief::StepReward;
-use cisense_runtime::policy::State;
+use cisense_runtime::policy::RecurrentState;
 use cisense_runtime::wire::node::{Node, PolicyPort, TEAM};
 use cisense_runtime::wire::{
     golden, Act, BeliefStep, ErrorClass, ErrorReply, FrameReader, Request, Reset, Response,
@@ -196,8 +196,8 @@ fn next_frame<'a>(bytes: &mut &'a [u8]) -> Option<&'a [u8]> {
     Some(body)
 }
 
-fn team_states(node: &TeamNode) -> [State; GOLDEN_ROBOTS] {
-    let mut s = [State::default(); GOLDEN_ROBOTS];
+fn team_states(node: &TeamNode) -> [RecurrentState; GOLDEN_ROBOTS] {
+    let mut s = [RecurrentState::default(); GOLDEN_ROBOTS];
     for (r, o) in s.iter_mut().enumerate() {
         if let Some(st) = node.policy().state(r as u8) {
             *o = *st;

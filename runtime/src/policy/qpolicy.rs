@@ -123,7 +123,7 @@ impl QProbe for NoQProbe {
 
 /// The recurrent state that persists between steps (what `reset` clears).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct State {
+pub struct RecurrentState {
     /// Robot index of the last observed frame.
     pub robot: u8,
     /// Step of the last observed frame.
@@ -134,9 +134,9 @@ pub struct State {
     pub h_int: [i16; D],
 }
 
-impl Default for State {
+impl Default for RecurrentState {
     fn default() -> Self {
-        State {
+        RecurrentState {
             robot: 0,
             step: 0,
             h_ego: [0; D],
@@ -162,7 +162,7 @@ struct Scratch<const H: usize, const R: usize> {
 #[derive(Clone, Debug)]
 pub struct Policy<'w, const H: usize = MAX_HUMANS, const R: usize = MAX_ROBOTS> {
     w: &'w Weights<'w>,
-    state: State,
+    state: RecurrentState,
     scratch: Scratch<H, R>,
 }
 
@@ -171,7 +171,7 @@ impl<'w, const H: usize, const R: usize> Policy<'w, H, R> {
     pub fn new(w: &'w Weights<'w>) -> Self {
         Policy {
             w,
-            state: State::default(),
+            state: RecurrentState::default(),
             scratch: Scratch {
                 humans: [Kv::default(); H],
                 dummy: Kv::default(),
@@ -184,19 +184,19 @@ impl<'w, const H: usize, const R: usize> Policy<'w, H, R> {
 
     /// Zeroes the recurrent state for a new episode.
     pub fn reset(&mut self) {
-        self.state = State::default();
+        self.state = RecurrentState::default();
     }
 
     /// The recurrent state.
-    pub fn state(&self) -> &State {
+    pub fn state(&self) -> &RecurrentState {
         &self.state
     }
 
     /// Replaces the recurrent state. The scratch is per-call working memory (every byte a call
     /// reads it wrote first), so one `Policy` serving several robots in turn — each robot's
-    /// [`State`] kept by the caller and set before its call — gives the same bits as one
+    /// [`RecurrentState`] kept by the caller and set before its call — gives the same bits as one
     /// `Policy` per robot, in one scratch instead of N (`wire::node::Team`).
-    pub fn set_state(&mut self, state: State) {
+    pub fn set_state(&mut self, state: RecurrentState) {
         self.state = state;
     }
 

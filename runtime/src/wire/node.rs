@@ -54,7 +54,7 @@ use crate::belief::{BeliefError, TeamBelief};
 use crate::config::{MAX_HUMANS, MAX_ROBOTS};
 use crate::frame::{Frame, FrameError, FrameLimits};
 use crate::message::Message;
-use crate::policy::{Policy, PolicyError, QLogits, State, Weights};
+use crate::policy::{Policy, PolicyError, QLogits, RecurrentState, Weights};
 use crate::shield::{self, ShieldError};
 use crate::zone::{ZoneMap, ZoneMapError};
 
@@ -197,14 +197,14 @@ impl<P: PolicyPort> PolicyPort for [P] {
 }
 
 /// A whole team's policies in one value: one quantised [`Policy`] (weights view + one
-/// scratch) and one recurrent [`State`] per robot index `0..N`; each call runs the policy on
+/// scratch) and one [`RecurrentState`] per robot index `0..N`; each call runs the policy on
 /// that robot's state ([`Policy::set_state`]), which gives the same bits as `N` separate
 /// policies in ≈ 9.3 KB + `N` × 264 B instead of `N` × 9.3 KB. What the firmware's `serve`
 /// mode uses to emulate a team's computers in one process.
 #[derive(Clone, Debug)]
 pub struct Team<'w, const N: usize = MAX_ROBOTS> {
     policy: Policy<'w>,
-    states: [State; N],
+    states: [RecurrentState; N],
 }
 
 impl<'w, const N: usize> Team<'w, N> {
@@ -212,12 +212,12 @@ impl<'w, const N: usize> Team<'w, N> {
     pub fn new(w: &'w Weights<'w>) -> Self {
         Team {
             policy: Policy::new(w),
-            states: [State::default(); N],
+            states: [RecurrentState::default(); N],
         }
     }
 
     /// Robot `robot`'s recurrent state.
-    pub fn state(&self, robot: u8) -> Option<&State> {
+    pub fn state(&self, robot: u8) -> Option<&RecurrentState> {
         self.states.get(usize::from(robot))
     }
 
@@ -243,7 +243,7 @@ impl<const N: usize> PolicyPort for Team<'_, N> {
     }
     fn reset(&mut self, robot: u8, _robots: u8) {
         if let Some(s) = self.states.get_mut(usize::from(robot)) {
-            *s = State::default();
+            *s = RecurrentState::default();
         }
     }
     fn observe(&mut self, frame: &Frame) -> Result<Message, u32> {
@@ -720,7 +720,7 @@ mod tests {
             }
         }
         // A rejected Act leaves every robot's state as it was.
-        let before: Vec<State> = (0..robots as u8)
+        let before: Vec<RecurrentState> = (0..robots as u8)
             .map(|r| *shared.policy().state(r).expect("robot"))
             .collect();
         let mut short = Act {
@@ -735,7 +735,7 @@ mod tests {
                 ..
             })
         ));
-        let after: Vec<State> = (0..robots as u8)
+        let after: Vec<RecurrentState> = (0..robots as u8)
             .map(|r| *shared.policy().state(r).expect("robot"))
             .collect();
         assert_eq!(before, after);

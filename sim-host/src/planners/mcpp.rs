@@ -30,7 +30,7 @@
 //! 5. **Execution.** Robots are assigned to loops to minimise the total approach distance
 //!    (exhaustively for n ≤ 7), drive to their loop down a distance field, then loop forever
 //!    with [`Follower`] (continuous commands within the robot limits).
-use super::nav::{dist, simplify, Field, Follower, Kin, Limits, Steer, Track};
+use super::nav::{dist, simplify, DriveLimits, Field, Follower, Kin, Steer, Track};
 use super::{Command, EpisodeContext, Observation, Planner};
 use crate::map::path::{path_length, AStar};
 use crate::map::Map;
@@ -101,7 +101,7 @@ pub struct McppPlan {
     /// Distance field to each loop (for the approach).
     pub approach: Vec<Field>,
     /// The limits planned under.
-    pub limits: Limits,
+    pub limits: DriveLimits,
 }
 
 /// The coarse cell side for a camera: `range · min(1, tan(FoV/2)) / √2.5`, on the grid.
@@ -480,7 +480,7 @@ pub const TRACK_STEP: f64 = 0.25;
 
 /// The full MCPP plan for a team of `robots`.
 pub fn plan(map: &Map, scenario: &Scenario, robots: usize) -> Result<McppPlan, String> {
-    let limits = Limits::from_scenario(scenario);
+    let limits = DriveLimits::from_scenario(scenario);
     let clearance = limits.path_clearance();
     let coarse = coarse(map, cell_size(scenario), clearance)?;
     let route = route(map, &coarse, clearance)?;
@@ -734,7 +734,7 @@ pub(crate) mod tests {
 
     /// A tiny unicycle with the paper's update and a speed controller; a move into a wall is
     /// refused (the robot stops). Used to check the baselines' routes are drivable.
-    pub(crate) fn drive(map: &Map, lim: &Limits, kin: &mut Kin, cmd: Steer) -> bool {
+    pub(crate) fn drive(map: &Map, lim: &DriveLimits, kin: &mut Kin, cmd: Steer) -> bool {
         assert!(cmd.v >= 0.0 && cmd.v <= lim.v_max + 1e-9, "speed {}", cmd.v);
         assert!(cmd.delta.abs() <= lim.turn_max + 1e-9, "turn {}", cmd.delta);
         let (nx, ny) = (

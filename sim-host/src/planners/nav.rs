@@ -17,7 +17,7 @@ use std::collections::BinaryHeap;
 
 /// The robot limits the baselines plan under (the learned policy's limits).
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Limits {
+pub struct DriveLimits {
     /// Largest speed, m/s.
     pub v_max: f64,
     /// Largest |turn rate|, rad/s.
@@ -30,10 +30,10 @@ pub struct Limits {
     pub radius: f64,
 }
 
-impl Limits {
+impl DriveLimits {
     /// From the scenario (largest turn rate = the largest |turn-rate command|).
-    pub fn from_scenario(s: &crate::scenario::Scenario) -> Limits {
-        Limits {
+    pub fn from_scenario(s: &crate::scenario::Scenario) -> DriveLimits {
+        DriveLimits {
             v_max: s.robots.max_speed,
             turn_max: s
                 .robots
@@ -402,7 +402,7 @@ impl Follower {
     pub fn steer(
         &mut self,
         grid: &Grid,
-        lim: &Limits,
+        lim: &DriveLimits,
         track: &Track,
         kin: Kin,
         speed_cap: f64,

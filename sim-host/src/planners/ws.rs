@@ -10,7 +10,7 @@
 //! every goal is reachable from every robot start by construction ([`WsSite::unreachable`]
 //! checks it). Robots drive with [`Follower`]: continuous commands within the robot limits.
 //! Randomness: `substream(seed, "planner.ws", robot)`.
-use super::nav::{simplify, Field, Follower, Kin, Limits, Track};
+use super::nav::{simplify, DriveLimits, Field, Follower, Kin, Track};
 use super::{Command, EpisodeContext, Observation, Planner};
 use crate::humans::chain::RoomChain;
 use crate::map::Map;
@@ -29,8 +29,8 @@ pub struct WsSite {
     pub fields: Vec<Field>,
     /// Goals per room.
     pub per_room: usize,
-    /// Limits.
-    pub limits: Limits,
+    /// Drive limits (speed, acceleration, turn rate).
+    pub limits: DriveLimits,
     /// The humans' room chain.
     pub chain: RoomChain,
     /// The map.
@@ -40,7 +40,7 @@ pub struct WsSite {
 impl WsSite {
     /// Precomputes the goal fields for a site.
     pub fn new(site: &Site) -> WsSite {
-        let limits = Limits::from_scenario(&site.scenario);
+        let limits = DriveLimits::from_scenario(&site.scenario);
         let c = limits.path_clearance();
         let g = &site.map.grid;
         let goals: Vec<Vec<(f64, f64)>> = site
