@@ -265,11 +265,7 @@ fn run(cli: Cli) -> Result<()> {
             steps,
             root,
         } => {
-            let st = checkpoint::load(&run.join(checkpoint::FILE))?;
-            let (_, val) = scenarios(&st.config, &root)?;
-            let site = cisense_sim_host::world::Site::generate(&val).map_err(TrainError::sim)?;
-            site.warm_routes();
-            let fw = st.actor.to_float_weights(rollout::norm_of(&val));
+            let (st, val, site, fw) = load_policy(&run, &root)?;
             let ex = export_blob(&fw, &val, &site, episodes, steps)?;
             if let Some(d) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
                 std::fs::create_dir_all(d).map_err(|e| TrainError::io(d, e))?;
@@ -313,11 +309,7 @@ fn run(cli: Cli) -> Result<()> {
             csv,
             root,
         } => {
-            let st = checkpoint::load(&run.join(checkpoint::FILE))?;
-            let (_, val) = scenarios(&st.config, &root)?;
-            let site = cisense_sim_host::world::Site::generate(&val).map_err(TrainError::sim)?;
-            site.warm_routes();
-            let fw = st.actor.to_float_weights(rollout::norm_of(&val));
+            let (st, val, site, fw) = load_policy(&run, &root)?;
             let bytes = std::fs::read(&blob).map_err(|e| TrainError::io(&blob, e))?;
             let methods: Vec<String> = methods.split(',').map(|s| s.trim().to_string()).collect();
             let sizes: Vec<usize> = robots
@@ -364,6 +356,25 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
     }
+}
+
+/// A run's checkpoint as its float policy, with the validation scenario and its site (routes
+/// computed) that export and compare evaluate it on.
+fn load_policy(
+    run: &Path,
+    root: &Path,
+) -> Result<(
+    checkpoint::TrainState,
+    cisense_sim_host::scenario::Scenario,
+    std::sync::Arc<cisense_sim_host::world::Site>,
+    cisense_runtime::policy::float::FloatWeights<Vec<f32>>,
+)> {
+    let st = checkpoint::load(&run.join(checkpoint::FILE))?;
+    let (_, val) = scenarios(&st.config, root)?;
+    let site = cisense_sim_host::world::Site::generate(&val).map_err(TrainError::sim)?;
+    site.warm_routes();
+    let fw = st.actor.to_float_weights(rollout::norm_of(&val));
+    Ok((st, val, site, fw))
 }
 
 fn apply_set(cfg: TrainConfig, set: &[String], resume: bool) -> Result<TrainConfig> {
