@@ -309,7 +309,7 @@ fn run(cli: Cli) -> Result<()> {
             csv,
             root,
         } => {
-            let (st, val, site, fw) = load_policy(&run, &root)?;
+            let (_, val, site, fw) = load_policy(&run, &root)?;
             let bytes = std::fs::read(&blob).map_err(|e| TrainError::io(&blob, e))?;
             let methods: Vec<String> = methods.split(',').map(|s| s.trim().to_string()).collect();
             let sizes: Vec<usize> = robots
