@@ -54,6 +54,8 @@ else
   echo "skipped: scripts/slurm-sweep.sh installs and starts Slurm, run it as root"
 fi
 # ---------------------------------------------------------------------------------------------
+step "portable determinism: the determinism digests on aarch64 (cross-compiled, qemu-aarch64) equal x86_64's"
+./scripts/aarch64-digests.sh
 
 # ---- firmware footprint and fuzz smoke ------------------------------------------------------
 step "firmware footprint per board: flash/RAM, stack high-water mark, instructions per step (QEMU plugin)"

@@ -32,7 +32,9 @@
 //! * **Determinism.** An episode is a function of (scenario, seed, fixed cameras, planner):
 //!   the same inputs give the same episode digest bit for bit, whatever the thread count
 //!   (suites write rows in episode-index order; every random draw comes from a named stream of
-//!   the episode seed). Digests are pinned on x86_64 (`tests/determinism.rs`).
+//!   the episode seed), and whatever the target: every transcendental goes through [`math`]
+//!   (the `libm` crate), never the host's C library. Digests are pinned on every target
+//!   (`tests/determinism.rs`); CI checks them on x86_64 and on aarch64 under `qemu-aarch64`.
 //! * **Errors are values.** Bad scenarios, blobs, shards and arguments come back as typed
 //!   errors that name the key, path or argument; the CLI prints them and exits non-zero.
 //! * **Nothing half-written.** Output files are written to a temporary name and renamed; a
@@ -46,6 +48,7 @@ pub mod eval;
 pub mod hil;
 pub mod humans;
 pub mod map;
+pub mod math;
 pub mod planners;
 #[cfg(feature = "figures")]
 pub mod render;

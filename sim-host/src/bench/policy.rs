@@ -7,6 +7,7 @@
 //! Weights are the deterministic test blob (`synth::random_blob(1)`; trained weights cost
 //! the same). MACs are counted analytically ([`arch::macs`]); on a Cortex-M4 the floor is
 //! about MACs / 2 cycles (dual 16-bit `SMLAD`), which `m4_floor_cycles` states.
+use crate::math;
 use cisense_runtime::policy::{arch, synth, Policy, Weights};
 use cisense_runtime::{Detection, Frame, Message};
 use serde::Serialize;
@@ -59,12 +60,12 @@ fn frame(base: &Frame, r: usize, t: usize, n: usize) -> Frame {
     f.step = t as u32;
     f.detections.clear();
     for j in 0..n {
-        let a = f.heading + ((j as f32 * 0.37 + t as f32 * 0.05).sin()) * 0.7;
+        let a = f.heading + (math::sinf(j as f32 * 0.37 + t as f32 * 0.05)) * 0.7;
         let d = 1.0 + ((j * 7 + t) % 9) as f32;
         let det = Detection {
             id: j as u16,
-            x: f.x + d * a.cos(),
-            y: f.y + d * a.sin(),
+            x: f.x + d * math::cosf(a),
+            y: f.y + d * math::sinf(a),
             heading: j as f32 * 0.5,
             speed: 1.0 + (j % 3) as f32 * 0.2,
         };

@@ -9,16 +9,12 @@
 //!
 //! Dwell times: `D = exp(ln(dwell_median) + dwell_sigma · N(0, 1)) · dwell_scale` seconds.
 use crate::map::Map;
-use crate::scenario::rng::{stream, Rng};
+use crate::math;
+use crate::scenario::rng::{gamma, standard_normal, stream, Rng};
 use crate::scenario::HumanConfig;
 use rand_core::RngCore;
-use rand_distr::{Distribution, Gamma, StandardNormal};
 
-/// Uniform in `[0, 1)` with 53 random bits.
-#[inline]
-pub fn u01(rng: &mut impl RngCore) -> f64 {
-    (rng.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
-}
+pub use crate::scenario::rng::u01;
 
 /// Uniform in `[lo, hi)` (`lo` when the range is empty).
 #[inline]
@@ -35,7 +31,7 @@ pub fn below(rng: &mut impl RngCore, n: usize) -> usize {
 /// A standard normal draw.
 #[inline]
 pub fn normal(rng: &mut Rng) -> f64 {
-    StandardNormal.sample(rng)
+    standard_normal(rng)
 }
 
 /// The room transition matrix, rows sum to 1, with cumulative rows for sampling.
@@ -51,7 +47,7 @@ impl RoomChain {
     pub fn new(map: &Map, map_seed: u64, cfg: &HumanConfig) -> RoomChain {
         let n = map.rooms.len();
         let mut rng = stream(map_seed, "humans.transitions");
-        let gamma = Gamma::new(cfg.transition_concentration, 1.0).ok();
+        let shape = cfg.transition_concentration;
         let mut p = vec![vec![0.0; n]; n];
         for (i, row) in p.iter_mut().enumerate() {
             if n == 1 {
@@ -64,7 +60,12 @@ impl RoomChain {
                         return 0.0;
                     }
                     // Gamma draws can underflow to 0 for tiny concentrations; keep a floor.
-                    let g = gamma.map_or(1.0, |g| g.sample(&mut rng)).max(1e-12);
+                    let g = if shape > 0.0 {
+                        gamma(&mut rng, shape)
+                    } else {
+                        1.0
+                    }
+                    .max(1e-12);
                     let skew = match cfg.skew_zone {
                         Some(z) if map.rooms[j].zone == z => cfg.skew_factor,
                         _ => 1.0,
@@ -122,7 +123,7 @@ impl Dwell {
     /// From the scenario's human section.
     pub fn new(cfg: &HumanConfig) -> Dwell {
         Dwell {
-            mu: cfg.dwell_median.ln(),
+            mu: math::ln(cfg.dwell_median),
             sigma: cfg.dwell_sigma,
             scale: cfg.dwell_scale,
         }
@@ -130,6 +131,6 @@ impl Dwell {
 
     /// One dwell time, seconds.
     pub fn sample(&self, rng: &mut Rng) -> f64 {
-        (self.mu + self.sigma * normal(rng)).exp() * self.scale
+        math::exp(self.mu + self.sigma * normal(rng)) * self.scale
     }
 }

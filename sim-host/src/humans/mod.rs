@@ -33,6 +33,7 @@ pub use chain::{Dwell, RoomChain};
 pub use routes::{Route, RouteCache};
 
 use crate::map::{Grid, Map};
+use crate::math;
 use crate::scenario::rng::{substream, Rng};
 use crate::scenario::HumanConfig;
 use chain::{below, u01, uniform};
@@ -195,7 +196,7 @@ impl Humans {
             let d2 = dx * dx + dy * dy;
             h.speed = d2.sqrt() / dt;
             if d2 > 0.0 {
-                h.heading = dy.atan2(dx);
+                h.heading = math::atan2(dy, dx);
             }
         }
     }

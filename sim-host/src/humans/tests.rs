@@ -1,6 +1,7 @@
 //! Human model tests on the canonical default site: free space, goals reached, dwell times
 //! against the log-normal (Kolmogorov–Smirnov), room transitions against the chain.
 use super::*;
+use crate::math;
 use crate::scenario::rng::stream;
 use crate::scenario::Scenario;
 use crate::world::tests::default_site;
@@ -12,7 +13,7 @@ fn phi(z: f64) -> f64 {
     let poly = t
         * (0.254829592
             + t * (-0.284496736 + t * (1.421413741 + t * (-1.453152027 + t * 1.061405429))));
-    let erf = 1.0 - poly * (-x * x).exp();
+    let erf = 1.0 - poly * math::exp(-x * x);
     0.5 * (1.0 + if z >= 0.0 { erf } else { -erf })
 }
 
@@ -94,7 +95,7 @@ fn humans_stay_free_reach_goals_and_follow_the_chain() {
     let d = Dwell::new(&s.humans);
     let z: Vec<f64> = dwells
         .iter()
-        .map(|v| ((v / d.scale).ln() - d.mu) / d.sigma)
+        .map(|v| (math::ln(v / d.scale) - d.mu) / d.sigma)
         .collect();
     let n = z.len() as f64;
     let ks = ks_normal(z);
@@ -136,7 +137,7 @@ fn dwell_sampler_is_log_normal() {
         let x: Vec<f64> = (0..20_000).map(|_| d.sample(&mut rng)).collect();
         let z: Vec<f64> = x
             .iter()
-            .map(|v| ((v / scale).ln() - d.mu) / sigma)
+            .map(|v| (math::ln(v / scale) - d.mu) / sigma)
             .collect();
         let ks = ks_normal(z);
         assert!(ks < 1.63 / (20_000f64).sqrt(), "σ {sigma}: KS D = {ks}");

@@ -3,6 +3,7 @@
 //!
 //! Cell `(ix, iy)` covers `[ix·c, (ix+1)·c) × [iy·c, (iy+1)·c)`; index `iy·nx + ix`. Everything
 //! outside the grid is wall.
+use crate::math;
 
 /// Occupancy grid with a Euclidean wall-distance field.
 #[derive(Clone, Debug, Default)]
@@ -172,7 +173,7 @@ impl Grid {
     /// Exact ray cast on the grid (Amanatides–Woo): distance from `(x, y)` along `angle` to the
     /// boundary of the first wall cell (or the grid's edge), capped at `max_range`.
     pub fn raycast(&self, x: f64, y: f64, angle: f64, max_range: f64) -> f64 {
-        self.raycast_dir(x, y, angle.cos(), angle.sin(), max_range)
+        self.raycast_dir(x, y, math::cos(angle), math::sin(angle), max_range)
     }
 
     /// [`Grid::raycast`] along a unit direction vector `(dx, dy)` (the LiDAR rotates its beam
@@ -391,7 +392,7 @@ mod tests {
         // Oblique ray to the top wall: from (2,2) at angle a, hits y = 6 at 4/sin(a) unless the
         // interior wall (x ∈ [5,5.25), y < 4) is in the way.
         let a = 1.2f64;
-        assert!((g.raycast(x, y, a, 10.0) - 4.0 / a.sin()).abs() < 1e-9);
+        assert!((g.raycast(x, y, a, 10.0) - 4.0 / math::sin(a)).abs() < 1e-9);
     }
 
     #[test]

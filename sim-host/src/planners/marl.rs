@@ -265,6 +265,7 @@ pub type FloatState = ([f32; D], [f32; D]);
 /// The deployed two-phase step of a team in f32 (every robot observes, then every robot acts
 /// on the team's messages) from the robots' recurrent states `(h_ego, h_int)`: the new states
 /// and each robot's logits. The trainer's rollout steps its policy with this function too.
+#[allow(clippy::type_complexity)] // (new states, logits): a tuple the trainer destructures
 pub fn float_team_step<T: AsRef<[f32]>>(
     fw: &FloatWeights<T>,
     state: &[FloatState],

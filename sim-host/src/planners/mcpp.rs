@@ -34,6 +34,7 @@ use super::nav::{dist, simplify, DriveLimits, Field, Follower, Kin, Steer, Track
 use super::{Command, EpisodeContext, Observation, Planner};
 use crate::map::path::{path_length, AStar};
 use crate::map::Map;
+use crate::math;
 use crate::scenario::Scenario;
 use std::sync::Arc;
 
@@ -107,7 +108,7 @@ pub struct McppPlan {
 /// The coarse cell side for a camera: `range · min(1, tan(FoV/2)) / √2.5`, on the grid.
 pub fn cell_size(scenario: &Scenario) -> f64 {
     let half = 0.5 * scenario.camera.fov_deg.to_radians();
-    let d = scenario.camera.range * half.tan().clamp(0.1, 1.0) / 2.5f64.sqrt();
+    let d = scenario.camera.range * math::tan(half).clamp(0.1, 1.0) / 2.5f64.sqrt();
     let c = scenario.map.cell;
     ((d / c).floor() * c).max(4.0 * c)
 }
@@ -327,14 +328,15 @@ pub fn route(map: &Map, coarse: &Coarse, clearance: f64) -> Result<Route, String
         order.push(u);
         let back = parent.map_or(-std::f64::consts::PI, |p| {
             let (a, b) = (pos(u), pos(p));
-            (b.1 - a.1).atan2(b.0 - a.0)
+            math::atan2(b.1 - a.1, b.0 - a.0)
         });
         let mut kids: Vec<(f64, usize)> = adj[u]
             .iter()
             .filter(|&&v| !seen[v])
             .map(|&v| {
                 let (a, b) = (pos(u), pos(v));
-                let ang = ((b.1 - a.1).atan2(b.0 - a.0) - back).rem_euclid(std::f64::consts::TAU);
+                let ang =
+                    (math::atan2(b.1 - a.1, b.0 - a.0) - back).rem_euclid(std::f64::consts::TAU);
                 (ang, v)
             })
             .collect();
@@ -738,8 +740,8 @@ pub(crate) mod tests {
         assert!(cmd.v >= 0.0 && cmd.v <= lim.v_max + 1e-9, "speed {}", cmd.v);
         assert!(cmd.delta.abs() <= lim.turn_max + 1e-9, "turn {}", cmd.delta);
         let (nx, ny) = (
-            kin.x + kin.v * kin.theta.cos() * lim.dt,
-            kin.y + kin.v * kin.theta.sin() * lim.dt,
+            kin.x + kin.v * math::cos(kin.theta) * lim.dt,
+            kin.y + kin.v * math::sin(kin.theta) * lim.dt,
         );
         let ok = map
             .grid

@@ -11,6 +11,7 @@
 //!   for sharp corners ahead, turns in place when the error is large, and never commands a speed
 //!   whose stopping distance along the next heading would reach a wall.
 use crate::map::Grid;
+use crate::math;
 use crate::sensors::camera::wrap_pi;
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
@@ -323,7 +324,7 @@ impl Track {
         } else {
             (self.points[i], self.points[j])
         };
-        (b.1 - a.1).atan2(b.0 - a.0)
+        math::atan2(b.1 - a.1, b.0 - a.0)
     }
 }
 
@@ -409,7 +410,7 @@ impl Follower {
     ) -> Steer {
         // The paper's update moves the robot this step with its current speed and heading, so
         // this command acts from the predicted next pose on.
-        let (c, s) = (kin.theta.cos(), kin.theta.sin());
+        let (c, s) = (math::cos(kin.theta), math::sin(kin.theta));
         let mut p1 = (kin.x + kin.v * c * lim.dt, kin.y + kin.v * s * lim.dt);
         if grid.clear_fraction((kin.x, kin.y), p1, 0.0) < 1.0 {
             p1 = (kin.x, kin.y);
@@ -439,7 +440,7 @@ impl Follower {
             }
         }
         let tp = track.points[target];
-        let err = wrap_pi((tp.1 - p1.1).atan2(tp.0 - p1.0) - kin.theta);
+        let err = wrap_pi(math::atan2(tp.1 - p1.1, tp.0 - p1.0) - kin.theta);
         let delta = (err / lim.dt).clamp(-lim.turn_max, lim.turn_max);
         let theta1 = kin.theta + delta * lim.dt;
         let residual = wrap_pi(err - delta * lim.dt).abs();
@@ -475,7 +476,7 @@ impl Follower {
         let mut delta = delta;
         let safe = |v: f64, th: f64| {
             let stop = stopping_distance(v, lim.accel, lim.dt);
-            let q = (p1.0 + stop * th.cos(), p1.1 + stop * th.sin());
+            let q = (p1.0 + stop * math::cos(th), p1.1 + stop * math::sin(th));
             stop <= 0.0 || grid.clear_fraction(p1, q, lim.radius) >= 1.0
         };
         // Bounded: 0.25 m/s steps (at most 8 within the paper's limits), then halving the gap

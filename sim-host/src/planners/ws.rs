@@ -14,6 +14,7 @@ use super::nav::{simplify, DriveLimits, Field, Follower, Kin, Track};
 use super::{Command, EpisodeContext, Observation, Planner};
 use crate::humans::chain::RoomChain;
 use crate::map::Map;
+use crate::math;
 use crate::scenario::rng::{substream, Rng};
 use crate::world::Site;
 use rand_core::RngCore;
@@ -221,8 +222,9 @@ impl WsPlanner {
                 ) {
                     let q = path[path.len().min(13) - 1];
                     if super::nav::dist(p, q) > 0.5 {
-                        let d = crate::sensors::camera::wrap_pi((q.1 - p.1).atan2(q.0 - p.0) - h);
-                        score *= (0.5 * (1.0 + d.cos())).max(0.05);
+                        let d =
+                            crate::sensors::camera::wrap_pi(math::atan2(q.1 - p.1, q.0 - p.0) - h);
+                        score *= (0.5 * (1.0 + math::cos(d))).max(0.05);
                     }
                 }
             }
@@ -449,8 +451,10 @@ mod tests {
                     let (room, k) = p.at[r];
                     let path = ws.fields[room * per + k].descend(&site.map.grid, (s.x, s.y));
                     let q = path.map(|v| v[v.len().min(13) - 1]).unwrap_or((s.x, s.y));
-                    let d = crate::sensors::camera::wrap_pi((q.1 - s.y).atan2(q.0 - s.x) - s.theta);
-                    hits += usize::from(d.cos() > 0.0);
+                    let d = crate::sensors::camera::wrap_pi(
+                        math::atan2(q.1 - s.y, q.0 - s.x) - s.theta,
+                    );
+                    hits += usize::from(math::cos(d) > 0.0);
                 }
             }
             hits

@@ -127,6 +127,7 @@ impl Planner for WsdPlanner {
 mod tests {
     use super::*;
     use crate::episode::{run_episode, Env, EpisodeOptions, Sensing};
+    use crate::math;
     use crate::scenario::Scenario;
     use crate::world::{Site, World};
 
@@ -150,7 +151,7 @@ mod tests {
             .robots()
             .iter()
             .zip(&start)
-            .filter(|(r, s)| (r.x - s.0).hypot(r.y - s.1) > 3.0)
+            .filter(|(r, s)| math::hypot(r.x - s.0, r.y - s.1) > 3.0)
             .count();
         assert!(moved >= 4, "only {moved} robots moved > 3 m");
         assert!(env.world().robots().iter().all(|r| !r.contact));

@@ -9,6 +9,7 @@ use super::map::{draw_floor, draw_zone_labels, View};
 use super::{de, Picture, PX_PER_M};
 use crate::episode::record::Recorder;
 use crate::map::Map;
+use crate::math;
 use crate::sensors::camera::{Camera, Pose};
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -114,7 +115,10 @@ impl Picture for EpisodePicture<'_> {
         // Robots and headings; fixed cameras as squares.
         for (i, p) in self.record.last.robots.iter().enumerate() {
             let c = v.px(p.x, p.y);
-            let tip = v.px(p.x + 1.2 * p.theta.cos(), p.y + 1.2 * p.theta.sin());
+            let tip = v.px(
+                p.x + 1.2 * math::cos(p.theta),
+                p.y + 1.2 * math::sin(p.theta),
+            );
             area.draw(&Circle::new(c, 6, robot_colour(i).filled()))
                 .map_err(de)?;
             area.draw(&PathElement::new(vec![c, tip], BLACK.stroke_width(2)))

@@ -20,6 +20,7 @@
 //! `robots.speeds` × `robots.turn_rates`; a continuous command is clamped to
 //! `[0, max_speed] × [min turn_rate, max turn_rate]` and goes through the same controller.
 use crate::map::Grid;
+use crate::math;
 use crate::scenario::RobotConfig;
 use crate::sensors::camera::Pose;
 use cisense_runtime::Action;
@@ -135,7 +136,7 @@ impl Kinematics {
     /// One step of the unicycle under `(v_cmd, δ_cmd)` (already resolved), with wall contact.
     pub fn step(&self, s: &mut RobotState, v_cmd: f64, delta_cmd: f64, grid: &Grid) {
         let dt = self.dt;
-        let (sin, cos) = s.theta.sin_cos();
+        let (sin, cos) = math::sin_cos(s.theta);
         let a = (s.x, s.y);
         let b = (s.x + s.v * cos * dt, s.y + s.v * sin * dt);
         let dv = (v_cmd - s.v).clamp(-self.max_accel * dt, self.max_accel * dt);
@@ -203,8 +204,8 @@ mod tests {
         assert_eq!((v, d), (2.0, FRAC_PI_8));
         k.step(&mut s, v, d, &g);
         // p uses v_t and θ_t before the update; θ adds δ·Δt; v moves toward v_cmd by ≤ 1 m/s.
-        assert!((s.x - (5.0 + 1.5 * 0.3f64.cos())).abs() < 1e-12);
-        assert!((s.y - (5.0 + 1.5 * 0.3f64.sin())).abs() < 1e-12);
+        assert!((s.x - (5.0 + 1.5 * math::cos(0.3f64))).abs() < 1e-12);
+        assert!((s.y - (5.0 + 1.5 * math::sin(0.3f64))).abs() < 1e-12);
         assert!((s.theta - (0.3 + FRAC_PI_8)).abs() < 1e-12);
         assert_eq!(s.v, 2.0);
         assert!(!s.contact);
@@ -213,7 +214,7 @@ mod tests {
         let before = s;
         k.step(&mut s, v, d, &g);
         assert_eq!(s.v, 1.0);
-        assert!((s.x - (before.x + 2.0 * before.theta.cos())).abs() < 1e-12);
+        assert!((s.x - (before.x + 2.0 * math::cos(before.theta))).abs() < 1e-12);
         k.step(&mut s, v, d, &g);
         assert_eq!(s.v, 0.0);
         // Heading wraps into [0, 2π).

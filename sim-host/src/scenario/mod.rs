@@ -6,5 +6,6 @@
 mod config;
 pub mod rng;
 pub mod validate;
+mod ziggurat_tables;
 
 pub use config::*;

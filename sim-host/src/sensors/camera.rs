@@ -7,6 +7,7 @@
 //! that can be seen through at some angles. That is the paper's model, kept on purpose; raise
 //! `camera.occlusion_samples` for a stricter camera.
 use crate::map::Grid;
+use crate::math;
 use crate::scenario::CameraConfig;
 use std::f64::consts::{PI, TAU};
 
@@ -62,7 +63,7 @@ impl Camera {
         if d2 > self.range * self.range {
             return false;
         }
-        if d2 > 0.0 && wrap_pi(dy.atan2(dx) - pose.theta).abs() > self.half_fov {
+        if d2 > 0.0 && wrap_pi(math::atan2(dy, dx) - pose.theta).abs() > self.half_fov {
             return false;
         }
         grid.sample_points_free((pose.x, pose.y), target, self.samples)
@@ -78,7 +79,7 @@ impl Camera {
         for i in 0..rays {
             let a = pose.theta - self.half_fov + 2.0 * self.half_fov * i as f64 / (rays - 1) as f64;
             let d = grid.raycast(pose.x, pose.y, a, self.range);
-            poly.push((pose.x + d * a.cos(), pose.y + d * a.sin()));
+            poly.push((pose.x + d * math::cos(a), pose.y + d * math::sin(a)));
         }
         poly
     }
@@ -143,10 +144,10 @@ mod tests {
         assert!(!dense.sees(&g, &p, (13.0, 3.0)));
         // Outside the FoV: 46° off the heading.
         let a = 46f64.to_radians();
-        assert!(!c.sees(&g, &p, (5.0 + 3.0 * a.cos(), 3.0 + 3.0 * a.sin())));
+        assert!(!c.sees(&g, &p, (5.0 + 3.0 * math::cos(a), 3.0 + 3.0 * math::sin(a))));
         // Just inside the FoV: 44°.
         let a = 44f64.to_radians();
-        assert!(c.sees(&g, &p, (5.0 + 3.0 * a.cos(), 3.0 + 3.0 * a.sin())));
+        assert!(c.sees(&g, &p, (5.0 + 3.0 * math::cos(a), 3.0 + 3.0 * math::sin(a))));
         // Beyond range.
         let far = Pose {
             x: 11.0,

@@ -10,6 +10,7 @@
 //! was tried and measured slower on the default map (rooms are small relative to the 10 m range
 //! and most beams run near walls), so it is not used.
 use crate::map::Grid;
+use crate::math;
 use crate::scenario::LidarConfig;
 use crate::sensors::camera::Pose;
 use cisense_runtime::config::LIDAR_RAYS;
@@ -29,7 +30,7 @@ impl Lidar {
         let mut offsets = [(1.0, 0.0); LIDAR_RAYS];
         for (k, o) in offsets.iter_mut().enumerate() {
             let a = std::f64::consts::TAU * k as f64 / LIDAR_RAYS as f64;
-            *o = (a.cos(), a.sin());
+            *o = (math::cos(a), math::sin(a));
         }
         Lidar {
             range: cfg.range,
@@ -44,7 +45,7 @@ impl Lidar {
 
     /// One scan from `pose` into `out` (metres, `[0, range]`).
     pub fn scan(&self, grid: &Grid, pose: &Pose, out: &mut [f32; LIDAR_RAYS]) {
-        let (s, c) = pose.theta.sin_cos();
+        let (s, c) = math::sin_cos(pose.theta);
         for (o, r) in self.offsets.iter().zip(out.iter_mut()) {
             let dx = c * o.0 - s * o.1;
             let dy = s * o.0 + c * o.1;
@@ -97,7 +98,7 @@ mod tests {
         l.scan(&g, &pose, &mut out);
         let expect = |k: usize| -> f64 {
             let a = 2.0 * PI * k as f64 / LIDAR_RAYS as f64;
-            let (c, s) = (a.cos(), a.sin());
+            let (c, s) = (math::cos(a), math::sin(a));
             let mut best = f64::INFINITY;
             // Box faces.
             if c > 1e-12 {

@@ -38,6 +38,7 @@ pub use site::{Site, WorldError};
 use crate::humans::chain::{u01, uniform};
 use crate::humans::Humans;
 use crate::map::Map;
+use crate::math;
 use crate::robots::{Command, Kinematics, RobotState};
 use crate::scenario::rng::{stream, Rng};
 use crate::scenario::Scenario;
@@ -412,9 +413,9 @@ fn detect<const H: usize>(
     // Cheap rejection before f_vis (which repeats range and angle exactly, then the K points):
     // out of range, or clearly outside the FoV cone (dot product test with a safety margin,
     // only for FoVs under 180°, where the cone is convex).
-    let (sin, cos) = pose.theta.sin_cos();
+    let (sin, cos) = math::sin_cos(pose.theta);
     let cone = camera.half_fov < 0.5 * std::f64::consts::PI - 1e-6;
-    let cos2 = camera.half_fov.cos().powi(2) * (1.0 - 1e-9);
+    let cos2 = math::cos(camera.half_fov).powi(2) * (1.0 - 1e-9);
     for (j, (h, s)) in humans.iter().zip(seen_by.iter_mut()).enumerate() {
         let (dx, dy) = (h.x - pose.x, h.y - pose.y);
         let d2 = dx * dx + dy * dy;
