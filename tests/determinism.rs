@@ -28,8 +28,10 @@ fn episode(site: &Arc<Site>, planner: &str, seed: u64) -> EpisodeResult {
 /// The pinned digest of `random`, seed 7, default scenario — on every target: all of the
 /// simulation's transcendentals go through `cisense_sim_host::math` (the `libm` crate), not the
 /// host's C library. Re-pinned when that change landed (the old x86_64-only value was
-/// `de992bc1…c9b3`); CI checks the same values under `qemu-aarch64` (`scripts/test.sh`).
-const PINNED: &str = "215f51aafe9982786679aaa5ef27ef6339171b61fd61c6afa1e15be29cad9cd6";
+/// `de992bc1…c9b3`, then `215f51aa…9cd6` with libm), and again for the exact disc contact of
+/// the robots (`Grid::disc_contact`, issue 16); CI checks the same values under `qemu-aarch64`
+/// (`scripts/aarch64-digests.sh`).
+const PINNED: &str = "5bee5195ed3d43ab03775ffe9fa23263e8f2fca83f214800606fc19713969bdf";
 
 /// One episode per planner family (default scenario, 5 robots, 500 steps), pinned on every
 /// target like [`PINNED`]: the baselines' geometry (atan2, sin/cos, tan), the coverage LP and the
@@ -38,17 +40,17 @@ const PINNED_PLANNERS: [(&str, u64, &str); 5] = [
     (
         "ws",
         3,
-        "ac964e36fd0c3126bc60f074582316c0448224a6bea5db96f563d570a171f62f",
+        "1ec6d6eba38ea6b852863e47e75241ff0ae2891422efedc9978ac8eac2ef767f",
     ),
     (
         "mcpp",
         5,
-        "8bdee413bd68c00ad5d9bf72a4d47992f7156f8a9ed24d6d5201d365bedaad2c",
+        "5d20b907a0e4ce3f30f2d4707b40c5d10fb36f4c19c60ccfef4869c6beabe208",
     ),
     (
         "pm",
         11,
-        "374eafd5b02c0b57c091d438d0be5e206b5a316a6cbbdab347c183e2735d0277",
+        "58bfa23e2af4840c2c40a39c99a41b588de3d630511d52d281c11780e573bd23",
     ),
     (
         "fc",
@@ -58,7 +60,7 @@ const PINNED_PLANNERS: [(&str, u64, &str); 5] = [
     (
         "marl",
         13,
-        "38359a0cdb53612f9fa7163714e220bffc22a1caa9b9eb900a9ad654f5aa518c",
+        "4fc78674b611b26aa2128b4f51bcb4084582d2c454a320950fca9e3c9cc247c1",
     ),
 ];
 

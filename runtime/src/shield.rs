@@ -14,9 +14,10 @@
 //!   logit (speed logit + turn logit: the most likely safe action under the two heads), and
 //!   stops when none is safe.
 //!
-//! The clearance rule is the simulator's: a point is clear when its cell is free and no wall
-//! cell's centre lies closer than the radius to its cell's centre (cells outside the map are
-//! walls); a move is clear when every point at quarter-cell steps along it is. The map is a
+//! The clearance rule is the simulator's: the robot is a disc, the walls are the closed squares
+//! of the wall cells (cells outside the map are walls), and a move is clear when the disc swept
+//! along it comes no closer than its radius to any wall, computed exactly
+//! ([`WallMap::move_clear`]; a disc already overlapping a wall may leave it, not go deeper). The map is a
 //! bitmap ([`WallMap`], one bit per cell, capacity a const generic as everywhere in the crate).
 //!
 //! Arithmetic is `f32` with `libm`'s software `sinf`/`cosf`/`sqrtf`/`floorf`/`ceilf` — the same
@@ -31,9 +32,6 @@ use core::fmt;
 /// Steps of braking after the held action that must stay clear too (from 2 m/s at 1 m/s² and
 /// Δt = 1 s a robot stops within two; one more for margin).
 pub const BRAKE_STEPS: usize = 3;
-
-/// Most samples along one move (a 2 m move at 0.25 m cells takes 32).
-const MAX_SAMPLES: u32 = 1024;
 
 /// Why a shield could not be built.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -197,25 +195,27 @@ impl<const B: usize> WallMap<B> {
         self.bits.get(i / 8).is_none_or(|b| b & (1 << (i % 8)) != 0)
     }
 
-    /// Whether a disc of `radius` centred at `(x, y)` is clear: its cell is free and no wall
-    /// cell's centre lies closer than `radius` to its cell's centre. Non-finite points are not.
+    /// Whether a disc of `radius` centred at `(x, y)` is clear: no wall cell's closed square
+    /// (and nothing outside the map) lies closer than `radius`. Non-finite points are not.
     pub fn clear(&self, x: f32, y: f32, radius: f32) -> bool {
-        if !(x.is_finite() && y.is_finite()) {
+        if !(x.is_finite() && y.is_finite() && x.abs() < FAR && y.abs() < FAR) {
             return false;
         }
-        // Far outside the map: a wall (and keeps the casts below in range).
-        let lim = 1.0e6;
-        if !(x > -lim && x < lim && y > -lim && y < lim) {
+        if !self.inside(x, y) {
             return false;
         }
-        let ix = libm::floorf(x / self.cell) as i32;
-        let iy = libm::floorf(y / self.cell) as i32;
-        let k = (libm::ceilf(radius / self.cell) as i32).clamp(0, 16);
-        let r2 = radius * radius;
-        let c2 = self.cell * self.cell;
-        for dy in -k..=k {
-            for dx in -k..=k {
-                if ((dx * dx + dy * dy) as f32) * c2 < r2 && self.wall(ix + dx, iy + dy) {
+        let r = radius.max(0.0);
+        let (ix0, ix1, iy0, iy1) = self.cells_near((x, y), (x, y), r);
+        let c = self.cell;
+        for iy in iy0..=iy1 {
+            for ix in ix0..=ix1 {
+                if !self.wall(ix, iy) {
+                    continue;
+                }
+                let (x0, y0) = (ix as f32 * c, iy as f32 * c);
+                let dx = (x0 - x).max(x - (x0 + c)).max(0.0);
+                let dy = (y0 - y).max(y - (y0 + c)).max(0.0);
+                if dx * dx + dy * dy < r * r {
                     return false;
                 }
             }
@@ -223,21 +223,120 @@ impl<const B: usize> WallMap<B> {
         true
     }
 
-    /// Whether every point at quarter-cell steps along `a → b` is clear (`b` included).
+    /// Whether the disc of `radius` swept along `a → b` stays clear of the walls — the
+    /// simulator's contact rule (`Grid::disc_contact` of the host), in `f32`: per wall cell,
+    /// on the line's interval `(lo, hi)` inside the cell's square grown by the radius, contact
+    /// when `0 ≤ lo < 1`, or when the disc already overlaps the cell (`lo < 0 < hi`) and the
+    /// move goes deeper (`lo + hi > 0`); a move of length 0 is clear. A start off the map, or
+    /// a non-finite point, is not.
     pub fn move_clear(&self, a: (f32, f32), b: (f32, f32), radius: f32) -> bool {
-        let (dx, dy) = (b.0 - a.0, b.1 - a.1);
-        let len = libm::sqrtf(dx * dx + dy * dy);
-        let steps = libm::ceilf(len / (0.25 * self.cell));
-        let n = if steps.is_finite() && steps >= 1.0 {
-            (steps as u32).min(MAX_SAMPLES)
-        } else {
-            1
-        };
-        (1..=n).all(|i| {
-            let t = i as f32 / n as f32;
-            self.clear(a.0 + t * dx, a.1 + t * dy, radius)
-        })
+        let finite = [a.0, a.1, b.0, b.1]
+            .iter()
+            .all(|v| v.is_finite() && v.abs() < FAR);
+        if !finite || !self.inside(a.0, a.1) {
+            return false;
+        }
+        let d = (b.0 - a.0, b.1 - a.1);
+        if d == (0.0, 0.0) {
+            return true;
+        }
+        let r = radius.max(0.0);
+        let (ix0, ix1, iy0, iy1) = self.cells_near(a, b, r);
+        let c = self.cell;
+        for iy in iy0..=iy1 {
+            for ix in ix0..=ix1 {
+                if !self.wall(ix, iy) {
+                    continue;
+                }
+                let sq = (
+                    ix as f32 * c,
+                    iy as f32 * c,
+                    (ix + 1) as f32 * c,
+                    (iy + 1) as f32 * c,
+                );
+                if rounded_square_hit(a, d, sq, r) {
+                    return false;
+                }
+            }
+        }
+        true
     }
+
+    /// Whether `(x, y)` lies on the map (a centre off it is inside the walls around it).
+    fn inside(&self, x: f32, y: f32) -> bool {
+        let c = self.cell;
+        x >= 0.0 && y >= 0.0 && x < f32::from(self.nx) * c && y < f32::from(self.ny) * c
+    }
+
+    /// The cell range `(ix0, ix1, iy0, iy1)` that a disc of radius `r` along `a → b` can touch,
+    /// clamped to the map and the ring of walls around it.
+    fn cells_near(&self, a: (f32, f32), b: (f32, f32), r: f32) -> (i32, i32, i32, i32) {
+        let c = self.cell;
+        let lim = |v: f32, n: u16| libm::floorf(v / c).clamp(-1.0, f32::from(n)) as i32;
+        (
+            lim(a.0.min(b.0) - r, self.nx),
+            lim(a.0.max(b.0) + r, self.nx),
+            lim(a.1.min(b.1) - r, self.ny),
+            lim(a.1.max(b.1) + r, self.ny),
+        )
+    }
+}
+
+/// Coordinates beyond this many metres are walls (and keep the casts in range).
+const FAR: f32 = 1.0e6;
+
+/// Whether a point moving `a + t·d`, `t ∈ [0, 1)`, makes contact with the square `sq` grown by
+/// `r` under the rule of [`WallMap::move_clear`] (the host's `rounded_square_hit`, in `f32`).
+fn rounded_square_hit(a: (f32, f32), d: (f32, f32), sq: (f32, f32, f32, f32), r: f32) -> bool {
+    let (x0, y0, x1, y1) = sq;
+    // Convex: two grown slabs and four corner discs, one interval along the line.
+    let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
+    let mut add = |iv: Option<(f32, f32)>| {
+        if let Some((l, h)) = iv {
+            lo = lo.min(l);
+            hi = hi.max(h);
+        }
+    };
+    add(box_interval(a, d, (x0 - r, y0, x1 + r, y1)));
+    add(box_interval(a, d, (x0, y0 - r, x1, y1 + r)));
+    for corner in [(x0, y0), (x1, y0), (x0, y1), (x1, y1)] {
+        add(disc_interval(a, d, corner, r));
+    }
+    if !(lo < hi) || hi <= 0.0 || lo >= 1.0 {
+        return false;
+    }
+    lo >= 0.0 || lo + hi > 0.0
+}
+
+/// The open interval of `t` with `a + t·d` strictly inside the box `(x0, y0, x1, y1)`.
+fn box_interval(a: (f32, f32), d: (f32, f32), b: (f32, f32, f32, f32)) -> Option<(f32, f32)> {
+    let (mut lo, mut hi) = (f32::NEG_INFINITY, f32::INFINITY);
+    for (p, v, l, h) in [(a.0, d.0, b.0, b.2), (a.1, d.1, b.1, b.3)] {
+        if v == 0.0 {
+            if !(p > l && p < h) {
+                return None;
+            }
+        } else {
+            let (t1, t2) = ((l - p) / v, (h - p) / v);
+            lo = lo.max(t1.min(t2));
+            hi = hi.min(t1.max(t2));
+        }
+    }
+    (lo < hi).then_some((lo, hi))
+}
+
+/// The open interval of `t` with `a + t·d` strictly inside the disc of radius `r` around `c`.
+fn disc_interval(a: (f32, f32), d: (f32, f32), c: (f32, f32), r: f32) -> Option<(f32, f32)> {
+    let f = (a.0 - c.0, a.1 - c.1);
+    let qa = d.0 * d.0 + d.1 * d.1;
+    let qb = f.0 * d.0 + f.1 * d.1;
+    let qc = f.0 * f.0 + f.1 * f.1 - r * r;
+    let disc = qb * qb - qa * qc;
+    if !(qa > 0.0 && disc > 0.0) {
+        return None;
+    }
+    let s = libm::sqrtf(disc);
+    Some(((-qb - s) / qa, (-qb + s) / qa))
 }
 
 /// A robot's state as the shield predicts it.
@@ -398,10 +497,28 @@ mod tests {
     #[test]
     fn clearance_is_the_simulators_rule() {
         let s = room();
-        // Wall cells span x ∈ [15, 15.25); a robot's cell centre must be > 0.3 m from a wall
-        // cell's centre (15.125): centre 14.875 is 0.25 away (not clear), 14.625 0.5 (clear).
+        // Wall cells span x ∈ [15, 15.25]: the disc of 0.3 m is clear up to x = 14.7 exactly.
         assert!(!s.map.clear(14.8, 5.0, 0.3));
+        assert!(!s.map.clear(14.71, 5.0, 0.3));
+        assert!(s.map.clear(14.69, 5.0, 0.3));
         assert!(s.map.clear(14.6, 5.0, 0.3));
+        // A move is clear up to touching; one that goes 1 cm further is not; a disc that
+        // overlaps may back out but not go deeper; standing still is clear.
+        assert!(s.map.move_clear((13.0, 5.0), (14.69, 5.0), 0.3));
+        assert!(!s.map.move_clear((13.0, 5.0), (14.71, 5.0), 0.3));
+        assert!(!s.map.move_clear((13.0, 5.0), (16.0, 5.0), 0.3));
+        assert!(s.map.move_clear((14.8, 5.0), (14.0, 5.0), 0.3));
+        assert!(!s.map.move_clear((14.8, 5.0), (14.85, 5.0), 0.3));
+        assert!(s.map.move_clear((14.8, 5.0), (14.8, 5.0), 0.3));
+        // Diagonal grazing of a wall cell's corner: the rounded corner, not the square.
+        let mut m = WallMap::<{ 80 * 40 / 8 }>::new(80, 40, 0.25).unwrap();
+        m.set_wall(40, 20).unwrap(); // [10, 10.25] × [5, 5.25]
+        assert!(m.move_clear((9.0, 4.0), (10.5, 4.0), 0.3)); // passes 1 m below
+        assert!(!m.move_clear((9.0, 4.8), (10.5, 4.8), 0.3)); // 0.2 m below the face
+                                                              // Past the corner (10, 5) diagonally: x + y = 14.5 stays 0.5/√2 ≈ 0.354 m from the
+                                                              // square (clear), x + y = 14.7 comes within 0.3/√2 ≈ 0.212 m (contact).
+        assert!(m.move_clear((9.0, 5.5), (10.5, 4.0), 0.3));
+        assert!(!m.move_clear((9.0, 5.7), (10.7, 4.0), 0.3));
         // Outside the map is wall; so is a non-finite point.
         assert!(!s.map.clear(0.1, 5.0, 0.3));
         assert!(!s.map.clear(-1.0, 5.0, 0.3));

@@ -170,6 +170,81 @@ impl Grid {
         1.0
     }
 
+    /// The exact wall contact of a disc of `radius` whose centre moves from `a` to `b`: the
+    /// fraction `t ∈ [0, 1)` of the move at which the disc first touches a wall cell (the
+    /// closed square of a wall cell, or anything outside the grid), or `None` when the whole
+    /// move is clear. The rule, per wall cell, on the line's interval `(lo, hi)` inside the
+    /// cell's square grown by the radius (a rounded square): no contact when `hi ≤ 0`, `lo ≥ 1`
+    /// or the move has length 0; contact at `lo` when `0 ≤ lo < 1`; a disc that already
+    /// overlaps the cell (`lo < 0 < hi`) is in contact at 0 when the move goes deeper
+    /// (`lo + hi > 0`) and free to leave otherwise; a centre off the grid is in contact at 0.
+    /// The runtime's wall shield
+    /// (`cisense_runtime::shield::WallMap::move_clear`) applies the same rule in `f32`.
+    pub fn disc_contact(&self, a: (f64, f64), b: (f64, f64), radius: f64) -> Option<f64> {
+        let d = (b.0 - a.0, b.1 - a.1);
+        if self.cell_of(a.0, a.1).is_none() {
+            return Some(0.0);
+        }
+        if !(b.0.is_finite() && b.1.is_finite()) {
+            return Some(0.0);
+        }
+        if d == (0.0, 0.0) {
+            return None;
+        }
+        let c = self.cell;
+        let r = radius.max(0.0);
+        let lim = |v: f64, n: usize| (v / c).floor().clamp(-1.0, n as f64) as i64;
+        let (ix0, ix1) = (
+            lim(a.0.min(b.0) - r, self.nx),
+            lim(a.0.max(b.0) + r, self.nx),
+        );
+        let (iy0, iy1) = (
+            lim(a.1.min(b.1) - r, self.ny),
+            lim(a.1.max(b.1) + r, self.ny),
+        );
+        let mut hit: Option<f64> = None;
+        for iy in iy0..=iy1 {
+            for ix in ix0..=ix1 {
+                if self.free_cell(ix, iy) {
+                    continue;
+                }
+                let sq = (
+                    ix as f64 * c,
+                    iy as f64 * c,
+                    (ix + 1) as f64 * c,
+                    (iy + 1) as f64 * c,
+                );
+                if let Some(t) = rounded_square_hit(a, d, sq, r) {
+                    if hit.is_none_or(|h| t < h) {
+                        hit = Some(t);
+                    }
+                }
+            }
+        }
+        hit
+    }
+
+    /// The exact distance from `(x, y)` to the nearest wall (the closed squares of the wall
+    /// cells and everything outside the grid), searched within `max` metres (`max` if none).
+    pub fn exact_wall_distance(&self, x: f64, y: f64, max: f64) -> f64 {
+        let c = self.cell;
+        let k = (max / c).ceil() as i64 + 1;
+        let (cx, cy) = ((x / c).floor() as i64, (y / c).floor() as i64);
+        let mut best = max;
+        for iy in cy - k..=cy + k {
+            for ix in cx - k..=cx + k {
+                if self.free_cell(ix, iy) {
+                    continue;
+                }
+                let (x0, y0) = (ix as f64 * c, iy as f64 * c);
+                let dx = (x0 - x).max(x - (x0 + c)).max(0.0);
+                let dy = (y0 - y).max(y - (y0 + c)).max(0.0);
+                best = best.min((dx * dx + dy * dy).sqrt());
+            }
+        }
+        best
+    }
+
     /// Exact ray cast on the grid (Amanatides–Woo): distance from `(x, y)` along `angle` to the
     /// boundary of the first wall cell (or the grid's edge), capped at `max_range`.
     pub fn raycast(&self, x: f64, y: f64, angle: f64, max_range: f64) -> f64 {
@@ -240,6 +315,71 @@ impl Grid {
             }
         }
     }
+}
+
+/// The contact time of a point moving `a + t·d` with the square `sq = (x0, y0, x1, y1)` grown
+/// by `r` (the rule of [`Grid::disc_contact`]).
+fn rounded_square_hit(
+    a: (f64, f64),
+    d: (f64, f64),
+    sq: (f64, f64, f64, f64),
+    r: f64,
+) -> Option<f64> {
+    let (x0, y0, x1, y1) = sq;
+    // The rounded square is convex: the union of two grown slabs and four corner discs, so the
+    // line meets it in one interval (the smallest entry, the largest exit of the pieces).
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    let mut add = |iv: Option<(f64, f64)>| {
+        if let Some((l, h)) = iv {
+            lo = lo.min(l);
+            hi = hi.max(h);
+        }
+    };
+    add(box_interval(a, d, (x0 - r, y0, x1 + r, y1)));
+    add(box_interval(a, d, (x0, y0 - r, x1, y1 + r)));
+    for corner in [(x0, y0), (x1, y0), (x0, y1), (x1, y1)] {
+        add(disc_interval(a, d, corner, r));
+    }
+    if lo >= hi || hi <= 0.0 || lo >= 1.0 {
+        return None;
+    }
+    if lo >= 0.0 {
+        return Some(lo);
+    }
+    // Already overlapping: stopped only when the move goes deeper.
+    (lo + hi > 0.0).then_some(0.0)
+}
+
+/// The open interval of `t` with `a + t·d` strictly inside the box `(x0, y0, x1, y1)`.
+fn box_interval(a: (f64, f64), d: (f64, f64), b: (f64, f64, f64, f64)) -> Option<(f64, f64)> {
+    let (mut lo, mut hi) = (f64::NEG_INFINITY, f64::INFINITY);
+    for (p, v, l, h) in [(a.0, d.0, b.0, b.2), (a.1, d.1, b.1, b.3)] {
+        if v == 0.0 {
+            if !(p > l && p < h) {
+                return None;
+            }
+        } else {
+            let (t1, t2) = ((l - p) / v, (h - p) / v);
+            lo = lo.max(t1.min(t2));
+            hi = hi.min(t1.max(t2));
+        }
+    }
+    (lo < hi).then_some((lo, hi))
+}
+
+/// The open interval of `t` with `a + t·d` strictly inside the disc of radius `r` around `c`
+/// (`d ≠ 0`).
+fn disc_interval(a: (f64, f64), d: (f64, f64), c: (f64, f64), r: f64) -> Option<(f64, f64)> {
+    let f = (a.0 - c.0, a.1 - c.1);
+    let qa = d.0 * d.0 + d.1 * d.1;
+    let qb = f.0 * d.0 + f.1 * d.1;
+    let qc = f.0 * f.0 + f.1 * f.1 - r * r;
+    let disc = qb * qb - qa * qc;
+    if !(qa > 0.0 && disc > 0.0) {
+        return None;
+    }
+    let s = disc.sqrt();
+    Some(((-qb - s) / qa, (-qb + s) / qa))
 }
 
 /// Exact Euclidean distance transform (Felzenszwalb & Huttenlocher) from each cell centre to

@@ -745,8 +745,8 @@ pub(crate) mod tests {
         );
         let ok = map
             .grid
-            .clear_fraction((kin.x, kin.y), (nx, ny), lim.radius)
-            >= 1.0;
+            .disc_contact((kin.x, kin.y), (nx, ny), lim.radius)
+            .is_none();
         if ok {
             kin.x = nx;
             kin.y = ny;

@@ -434,7 +434,10 @@ impl Follower {
         let mut target = self.index;
         for k in (0..=reach).rev() {
             let j = track.advance(self.index, k);
-            if grid.clear_fraction(p1, track.points[j], lim.radius + 0.05) >= 1.0 {
+            if grid
+                .disc_contact(p1, track.points[j], lim.radius + 0.05)
+                .is_none()
+            {
                 target = j;
                 break;
             }
@@ -477,7 +480,7 @@ impl Follower {
         let safe = |v: f64, th: f64| {
             let stop = stopping_distance(v, lim.accel, lim.dt);
             let q = (p1.0 + stop * math::cos(th), p1.1 + stop * math::sin(th));
-            stop <= 0.0 || grid.clear_fraction(p1, q, lim.radius) >= 1.0
+            stop <= 0.0 || grid.disc_contact(p1, q, lim.radius).is_none()
         };
         // Bounded: 0.25 m/s steps (at most 8 within the paper's limits), then halving the gap
         // to `v_lo` (a 0.25 decrement no longer changes a huge f64), then `v_lo` itself.

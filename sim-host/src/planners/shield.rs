@@ -83,7 +83,9 @@ mod tests {
         while cases < 20_000 {
             let (x, y) = (unit() * sc.map.width, unit() * sc.map.height);
             let wd = grid.wall_distance(x, y);
-            if !(grid.is_free(x, y) && wd >= sc.robots.radius && wd < 4.0) {
+            // States the world produces: the disc clear of the walls.
+            let exact = grid.exact_wall_distance(x, y, 1.0);
+            if !(grid.is_free(x, y) && exact >= sc.robots.radius && wd < 4.0) {
                 continue;
             }
             let s = RobotState {
@@ -104,7 +106,11 @@ mod tests {
                 let a = Action::from_joint(k).unwrap();
                 let world = safe(&kin, grid, s, a);
                 cases += 1;
-                agree += usize::from(world == shield.safe(rt::State::of(&f), a));
+                let predicted = shield.safe(rt::State::of(&f), a);
+                agree += usize::from(world == predicted);
+                if world != predicted {
+                    eprintln!("disagree: {s:?} {a:?} world {world} shield {predicted}");
+                }
                 unsafe_cases += usize::from(!world);
             }
         }
@@ -112,7 +118,10 @@ mod tests {
             unsafe_cases > 2_000,
             "the sample should hold unsafe actions ({unsafe_cases})"
         );
-        assert!(agree * 1000 >= cases * 998, "agreement {agree} of {cases}");
+        eprintln!("shield agreement {agree} of {cases} ({unsafe_cases} unsafe)");
+        // The f32 prediction from the frame could flip a case within rounding of touching; none
+        // of this sample is (20 007 of 20 007 since the exact disc rule).
+        assert_eq!(agree, cases, "agreement {agree} of {cases}");
     }
 
     #[test]

@@ -9,11 +9,13 @@
 //! v_{t+1} = clamp(v_t + clamp(v_cmd − v_t, ±max_accel · Δt), 0, max_speed)
 //! ```
 //!
-//! **Wall contact.** The robot is a disc of radius `robots.radius`. If the straight move
-//! `p_t → p_{t+1}` would bring the disc's centre into a cell whose wall distance is below the
-//! radius, the robot stops at the last clear point along the move (checked every quarter cell,
-//! [`Grid::clear_fraction`]), its speed is set to 0 and `contact` is set for that step; the
-//! heading is still updated. Robots do not collide with each other or with humans (the paper's
+//! **Wall contact.** The robot is a disc of radius `robots.radius`, the walls are the closed
+//! squares of the wall cells (and everything outside the grid). If the disc swept along the
+//! straight move `p_t → p_{t+1}` would come closer than the radius to a wall, the robot stops at
+//! the last clear point of the move — where the disc first touches the wall, computed exactly
+//! ([`Grid::disc_contact`]) — its speed is set to 0 and `contact` is set for that step; the
+//! heading is still updated. A disc already overlapping a wall (never from a valid start) may
+//! move out of it but not deeper. Robots do not collide with each other or with humans (the paper's
 //! model has no such contacts either).
 //!
 //! **Commands.** A [`Command::Discrete`] action indexes the scenario's
@@ -142,20 +144,24 @@ impl Kinematics {
         let dv = (v_cmd - s.v).clamp(-self.max_accel * dt, self.max_accel * dt);
         let mut v_next = (s.v + dv).clamp(0.0, self.max_speed);
         let len = s.v * dt;
-        // Fast path: wall distance is 1-Lipschitz over cell centres, so every point of the move
-        // keeps at least wd(a) − len − √2·cell from walls.
-        let clear = grid.wall_distance(a.0, a.1) - len - std::f64::consts::SQRT_2 * grid.cell
-            >= self.radius
-            || grid.clear_fraction(a, b, self.radius) >= 1.0;
-        s.contact = !clear;
-        if clear {
-            s.x = b.0;
-            s.y = b.1;
+        // Fast path: wall distance (between cell centres, stored in f32) is 1-Lipschitz, and a
+        // point lies within √2·cell/2 of its cell's centre as a wall cell's square does of its
+        // centre, so every point of the move keeps at least wd(a) − len − √2·cell from walls.
+        let far = grid.wall_distance(a.0, a.1) - len - std::f64::consts::SQRT_2 * grid.cell - 1e-3
+            >= self.radius;
+        let hit = if far {
+            None
         } else {
-            let t = grid.clear_fraction(a, b, self.radius);
-            s.x = a.0 + t * (b.0 - a.0);
-            s.y = a.1 + t * (b.1 - a.1);
-            v_next = 0.0;
+            grid.disc_contact(a, b, self.radius)
+        };
+        s.contact = hit.is_some();
+        match hit {
+            None => (s.x, s.y) = b,
+            Some(t) => {
+                s.x = a.0 + t * (b.0 - a.0);
+                s.y = a.1 + t * (b.1 - a.1);
+                v_next = 0.0;
+            }
         }
         s.v = v_next;
         s.theta = (s.theta + delta_cmd * dt).rem_euclid(TAU);

@@ -182,3 +182,46 @@ fn episode_is_deterministic() {
     assert_eq!(a, b);
     assert!(a.tracking_error > 0.0 && a.occupancy_error >= 0.0);
 }
+
+/// Robots are discs: over many random-planner episodes no robot's disc ever overlaps a wall
+/// (exact distance from its centre to the closed wall squares ≥ the radius, up to rounding),
+/// and every contact leaves the robot touching (within 1 mm), at speed 0.
+#[test]
+fn no_robot_disc_ever_overlaps_a_wall() {
+    let s = Scenario::default();
+    let site = default_site();
+    let g = &site.map.grid;
+    let r = s.robots.radius;
+    let (mut steps, mut contacts, mut closest) = (0usize, 0usize, f64::INFINITY);
+    for seed in 0..200u64 {
+        let w = World::new(&s, site.clone(), 50_000 + seed, vec![]).unwrap();
+        let mut planner = RandomPlanner::default();
+        run_episode_with(
+            &mut Env::around(w, Sensing::Team).unwrap(),
+            &mut planner,
+            &EpisodeOptions::default(),
+            &mut |world, v| {
+                for (i, rb) in world.robots().iter().enumerate() {
+                    let d = g.exact_wall_distance(rb.x, rb.y, r + 0.01);
+                    closest = closest.min(d);
+                    assert!(
+                        d >= r - 1e-9,
+                        "seed {seed} step {} robot {i}: disc overlaps a wall by {} m",
+                        v.output.step,
+                        r - d
+                    );
+                    if rb.contact {
+                        contacts += 1;
+                        assert_eq!(rb.v, 0.0);
+                        assert!(d < r + 1e-3, "a contact stops the robot touching ({d})");
+                    }
+                    steps += 1;
+                }
+            },
+        )
+        .unwrap();
+    }
+    assert!(steps >= 500_000, "{steps}");
+    assert!(contacts > 100, "the test should hold contacts ({contacts})");
+    assert!(closest < r + 1e-6, "robots should touch walls ({closest})");
+}
