@@ -57,6 +57,16 @@ fi
 step "portable determinism: the determinism digests on aarch64 (cross-compiled, qemu-aarch64) equal x86_64's"
 ./scripts/aarch64-digests.sh
 
+step "trace for outsiders: docs/recompute_errors.py (system python3, stdlib) recomputes a fresh trace's errors"
+command -v python3 >/dev/null 2>&1 || { export DEBIAN_FRONTEND=noninteractive; apt-get update -qq; apt-get install -y -qq --no-install-recommends python3; }
+cargo build -p cisense-sim-host --release --bin cisense
+tr_dir=$(mktemp -d)
+for p in random ws; do
+  ./target/release/cisense run --planner "$p" --robots 5 --seed 1000000003 --trace "$tr_dir/$p.jsonl" >"$tr_dir/$p.txt"
+  python3 docs/recompute_errors.py "$tr_dir/$p.jsonl" --scores "$tr_dir/$p.txt"
+done
+rm -rf "$tr_dir"
+
 # ---- firmware footprint and fuzz smoke ------------------------------------------------------
 step "firmware footprint per board: flash/RAM, stack high-water mark, instructions per step (QEMU plugin)"
 ./scripts/firmware-footprint.sh all

@@ -4,11 +4,15 @@
 //! sizes); then one line per step `t = 0..=T` (`"type": "step"`): true human states and zones,
 //! which sensor saw whom, each robot's pose, the command chosen at `t`, LiDAR and detections,
 //! fixed-camera detections, the team belief's three estimates after the update at `t`, the
-//! true occupancy and flow, the step's errors and rewards. Everything needed to recompute the
-//! errors independently is in the file.
+//! true occupancy and flow with their per-human zone tracks, the step's errors and rewards. The
+//! header also holds the walls (the occupancy grid, run-length encoded) and the resolved
+//! scenario. Everything needed to recompute the errors independently is in the file
+//! (`docs/recompute_errors.py` does).
 use super::StepView;
+use crate::map::Grid;
 use crate::planners::Command;
 use crate::world::World;
+use cisense_runtime::belief::flow::ZoneTrack;
 use cisense_runtime::Detection;
 use serde_json::{json, Value};
 use std::io::Write;
@@ -21,6 +25,33 @@ pub struct TraceWriter<W: Write> {
     error: Option<std::io::Error>,
     header_done: bool,
     planner: String,
+}
+
+/// The occupancy grid, run-length encoded: cells row by row from `iy = 0` (bottom), `ix`
+/// fastest; `runs` alternate free and wall, starting with free (a first run may be 0).
+fn walls(g: &Grid) -> Value {
+    let mut runs: Vec<usize> = Vec::new();
+    let (mut wall, mut len) = (false, 0usize);
+    for &f in g.raw_free() {
+        if (f == 0) != wall {
+            runs.push(len);
+            wall = !wall;
+            len = 0;
+        }
+        len += 1;
+    }
+    runs.push(len);
+    json!({"nx": g.nx, "ny": g.ny, "cell": g.cell, "encoding": "rle-free-first", "runs": runs})
+}
+
+/// Per-human zone tracks `{prev, cur, since}` (zones as indices, `null` when unknown).
+fn tracks(t: &[ZoneTrack], humans: usize) -> Value {
+    Value::Array(
+        t.iter()
+            .take(humans)
+            .map(|z| json!({"prev": z.prev, "cur": z.cur, "since": z.since}))
+            .collect(),
+    )
 }
 
 fn dets(ds: &[Detection]) -> Value {
@@ -62,7 +93,7 @@ impl<W: Write> TraceWriter<W> {
         let s = world.scenario();
         let v = json!({
             "type": "header",
-            "version": 1,
+            "version": 2,
             "planner": self.planner,
             "seed": world.seed(),
             "scenario_digest": s.digest(),
@@ -77,6 +108,8 @@ impl<W: Write> TraceWriter<W> {
             "zone_rects": zm.rects().iter().map(|r| json!({"x0": r.x0, "y0": r.y0, "x1": r.x1, "y1": r.y1, "zone": r.zone})).collect::<Vec<_>>(),
             "fixed_cameras": world.fixed_cameras().iter().map(|p| json!({"x": p.x, "y": p.y, "heading": p.theta})).collect::<Vec<_>>(),
             "lidar_beams": "beam k at heading + 2*pi*k/16, counter-clockwise",
+            "walls": walls(&site.map.grid),
+            "scenario": serde_json::to_value(s).unwrap_or(Value::Null),
         });
         self.line(&v);
     }
@@ -162,10 +195,12 @@ impl<W: Write> TraceWriter<W> {
                 "last_seen": b.last_seen().iter().map(|&s| (s != cisense_runtime::belief::NEVER).then_some(s)).collect::<Vec<_>>(),
                 "occupancy": b.occupancy(),
                 "flow": matrix(b.flow().counts()),
+                "flow_tracks": tracks(b.flow().tracks(), t.humans.len()),
             },
             "truth": {
                 "occupancy": v.truth.occupancy(),
                 "flow": matrix(v.truth.flow().counts()),
+                "flow_tracks": tracks(v.truth.flow().tracks(), t.humans.len()),
             },
             "errors": {"tracking": v.errors.tracking, "occupancy": v.errors.occupancy, "flow": v.errors.flow},
             "reward": {"tracking": v.reward.tracking, "occupancy": v.reward.occupancy, "flow": v.reward.flow},
