@@ -353,7 +353,7 @@ pub fn rollout_env<T: AsRef<[f32]>>(
         }
         critic_humans(
             out,
-            env.env.belief(),
+            env.env.reward_belief(),
             &norm,
             &mut buf.chum[t * m * CRITIC_HUM_IN..(t + 1) * m * CRITIC_HUM_IN],
         );
@@ -412,7 +412,7 @@ pub fn rollout_env<T: AsRef<[f32]>>(
     let out = env.env.output();
     critic_humans(
         out,
-        env.env.belief(),
+        env.env.reward_belief(),
         &norm,
         &mut buf.chum[t * m * CRITIC_HUM_IN..(t + 1) * m * CRITIC_HUM_IN],
     );

@@ -13,9 +13,10 @@
 //! ```
 //!
 //! `dets` are the step's team detections (robots in index order, then fixed cameras: what a
-//! robot and `cisense eval` feed the belief) with [`Sensing::Team`], or the exact positions of
-//! the humans some sensor sees with [`Sensing::Truth`] (the paper computes its training reward
-//! from ground-truth detections).
+//! robot and `cisense eval` feed the belief). With [`Sensing::Truth`] a second belief is fed
+//! the exact positions of the humans some sensor sees and the rewards are its (the paper
+//! computes its training reward from ground-truth detections); the team belief — what
+//! planners observe and evaluation scores — is the same either way.
 use crate::robots::Command;
 use crate::scenario::Scenario;
 use crate::sensors::camera::Pose;
@@ -72,7 +73,12 @@ impl From<WorldError> for EnvError {
 #[derive(Clone, Debug)]
 pub struct Env {
     world: World,
+    /// The team's belief from the team's own detections: what every robot holds (each fuses
+    /// the team's messages in robot order) and what evaluation scores.
     belief: TeamBelief,
+    /// With [`Sensing::Truth`], a second belief fed the exact detections, whose rewards are
+    /// the training reward.
+    reward_belief: Option<TeamBelief>,
     truth: GroundTruth,
     sensing: Sensing,
     reward: StepReward,
@@ -104,10 +110,12 @@ impl Env {
             &world.initial_belief(),
         )?;
         let truth = GroundTruth::new(zones, &world.observe().truth.positions)?;
+        let reward_belief = (sensing == Sensing::Truth).then(|| belief.clone());
         let mut env = Env {
             fixed_cameras: world.fixed_cameras().to_vec(),
             world,
             belief,
+            reward_belief,
             truth,
             sensing,
             reward: StepReward::default(),
@@ -142,16 +150,18 @@ impl Env {
         Ok(())
     }
 
+    /// Updates the team belief (and the reward belief, if any) with the latest step; the
+    /// rewards are the reward belief's when there is one.
     fn update_belief(&mut self) -> Result<StepReward, BeliefError> {
         let out = self.world.observe();
-        let dets: &[Detection] = match self.sensing {
-            Sensing::Team => &out.team,
-            Sensing::Truth => {
+        let team = self.belief.update(out.step, &out.team)?;
+        match self.reward_belief.as_mut() {
+            Some(b) => {
                 truth_detections(out, &mut self.dets);
-                &self.dets
+                b.update(out.step, &self.dets)
             }
-        };
-        self.belief.update(out.step, dets)
+            None => Ok(team),
+        }
     }
 
     /// The latest step's output (frames, detections, truth).
@@ -166,7 +176,8 @@ impl Env {
     pub fn errors(&self) -> StepErrors {
         self.errors
     }
-    /// The team belief after the latest step.
+    /// The team belief after the latest step (from the team's own detections, whatever the
+    /// [`Sensing`]: the robots' shared belief, the one evaluation scores).
     pub fn belief(&self) -> &TeamBelief {
         &self.belief
     }
@@ -178,13 +189,18 @@ impl Env {
     pub fn world(&self) -> &World {
         &self.world
     }
-    /// Which detections feed the belief.
+    /// The belief the rewards come from: the exact-detection one with [`Sensing::Truth`], the
+    /// team belief otherwise.
+    pub fn reward_belief(&self) -> &TeamBelief {
+        self.reward_belief.as_ref().unwrap_or(&self.belief)
+    }
+    /// Which detections feed the reward's belief.
     pub fn sensing(&self) -> Sensing {
         self.sensing
     }
     /// What a planner sees at the latest step.
     pub fn observation(&self) -> Observation<'_> {
-        self.world.observation()
+        self.world.observation(&self.belief)
     }
     /// What a planner is told at the episode's start.
     pub fn episode_context(&self) -> EpisodeContext<'_> {

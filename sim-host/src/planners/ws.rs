@@ -406,18 +406,18 @@ mod tests {
     /// rooms in an episode than there are robots.
     #[test]
     fn coordinated_robots_split_the_rooms() {
-        use crate::world::World;
+        use crate::episode::{Env, Sensing};
         let sc = Scenario::default();
         let site = Site::generate(&sc).unwrap();
-        let mut world = World::new(&sc, site.clone(), 3, vec![]).unwrap();
+        let mut env = Env::new(&sc, site.clone(), 3, vec![], Sensing::Team).unwrap();
         let mut p = WsPlanner::new(Arc::new(WsSite::new(&site))).coordinated();
-        let ctx = world.episode_context();
+        let ctx = env.episode_context();
         p.reset(&ctx);
-        let n = world.robots().len();
+        let n = env.world().robots().len();
         let mut targets = std::collections::BTreeSet::new();
         let mut cmds = vec![Command::STILL; n];
         for _ in 0..300 {
-            let obs = world.observation();
+            let obs = env.observation();
             p.act(&obs, &mut cmds);
             let rooms: Vec<usize> = (0..n)
                 .filter(|&r| p.legs[r].is_some())
@@ -426,7 +426,7 @@ mod tests {
             let distinct: std::collections::BTreeSet<_> = rooms.iter().collect();
             assert_eq!(distinct.len(), rooms.len(), "step {}: {rooms:?}", obs.step);
             targets.extend(rooms);
-            world.step(&cmds);
+            env.step(&cmds).unwrap();
         }
         assert!(targets.len() > n, "only {targets:?}");
     }

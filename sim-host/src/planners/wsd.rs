@@ -129,7 +129,7 @@ mod tests {
     use crate::episode::{run_episode, Env, EpisodeOptions, Sensing};
     use crate::math;
     use crate::scenario::Scenario;
-    use crate::world::{Site, World};
+    use crate::world::Site;
 
     /// WS-D on the canonical building keeps its robots off the walls and moving, and reaches
     /// goals: a behaviour check, not a score.
@@ -167,18 +167,18 @@ mod tests {
         use rand_core::RngCore;
         let sc = Scenario::default();
         let site = Site::generate(&sc).unwrap();
-        let mut world = World::new(&sc, site.clone(), 11, vec![]).unwrap();
+        let mut env = Env::new(&sc, site.clone(), 11, vec![], Sensing::Team).unwrap();
         let mut teacher = WsdPlanner::intent_teacher(Arc::new(WsSite::new(&site)));
         let mut random = RandomPlanner::default();
-        let ctx = world.episode_context();
+        let ctx = env.episode_context();
         teacher.reset(&ctx);
         random.reset(&ctx);
-        let n = world.robots().len();
+        let n = env.world().robots().len();
         let mut coin = substream(11, "test.coin", 0);
         let mut zones: Vec<std::collections::BTreeSet<Option<u8>>> = vec![Default::default(); n];
         let (mut mine, mut foreign) = (vec![Command::STILL; n], vec![Command::STILL; n]);
         for _ in 0..300 {
-            let obs = world.observation();
+            let obs = env.observation();
             teacher.act(&obs, &mut mine);
             random.act(&obs, &mut foreign);
             let cmds: Vec<Command> = (0..n)
@@ -193,7 +193,7 @@ mod tests {
             for (i, r) in obs.robots.iter().enumerate() {
                 zones[i].insert(site.zone_map.zone_of(r.x as f32, r.y as f32));
             }
-            world.step(&cmds);
+            env.step(&cmds).unwrap();
         }
         for (i, z) in zones.iter().enumerate() {
             assert!(z.len() >= 2, "robot {i} saw only {z:?}");

@@ -46,7 +46,7 @@ use crate::sensors::camera::{Camera, Pose};
 use crate::sensors::lidar::Lidar;
 use crate::sensors::noise::Noise;
 use cisense_runtime::config::MAX_HUMANS;
-use cisense_runtime::{Detection, Frame, FrameLimits};
+use cisense_runtime::{Detection, Frame, FrameLimits, TeamBelief};
 use std::sync::Arc;
 
 /// What a planner is told (`Planner::reset`) once per episode.
@@ -77,6 +77,9 @@ pub struct Observation<'a> {
     pub map: &'a Map,
     /// The world's scenario.
     pub scenario: &'a Scenario,
+    /// The team belief after this step's detections: the robots' shared belief (every robot
+    /// fuses the team's detections in robot order), the one evaluation scores.
+    pub belief: &'a TeamBelief,
 }
 
 /// The true state of one human at a step.
@@ -224,7 +227,7 @@ impl World {
 
     /// What a planner's [`Planner::act`](crate::planners::Planner::act) sees at the latest
     /// step.
-    pub fn observation(&self) -> Observation<'_> {
+    pub fn observation<'a>(&'a self, belief: &'a TeamBelief) -> Observation<'a> {
         let out = self.observe();
         Observation {
             step: out.step,
@@ -232,6 +235,7 @@ impl World {
             robots: &out.truth.robots,
             map: &self.site.map,
             scenario: &self.scenario,
+            belief,
         }
     }
 
