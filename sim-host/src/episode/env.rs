@@ -76,6 +76,9 @@ pub struct Env {
     /// The team's belief from the team's own detections: what every robot holds (each fuses
     /// the team's messages in robot order) and what evaluation scores.
     belief: TeamBelief,
+    /// The team belief before the latest step's detections (`b_{t−1}`; at step 0 the prior):
+    /// what a robot holds when it observes step t, before the team's messages of t arrive.
+    prior: TeamBelief,
     /// With [`Sensing::Truth`], a second belief fed the exact detections, whose rewards are
     /// the training reward.
     reward_belief: Option<TeamBelief>,
@@ -107,13 +110,14 @@ impl Env {
         let belief = TeamBelief::new(
             world.scenario().belief_config(),
             zones.clone(),
-            &world.initial_belief(),
+            world.initial_belief(),
         )?;
         let truth = GroundTruth::new(zones, &world.observe().truth.positions)?;
         let reward_belief = (sensing == Sensing::Truth).then(|| belief.clone());
         let mut env = Env {
             fixed_cameras: world.fixed_cameras().to_vec(),
             world,
+            prior: belief.clone(),
             belief,
             reward_belief,
             truth,
@@ -154,6 +158,7 @@ impl Env {
     /// rewards are the reward belief's when there is one.
     fn update_belief(&mut self) -> Result<StepReward, BeliefError> {
         let out = self.world.observe();
+        self.prior.clone_from(&self.belief);
         let team = self.belief.update(out.step, &out.team)?;
         match self.reward_belief.as_mut() {
             Some(b) => {
@@ -189,6 +194,10 @@ impl Env {
     pub fn world(&self) -> &World {
         &self.world
     }
+    /// The team belief before the latest step's detections (see [`Observation::prior`]).
+    pub fn prior(&self) -> &TeamBelief {
+        &self.prior
+    }
     /// The belief the rewards come from: the exact-detection one with [`Sensing::Truth`], the
     /// team belief otherwise.
     pub fn reward_belief(&self) -> &TeamBelief {
@@ -200,7 +209,7 @@ impl Env {
     }
     /// What a planner sees at the latest step.
     pub fn observation(&self) -> Observation<'_> {
-        self.world.observation(&self.belief)
+        self.world.observation(&self.belief, &self.prior)
     }
     /// What a planner is told at the episode's start.
     pub fn episode_context(&self) -> EpisodeContext<'_> {

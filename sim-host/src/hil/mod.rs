@@ -316,7 +316,7 @@ pub fn reset_for(world: &World) -> Result<Reset, HilError> {
     let mut initial: heapless::Vec<[f32; 2], MAX_HUMANS> = heapless::Vec::new();
     for p in world.initial_belief() {
         initial
-            .push(p)
+            .push(*p)
             .map_err(|_| HilError::Setup("more humans than the wire carries".into()))?;
     }
     Ok(Reset {

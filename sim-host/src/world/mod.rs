@@ -63,6 +63,9 @@ pub struct EpisodeContext<'a> {
     pub fixed_cameras: &'a [Pose],
     /// The episode seed.
     pub seed: u64,
+    /// The team belief's prior before step 0's detections (what every robot's belief starts
+    /// from: the scenario's `belief.initial`).
+    pub initial_belief: &'a [[f32; 2]],
 }
 
 /// What a planner sees at one step (`Planner::act`).
@@ -80,6 +83,9 @@ pub struct Observation<'a> {
     /// The team belief after this step's detections: the robots' shared belief (every robot
     /// fuses the team's detections in robot order), the one evaluation scores.
     pub belief: &'a TeamBelief,
+    /// The team belief before this step's detections (`b_{t−1}`; at step 0 the prior): what a
+    /// robot holds when it observes step t, before the team's messages of t have arrived.
+    pub prior: &'a TeamBelief,
 }
 
 /// The true state of one human at a step.
@@ -148,6 +154,7 @@ pub struct World {
     robots: Vec<RobotState>,
     fixed_cameras: Vec<Pose>,
     out: StepOutput,
+    initial_belief: Vec<[f32; 2]>,
 }
 
 /// Least distance between robot starts, metres (relaxed if the map is too crowded).
@@ -207,8 +214,10 @@ impl World {
             fixed_cameras,
             out,
             site,
+            initial_belief: Vec::new(),
         };
         w.sense();
+        w.initial_belief = w.prior();
         Ok(w)
     }
 
@@ -222,12 +231,17 @@ impl World {
             robots: &self.robots,
             fixed_cameras: &self.fixed_cameras,
             seed: self.seed,
+            initial_belief: &self.initial_belief,
         }
     }
 
     /// What a planner's [`Planner::act`](crate::planners::Planner::act) sees at the latest
     /// step.
-    pub fn observation<'a>(&'a self, belief: &'a TeamBelief) -> Observation<'a> {
+    pub fn observation<'a>(
+        &'a self,
+        belief: &'a TeamBelief,
+        prior: &'a TeamBelief,
+    ) -> Observation<'a> {
         let out = self.observe();
         Observation {
             step: out.step,
@@ -236,6 +250,7 @@ impl World {
             map: &self.site.map,
             scenario: &self.scenario,
             belief,
+            prior,
         }
     }
 
@@ -383,9 +398,13 @@ impl World {
         &self.limits
     }
 
-    /// Initial belief positions per `scenario.belief.initial`: the true positions (census) or
-    /// the building's centre.
-    pub fn initial_belief(&self) -> Vec<[f32; 2]> {
+    /// Initial belief positions per `scenario.belief.initial` (the true positions at step 0:
+    /// a census, or the building's centre), the prior of every belief of the episode.
+    pub fn initial_belief(&self) -> &[[f32; 2]] {
+        &self.initial_belief
+    }
+
+    fn prior(&self) -> Vec<[f32; 2]> {
         match self.scenario.belief.initial {
             crate::scenario::InitialBelief::Census => self.out.truth.positions.clone(),
             crate::scenario::InitialBelief::Centre => {
