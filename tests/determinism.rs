@@ -35,7 +35,8 @@ const PINNED: &str = "5bee5195ed3d43ab03775ffe9fa23263e8f2fca83f214800606fc19713
 
 /// One episode per planner family (default scenario, 5 robots, 500 steps), pinned on every
 /// target like [`PINNED`]: the baselines' geometry (atan2, sin/cos, tan), the coverage LP and the
-/// quantised policy behind the wall shield.
+/// quantised policy behind the wall shield (`marl` re-pinned when the shipped blob was
+/// re-exported on the disc-contact simulator: its calibration episodes changed).
 const PINNED_PLANNERS: [(&str, u64, &str); 5] = [
     (
         "ws",
@@ -60,7 +61,7 @@ const PINNED_PLANNERS: [(&str, u64, &str); 5] = [
     (
         "marl",
         13,
-        "4fc78674b611b26aa2128b4f51bcb4084582d2c454a320950fca9e3c9cc247c1",
+        "9cd33f3c8a7f8780faabe4671d48d0e30b5af4b732c8caf48fb1ad10ae4be525",
     ),
 ];
 
