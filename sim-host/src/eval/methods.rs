@@ -12,7 +12,9 @@ use super::EvalError;
 use crate::planners::fc::{self, FcPlanner, Placement};
 use crate::planners::marl::{Acting, MarlModel, MarlPlanner, PolicyWeights};
 use crate::planners::mcpp::{self, McppPlan, McppPlanner};
+use crate::planners::nav::DriveLimits;
 use crate::planners::pm::{self, PmPlan, PmPlanner};
+use crate::planners::sf::SfPlanner;
 use crate::planners::shield;
 use crate::planners::ws::{WsPlanner, WsSite};
 use crate::planners::wsd::WsdPlanner;
@@ -44,6 +46,9 @@ pub enum Method {
     Mcpp,
     /// Persistent monitoring: MCPP loops at LP speed profiles.
     Pm,
+    /// Stalest first: robots assigned to the team belief's stalest estimates by age and path
+    /// distance (the heuristic that reads the learned policy's input, issue 19).
+    Sf,
     /// Uniformly random discrete actions (sanity row).
     Random,
     /// Robots stand still (sanity row).
@@ -70,6 +75,7 @@ impl Method {
         Method::Ws,
         Method::Mcpp,
         Method::Pm,
+        Method::Sf,
         Method::Wsc,
         Method::Wsd,
         Method::Wsdc,
@@ -82,7 +88,8 @@ impl Method {
         Method::MarlFloatRaw,
     ];
     /// The main suite's default methods.
-    pub const MAIN: &'static [Method] = &[Method::Fc, Method::Ws, Method::Mcpp, Method::Pm];
+    pub const MAIN: &'static [Method] =
+        &[Method::Fc, Method::Ws, Method::Mcpp, Method::Pm, Method::Sf];
 
     /// Short name (CSV, CLI).
     pub fn name(self) -> &'static str {
@@ -94,6 +101,7 @@ impl Method {
             Method::Wsdc => "wsdc",
             Method::Mcpp => "mcpp",
             Method::Pm => "pm",
+            Method::Sf => "sf",
             Method::Random => "random",
             Method::Still => "still",
             Method::Marl => "marl",
@@ -114,6 +122,7 @@ impl Method {
             Method::Wsdc => "WS-DC",
             Method::Mcpp => "MCPP",
             Method::Pm => "PM",
+            Method::Sf => "SF",
             Method::Random => "Random",
             Method::Still => "Still",
             Method::Marl => "MARL",
@@ -333,6 +342,10 @@ impl Baselines {
             Method::Pm => Box::new(PmPlanner::new(
                 self.pm.get(&n).cloned().ok_or_else(missing)?,
                 map,
+            )),
+            Method::Sf => Box::new(SfPlanner::new(
+                map,
+                DriveLimits::from_scenario(&self.site.scenario),
             )),
             Method::Random => Box::new(RandomPlanner::default()),
             Method::Still => Box::new(StillPlanner),

@@ -24,6 +24,7 @@ pub mod marl;
 pub mod mcpp;
 pub mod nav;
 pub mod pm;
+pub mod sf;
 pub mod shield;
 pub mod ws;
 pub mod wsd;
