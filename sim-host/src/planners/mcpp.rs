@@ -395,7 +395,7 @@ pub fn split(coarse: &Coarse, route: &Route, robots: usize) -> Split {
             lower_bound,
         };
     }
-    // Greedy cover with pieces of cost ≤ m from `start`; pieces have ≥ 2 cells.
+    // Greedy cover with pieces of cost ≤ m from `start`; every piece has ≥ 2 cells.
     let greedy = |start: usize, m: f64| -> Option<Vec<(usize, usize)>> {
         let mut pieces = Vec::with_capacity(k);
         let mut at = 0usize;
@@ -412,7 +412,15 @@ pub fn split(coarse: &Coarse, route: &Route, robots: usize) -> Split {
             while len < left && cost(s, len + 1) <= m {
                 len += 1;
             }
-            // Keep at least two cells for each remaining robot where possible.
+            // Never leave a lone cell behind: its piece would be a loop of length 0 (no route,
+            // nothing for PM's LP to spread time over). The cell after this piece could not be
+            // added within `m`, so leave two cells instead, or fail at this makespan.
+            if left - len == 1 {
+                if len <= 2 {
+                    return None;
+                }
+                len -= 1;
+            }
             pieces.push((s, len));
             at += len;
         }
@@ -796,6 +804,35 @@ pub(crate) mod tests {
                 for &(x, y) in &l.points {
                     assert!(map.grid.wall_distance(x, y) >= p.limits.radius);
                 }
+            }
+        }
+    }
+
+    /// Every team size of the scale suite (1…10) gets one closed loop per robot, each made of
+    /// at least two coarse cells and of positive length (a one-cell piece is a loop of length
+    /// 0, which made PM's LP infeasible at n = 8 and 10), and the pieces still partition the
+    /// route.
+    #[test]
+    fn every_team_size_gets_real_loops() {
+        let s = Scenario::default();
+        let map = generate(&s.map).unwrap();
+        for robots in 1..=10 {
+            let p = plan(&map, &s, robots).unwrap();
+            assert_eq!(p.loops.len(), robots);
+            let cells: usize = p.split.pieces.iter().map(|x| x.1).sum();
+            assert_eq!(
+                cells,
+                p.route.order.len(),
+                "n={robots}: {:?}",
+                p.split.pieces
+            );
+            for (r, (&(_, l), track)) in p.split.pieces.iter().zip(&p.loops).enumerate() {
+                assert!(l >= 2, "n={robots} robot {r}: a piece of {l} cell(s)");
+                assert!(
+                    track.length > 1.0,
+                    "n={robots} robot {r}: loop {:.2} m",
+                    track.length
+                );
             }
         }
     }

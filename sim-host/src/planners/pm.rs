@@ -64,6 +64,11 @@ pub struct Profile {
     pub margin: f64,
     /// Monitored points of this robot with their staleness bound `T(1 − f_q)`, seconds.
     pub points: Vec<((f64, f64), f64)>,
+    /// `Some(reason)` when the LP had no solution for this loop (a loop of length 0, or an
+    /// infeasible or degenerate LP) and the profile is the fallback: the follower's own
+    /// corner-limited top speed everywhere (MCPP's driving), margin 0, every owned point
+    /// bounded by the period. `None`: the LP's profile.
+    pub fallback: Option<String>,
 }
 
 /// PM's plan: the MCPP loops and one speed profile per robot.
@@ -78,6 +83,15 @@ pub struct PmPlan {
 }
 
 impl PmPlan {
+    /// The robots (loops) whose profile is the fallback, with the reason.
+    pub fn fallbacks(&self) -> Vec<(usize, &str)> {
+        self.profiles
+            .iter()
+            .enumerate()
+            .filter_map(|(r, p)| p.fallback.as_deref().map(|e| (r, e)))
+            .collect()
+    }
+
     /// The worst staleness bound over all monitored points, seconds.
     pub fn worst_bound(&self) -> f64 {
         self.profiles
@@ -195,7 +209,18 @@ pub fn plan(map: &Map, scenario: &Scenario, mcpp: Arc<McppPlan>) -> Result<PmPla
             seg_vmax[j] = seg_vmax[j].min(v);
         }
         let rows: Vec<&Vec<(usize, f64)>> = owned[r].iter().map(|&q| &vis[r][q]).collect();
-        let (y, s, margin) = solve(&seg_len[r], &seg_vmax, &rows)?;
+        let solved = if track.length > MIN_LOOP {
+            solve(&seg_len[r], &seg_vmax, &rows)
+        } else {
+            Err(format!("loop of {:.2} m", track.length))
+        };
+        let (y, s, margin) = match solved {
+            Ok(v) => v,
+            Err(e) => {
+                profiles.push(fallback(track, &cs, &seg_vmax, &owned[r], &pts, e));
+                continue;
+            }
+        };
         let period = 1.0 / s;
         let segment_speed: Vec<f64> = y
             .iter()
@@ -218,6 +243,7 @@ pub fn plan(map: &Map, scenario: &Scenario, mcpp: Arc<McppPlan>) -> Result<PmPla
             period,
             margin,
             points,
+            fallback: None,
         });
     }
     Ok(PmPlan {
@@ -225,6 +251,37 @@ pub fn plan(map: &Map, scenario: &Scenario, mcpp: Arc<McppPlan>) -> Result<PmPla
         profiles,
         unmonitored,
     })
+}
+
+/// Shortest loop the LP is solved for, metres: below it the loop is one coarse cell (a robot
+/// parked at one point), with no path to spread time over (`Σ ℓ_j y_j = 1` has no solution).
+pub const MIN_LOOP: f64 = 0.5;
+
+/// The stated rule when a loop has no LP profile ([`Profile::fallback`]): the corner-limited
+/// top speed `cs` at every track point (`seg` per segment), margin 0, each owned point bounded
+/// by the period.
+fn fallback(
+    track: &Track,
+    cs: &[f64],
+    seg: &[f64],
+    owned: &[usize],
+    pts: &[(f64, f64)],
+    why: String,
+) -> Profile {
+    let period: f64 = (0..track.len())
+        .map(|i| {
+            super::nav::dist(track.points[i], track.points[track.advance(i, 1)]) / cs[i].max(V_MIN)
+        })
+        .sum::<f64>()
+        .max(1.0);
+    Profile {
+        speed: cs.to_vec(),
+        segment_speed: seg.to_vec(),
+        period,
+        margin: 0.0,
+        points: owned.iter().map(|&q| (pts[q], period)).collect(),
+        fallback: Some(why),
+    }
 }
 
 /// The two-stage LP for one robot: returns `(y, s, ρ)`.
@@ -355,6 +412,36 @@ mod tests {
     use super::*;
     use crate::map::generate;
     use crate::planners::mcpp::tests::drive;
+
+    /// PM has an LP profile for every robot at every team size 1…10 of the scale suite (issue
+    /// 17: the stage-1 LP was infeasible at n = 8 and 10), and the fallback is taken, and
+    /// marked, only where a loop truly has no path: with more robots than coarse cells, every
+    /// loop is one cell.
+    #[test]
+    fn pm_plans_every_team_size() {
+        let s = Scenario::default();
+        let map = generate(&s.map).unwrap();
+        for n in 1..=10 {
+            let m = Arc::new(mcpp::plan(&map, &s, n).unwrap());
+            let pm = plan(&map, &s, m).unwrap_or_else(|e| panic!("n={n}: {e}"));
+            assert_eq!(pm.profiles.len(), n);
+            assert!(pm.fallbacks().is_empty(), "n={n}: {:?}", pm.fallbacks());
+            for (r, p) in pm.profiles.iter().enumerate() {
+                assert!(
+                    p.margin > 0.0 && p.period.is_finite(),
+                    "n={n} robot {r}: {p:?}"
+                );
+            }
+        }
+        let cells = mcpp::plan(&map, &s, 1).unwrap().route.order.len();
+        let m = Arc::new(mcpp::plan(&map, &s, cells + 1).unwrap());
+        let pm = plan(&map, &s, m).unwrap();
+        assert_eq!(pm.fallbacks().len(), cells + 1);
+        assert!(pm
+            .profiles
+            .iter()
+            .all(|p| p.margin == 0.0 && p.period >= 1.0));
+    }
 
     #[test]
     fn lp_is_feasible_and_staleness_stays_within_its_bound() {
