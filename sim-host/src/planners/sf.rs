@@ -10,14 +10,21 @@
 //!   estimate and did not find the human there (`checked`; without it a robot would return to
 //!   an empty spot forever, since an estimate does not move until its human is seen). A human
 //!   never seen has age `t + 1` (as if seen just before the episode).
-//! * **Score.** A robot `r` going to look at `j` scores `age_j − λ · travel_rj`, with
-//!   `travel_rj` the route to the estimate in seconds at full speed: the navigation's distance
-//!   field from the robot ([`Field`], the one WS and MCPP descend, in its wall-weighted metres)
-//!   over `v_max`. λ is [`TRAVEL_WEIGHT`].
+//! * **Score.** A robot `r` going to look at `j` scores `age_j − λ · travel_rj` (seconds),
+//!   with `travel_rj` the route to the estimate at full speed: the navigation's distance field
+//!   ([`Field`], the one WS and MCPP descend, in its wall-weighted metres) to the cells within
+//!   [`REACH`] of the estimate, read at the robot, over `v_max`. λ is [`TRAVEL_WEIGHT`].
+//!   An estimate's field is kept while the estimate stays in its grid cell (estimates move
+//!   only while their human is seen), and it is computed only for estimates that can still win:
+//!   the straight line bounds the route from below, so `age_j − λ · (‖p_r − e_j‖ − REACH −
+//!   [`ENTRY_SLACK`]) / v_max` bounds the score from above, and candidates are read in the
+//!   order of that bound until it falls below the best score found. The result is the exact
+//!   greedy assignment over every pair's route, at a few fields per episode.
 //! * **Assignment.** Greedy ([`greedy_assign`]): among the robots that need a target and the
 //!   estimates no robot holds, the pair with the highest score is assigned first, then the
 //!   next, … (ties: lower robot index, then lower estimate index), so no two robots ever hold
-//!   one estimate. An estimate seen at this very step (age 0) or unreachable is never a target.
+//!   one estimate. An estimate of age 0 (seen, or checked, at this very step) or unreachable is
+//!   never a target.
 //! * **Re-assignment.** A robot needs a new target when the team sees its target again (its
 //!   `last_seen` becomes the current step), when it reaches the estimate (it is then marked
 //!   `checked`), or when it makes no progress for [`STALL_STEPS`] steps (marked `checked` too,
@@ -29,7 +36,7 @@
 //!
 //! Everything is a function of the observation sequence (no randomness): the planner is
 //! deterministic.
-use super::nav::{simplify, DriveLimits, Field, Follower, Kin, Track};
+use super::nav::{self, simplify, DriveLimits, Field, Follower, Kin, Track};
 use super::{Command, EpisodeContext, Observation, Planner};
 use crate::map::Map;
 use cisense_runtime::belief::NEVER;
@@ -46,6 +53,17 @@ pub const TRAVEL_WEIGHT: f64 = 1.0;
 /// uses for the same follower).
 pub const STALL_STEPS: u32 = 40;
 
+/// A robot is at an estimate when within this many metres of it: the goal cells of its route
+/// are the passable cells whose centres lie this close. One metre reaches an estimate pressed
+/// against a wall (humans keep 0.5 m, robot routes the larger path clearance) and is well
+/// inside the camera's 10 m range, so standing there the robot would see its human.
+pub const REACH: f64 = 1.0;
+
+/// How much shorter than the straight line a field value can read, metres: a descent may start
+/// from a passable cell up to 1 m from the robot (`Field::at_point`, ≤ √2 m diagonally) and
+/// cell centres sit up to ½·√2·cell from their points. Only used to bound scores from above.
+pub const ENTRY_SLACK: f64 = 2.0;
+
 /// Why a robot's current target ended (for tests and pictures).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Outcome {
@@ -59,19 +77,32 @@ pub enum Outcome {
 
 struct Leg {
     target: usize,
+    /// The estimate's age (steps) when it was assigned.
+    age: u64,
     track: Track,
     follow: Follower,
 }
+
+/// An estimate's route field, for the grid cell the estimate was in.
+struct Goal {
+    cell: usize,
+    field: Field,
+}
+
+/// A finished target: `(robot, estimate, its age in steps when assigned, how it ended)`.
+pub type Finished = (usize, usize, u64, Outcome);
 
 /// The SF planner.
 pub struct SfPlanner {
     map: Arc<Map>,
     limits: DriveLimits,
     legs: Vec<Option<Leg>>,
+    /// Per estimate, its route field (see the module docs), `None` until first needed.
+    goals: Vec<Option<Goal>>,
     /// Per estimate, the step a robot reached it without seeing the human ([`NEVER`]: not yet).
     checked: Vec<u32>,
-    /// How every finished target ended, in order (`(robot, estimate, outcome)`).
-    outcomes: Vec<(usize, usize, Outcome)>,
+    /// How every finished target ended, in order.
+    outcomes: Vec<Finished>,
 }
 
 impl SfPlanner {
@@ -81,6 +112,7 @@ impl SfPlanner {
             map,
             limits,
             legs: Vec::new(),
+            goals: Vec::new(),
             checked: Vec::new(),
             outcomes: Vec::new(),
         }
@@ -95,7 +127,7 @@ impl SfPlanner {
     }
 
     /// How every finished target ended so far this episode.
-    pub fn outcomes(&self) -> &[(usize, usize, Outcome)] {
+    pub fn outcomes(&self) -> &[Finished] {
         &self.outcomes
     }
 
@@ -108,39 +140,51 @@ impl SfPlanner {
     }
 }
 
-/// Greedy assignment: `score[r][j]` (`None`: robot `r` may not take `j`) for the robots in
-/// `needing`; estimates with `held[j]` are taken by a robot that keeps its target. Repeatedly
-/// assigns the highest-scoring free pair (ties: lower robot, then lower estimate). Returns
-/// `(robot, estimate)` pairs; a robot left without a free estimate is absent.
+/// Greedy assignment for the robots in `needing`: `best(r, held)` is robot `r`'s best
+/// `(score, estimate)` among the estimates not `held` (ties broken by the lower estimate), or
+/// `None`. Repeatedly assigns the highest-scoring robot's best (ties: the lower robot), marks
+/// that estimate held and asks the rest again. `held` starts with the estimates of robots
+/// that keep their target. Returns `(robot, estimate)` pairs; a robot left without a free
+/// estimate is absent.
 pub fn greedy_assign(
-    score: &[Vec<Option<f64>>],
     needing: &[usize],
-    held: &[bool],
+    held: &mut [bool],
+    mut best: impl FnMut(usize, &[bool]) -> Option<(f64, usize)>,
 ) -> Vec<(usize, usize)> {
-    let mut held = held.to_vec();
     let mut open: Vec<usize> = needing.to_vec();
     open.sort_unstable();
     open.dedup();
     let mut out = Vec::with_capacity(open.len());
     loop {
-        let mut best: Option<(f64, usize, usize)> = None;
+        let mut top: Option<(f64, usize, usize)> = None;
         for (k, &r) in open.iter().enumerate() {
-            let Some(row) = score.get(r) else { continue };
-            for (j, s) in row.iter().enumerate() {
-                let (Some(s), false) = (*s, held.get(j).copied().unwrap_or(true)) else {
-                    continue;
-                };
-                // Strictly greater: the first (lowest robot, then estimate) of equals wins.
-                if best.is_none_or(|(b, _, _)| s > b) {
-                    best = Some((s, k, j));
+            if let Some((s, j)) = best(r, held) {
+                // Strictly greater: the lowest robot of equals wins.
+                if top.is_none_or(|(b, _, _)| s > b) {
+                    top = Some((s, k, j));
                 }
             }
         }
-        let Some((_, k, j)) = best else { break };
+        let Some((_, k, j)) = top else { break };
         out.push((open.remove(k), j));
-        held[j] = true;
+        if let Some(h) = held.get_mut(j) {
+            *h = true;
+        }
     }
     out
+}
+
+/// The best `(score, estimate)` over a row of scores, skipping held ones (ties: lower index).
+pub fn best_of(row: &[Option<f64>], held: &[bool]) -> Option<(f64, usize)> {
+    let mut best: Option<(f64, usize)> = None;
+    for (j, s) in row.iter().enumerate() {
+        if let (Some(s), false) = (*s, held.get(j).copied().unwrap_or(true)) {
+            if best.is_none_or(|(b, _)| s > b) {
+                best = Some((s, j));
+            }
+        }
+    }
+    best
 }
 
 impl Planner for SfPlanner {
@@ -151,6 +195,7 @@ impl Planner for SfPlanner {
     fn reset(&mut self, ctx: &EpisodeContext) {
         self.legs = (0..ctx.robots.len()).map(|_| None).collect();
         self.checked = vec![NEVER; ctx.initial_belief.len()];
+        self.goals.clear();
         self.outcomes.clear();
     }
 
@@ -181,7 +226,7 @@ impl Planner for SfPlanner {
                         *c = t;
                     }
                 }
-                self.outcomes.push((r, l.target, o));
+                self.outcomes.push((r, l.target, l.age, o));
             }
             needing.push(r);
         }
@@ -221,66 +266,118 @@ impl Planner for SfPlanner {
 }
 
 impl SfPlanner {
+    /// The route field of estimate `j` at `e` (cached while the estimate stays in its cell).
+    fn goal(&mut self, j: usize, e: (f64, f64)) -> Option<&Field> {
+        let grid = &self.map.grid;
+        let cell = grid.index_of(e.0, e.1)?;
+        if self.goals.len() <= j {
+            self.goals.resize_with(j + 1, || None);
+        }
+        if self.goals[j].as_ref().is_none_or(|g| g.cell != cell) {
+            let c = self.limits.path_clearance();
+            let k = (REACH / grid.cell).ceil() as i64;
+            let (cx, cy) = ((cell % grid.nx) as i64, (cell / grid.nx) as i64);
+            let mut src = Vec::new();
+            for dy in -k..=k {
+                for dx in -k..=k {
+                    let (x, y) = (cx + dx, cy + dy);
+                    if !grid.free_cell(x, y) {
+                        continue;
+                    }
+                    let i = y as usize * grid.nx + x as usize;
+                    if nav::dist(grid.centre(i), e) <= REACH && nav::passable(grid, i, c) {
+                        src.push(i);
+                    }
+                }
+            }
+            let field = Field::new(grid, &src, c);
+            self.goals[j] = Some(Goal { cell, field });
+        }
+        self.goals[j].as_ref().map(|g| &g.field)
+    }
+
+    /// Robot `r`'s exact score for estimate `j` (module docs), `None` if `j` was seen at this
+    /// step or cannot be reached.
+    fn score(&mut self, obs: &Observation, r: usize, j: usize) -> Option<f64> {
+        let t = obs.step;
+        let last = obs.belief.last_seen().get(j).copied()?;
+        let e = obs.belief.positions().get(j)?;
+        let age = self.age(last, j, t);
+        if age == 0 {
+            return None;
+        }
+        let s = obs.robots.get(r)?;
+        let age = age as f64 * obs.scenario.episode.dt;
+        let v = self.limits.v_max.max(1e-6);
+        let map = self.map.clone();
+        let f = self.goal(j, (f64::from(e[0]), f64::from(e[1])))?;
+        let d = f64::from(f.at_point(&map.grid, (s.x, s.y)));
+        d.is_finite().then(|| age - TRAVEL_WEIGHT * d / v)
+    }
+
+    /// Robot `r`'s best free estimate: candidates in the order of their score bound (module
+    /// docs), exact scores until the bound falls below the best.
+    fn best(&mut self, obs: &Observation, r: usize, held: &[bool]) -> Option<(f64, usize)> {
+        let t = obs.step;
+        let s = obs.robots.get(r)?;
+        let v = self.limits.v_max.max(1e-6);
+        let seen = obs.belief.last_seen();
+        let mut cand: Vec<(f64, usize)> = obs
+            .belief
+            .positions()
+            .iter()
+            .enumerate()
+            .filter(|&(j, _)| !held.get(j).copied().unwrap_or(true) && self.age(seen[j], j, t) > 0)
+            .map(|(j, e)| {
+                let line = nav::dist((s.x, s.y), (f64::from(e[0]), f64::from(e[1])));
+                let age = self.age(seen[j], j, t) as f64 * obs.scenario.episode.dt;
+                let lower = (line - REACH - ENTRY_SLACK).max(0.0);
+                (age - TRAVEL_WEIGHT * lower / v, j)
+            })
+            .collect();
+        cand.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+        let mut best: Option<(f64, usize)> = None;
+        for (bound, j) in cand {
+            if best.is_some_and(|(b, _)| bound < b) {
+                break;
+            }
+            if let Some(sc) = self.score(obs, r, j) {
+                let better = best.is_none_or(|(b, bj)| sc > b || (sc == b && j < bj));
+                if better {
+                    best = Some((sc, j));
+                }
+            }
+        }
+        best
+    }
+
     /// New targets for the robots in `needing` (module docs: score, greedy assignment, route).
     fn plan(&mut self, obs: &Observation, needing: &[usize]) {
-        let t = obs.step;
-        let grid = &self.map.grid;
-        let est = obs.belief.positions();
-        let seen = obs.belief.last_seen();
-        let clearance = self.limits.path_clearance();
-        let v_max = self.limits.v_max.max(1e-6);
-        let mut held = vec![false; est.len()];
+        let mut held = vec![false; obs.belief.positions().len()];
         for l in self.legs.iter().flatten() {
             if let Some(h) = held.get_mut(l.target) {
                 *h = true;
             }
         }
-        // One distance field per robot that needs a target: its route cost to every estimate.
-        let mut fields: Vec<Option<Field>> = (0..self.legs.len()).map(|_| None).collect();
-        let mut score = vec![Vec::new(); self.legs.len()];
-        for &r in needing {
-            let s = &obs.robots[r];
-            let Some(src) = grid.index_of(s.x, s.y) else {
-                continue;
-            };
-            let f = Field::new(grid, &[src], clearance);
-            score[r] = est
-                .iter()
-                .enumerate()
-                .map(|(j, e)| {
-                    let last = seen.get(j).copied().unwrap_or(NEVER);
-                    if last == t {
-                        return None;
-                    }
-                    let d = f64::from(f.at_point(grid, (f64::from(e[0]), f64::from(e[1]))));
-                    d.is_finite().then(|| {
-                        self.age(last, j, t) as f64 * obs.scenario.episode.dt
-                            - TRAVEL_WEIGHT * d / v_max
-                    })
-                })
-                .collect();
-            fields[r] = Some(f);
-        }
-        for (r, j) in greedy_assign(&score, needing, &held) {
-            let (Some(f), Some(e)) = (&fields[r], est.get(j)) else {
+        let pairs = greedy_assign(needing, &mut held, |r, h| self.best(obs, r, h));
+        let map = self.map.clone();
+        for (r, j) in pairs {
+            let Some(e) = obs.belief.positions().get(j).copied() else {
                 continue;
             };
             let s = &obs.robots[r];
             let p = (s.x, s.y);
-            let goal = (f64::from(e[0]), f64::from(e[1]));
-            // Descent from the estimate to the robot, reversed; it ends at the estimate's
-            // entry cell (the estimate itself may lie closer to a wall than the clearance).
-            let Some(mut path) = f.descend(grid, goal) else {
+            let Some(f) = self.goal(j, (f64::from(e[0]), f64::from(e[1]))) else {
                 continue;
             };
-            if path.len() > 1 {
-                path.remove(0);
-            }
-            path.reverse();
-            path.insert(0, p);
+            let Some(path) = f.descend(&map.grid, p) else {
+                continue;
+            };
             let track = Track::new(&simplify(&path), false, 0.25);
             let follow = Follower::new(&track, p);
+            let last = obs.belief.last_seen().get(j).copied().unwrap_or(NEVER);
             self.legs[r] = Some(Leg {
+                age: self.age(last, j, obs.step),
                 target: j,
                 track,
                 follow,
@@ -300,6 +397,11 @@ mod tests {
         SfPlanner::new(site.map.clone(), DriveLimits::from_scenario(&site.scenario))
     }
 
+    fn matrix(s: &[Vec<Option<f64>>], needing: &[usize], held: &[bool]) -> Vec<(usize, usize)> {
+        let mut held = held.to_vec();
+        greedy_assign(needing, &mut held, |r, h| best_of(&s[r], h))
+    }
+
     #[test]
     fn greedy_takes_the_best_pair_first_and_never_shares() {
         // Robot 0 prefers estimate 1 (9) over 0 (5); robot 1 also prefers 1 (8): robot 0 gets
@@ -308,21 +410,20 @@ mod tests {
             vec![Some(5.0), Some(9.0), Some(1.0), Some(100.0)],
             vec![Some(3.0), Some(8.0), Some(4.0), Some(100.0)],
         ];
-        let a = greedy_assign(&s, &[0, 1], &[false, false, false, true]);
-        assert_eq!(a, vec![(0, 1), (1, 2)]);
+        assert_eq!(
+            matrix(&s, &[0, 1], &[false, false, false, true]),
+            vec![(0, 1), (1, 2)]
+        );
         // Ties: the lower robot, then the lower estimate.
         let t = vec![vec![Some(1.0), Some(1.0)], vec![Some(1.0), Some(1.0)]];
-        assert_eq!(
-            greedy_assign(&t, &[1, 0], &[false; 2]),
-            vec![(0, 0), (1, 1)]
-        );
+        assert_eq!(matrix(&t, &[1, 0], &[false; 2]), vec![(0, 0), (1, 1)]);
         // More robots than free estimates, and forbidden pairs.
         let u = vec![
             vec![None, Some(2.0)],
             vec![None, Some(3.0)],
             vec![None, None],
         ];
-        assert_eq!(greedy_assign(&u, &[0, 1, 2], &[false; 2]), vec![(1, 1)]);
+        assert_eq!(matrix(&u, &[0, 1, 2], &[false; 2]), vec![(1, 1)]);
     }
 
     /// In a real episode no two robots ever hold one estimate, no target is an estimate seen
@@ -337,7 +438,6 @@ mod tests {
         p.reset(&env.episode_context());
         let n = env.world().robots().len();
         let mut cmds = vec![Command::STILL; n];
-        let mut max_age_targeted = 0u64;
         for _ in 0..300 {
             let obs = env.observation();
             cmds.fill(Command::STILL);
@@ -351,8 +451,6 @@ mod tests {
                     obs.step,
                     "a fresh estimate targeted"
                 );
-                max_age_targeted =
-                    max_age_targeted.max(p.age(obs.belief.last_seen()[j], j, obs.step));
             }
             assert!(
                 cmds.iter().any(|c| *c != Command::STILL),
@@ -362,7 +460,7 @@ mod tests {
             env.step(&cmds).unwrap();
         }
         let o = p.outcomes();
-        let count = |k: Outcome| o.iter().filter(|x| x.2 == k).count();
+        let count = |k: Outcome| o.iter().filter(|x| x.3 == k).count();
         let (seen, reached, stalled) = (
             count(Outcome::Seen),
             count(Outcome::Reached),
@@ -373,55 +471,56 @@ mod tests {
             seen >= 1 && seen + reached >= 4 * stalled,
             "seen {seen} reached {reached} stalled {stalled}"
         );
-        assert!(
-            max_age_targeted >= 60,
-            "the stalest target was {max_age_targeted} steps old"
-        );
+        // Stale estimates are visited: targets assigned at least 15 s old are found again or
+        // reached (with five robots most estimates are seen again well within that).
+        let stale = o
+            .iter()
+            .filter(|x| x.2 >= 15 && x.3 != Outcome::Stalled)
+            .count();
+        assert!(stale >= n, "{stale} stale targets visited: {o:?}");
     }
 
-    /// The stalest reachable estimate is the first target of a lone robot when the others are
-    /// equally far (λ = 0 reading of the score): here, with one robot, the chosen target's age
-    /// minus travel is the best of all estimates.
+    /// The pruned search gives the exact greedy assignment: after 80 still steps (stale
+    /// estimates everywhere), three robots' targets equal the greedy over the full matrix of
+    /// exact scores (every estimate's field computed), and they are stale.
     #[test]
-    fn a_lone_robot_takes_the_best_scoring_estimate() {
+    fn pruned_search_equals_the_full_greedy() {
         let mut sc = Scenario::default();
-        sc.robots.count = 1;
+        sc.robots.count = 3;
         let site = Site::generate(&sc).unwrap();
         let mut env = Env::new(&sc, site.clone(), 1_100_000_001, vec![], Sensing::Team).unwrap();
         let mut p = planner(&site);
         p.reset(&env.episode_context());
-        let mut cmds = vec![Command::STILL; 1];
+        let mut cmds = vec![Command::STILL; 3];
         for _ in 0..80 {
             env.step(&cmds).unwrap();
         }
         let obs = env.observation();
+        let m = obs.belief.positions().len();
+        let mut full = planner(&site);
+        full.reset(&env.episode_context());
+        let scores: Vec<Vec<Option<f64>>> = (0..3)
+            .map(|r| (0..m).map(|j| full.score(&obs, r, j)).collect())
+            .collect();
+        let expected = matrix(&scores, &[0, 1, 2], &vec![false; m]);
         p.act(&obs, &mut cmds);
-        let j = p.targets()[0].expect("a target");
-        let s = &obs.robots[0];
-        let grid = &site.map.grid;
-        let f = Field::new(
-            grid,
-            &[grid.index_of(s.x, s.y).unwrap()],
-            p.limits.path_clearance(),
-        );
-        let score = |k: usize| {
-            let e = obs.belief.positions()[k];
-            let d = f64::from(f.at_point(grid, (f64::from(e[0]), f64::from(e[1]))));
-            p.age(obs.belief.last_seen()[k], k, obs.step) as f64
-                - TRAVEL_WEIGHT * d / p.limits.v_max
-        };
-        for k in 0..obs.belief.positions().len() {
-            if obs.belief.last_seen()[k] != obs.step {
-                assert!(
-                    score(j) >= score(k),
-                    "target {j} ({}) < {k} ({})",
-                    score(j),
-                    score(k)
-                );
-            }
+        let mut got: Vec<(usize, usize)> = p
+            .targets()
+            .iter()
+            .enumerate()
+            .filter_map(|(r, t)| t.map(|j| (r, j)))
+            .collect();
+        let mut want = expected.clone();
+        got.sort_unstable();
+        want.sort_unstable();
+        assert_eq!(got, want, "scores {scores:?}");
+        assert_eq!(got.len(), 3);
+        // The pruning skipped some fields.
+        let computed = p.goals.iter().flatten().count();
+        assert!(computed < m, "{computed} of {m} fields computed");
+        for (_, j) in got {
+            assert!(p.age(obs.belief.last_seen()[j], j, obs.step) >= 60);
         }
-        // Still robots for 80 steps: the target is staler than 60 s.
-        assert!(p.age(obs.belief.last_seen()[j], j, obs.step) >= 60);
     }
 
     #[test]
