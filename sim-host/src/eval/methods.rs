@@ -194,6 +194,9 @@ pub struct Baselines {
     ws: Option<Arc<WsSite>>,
     mcpp: BTreeMap<usize, Arc<McppPlan>>,
     pm: BTreeMap<usize, Arc<PmPlan>>,
+    /// (method, team size) whose precomputation failed, with the reason: their planners are
+    /// refused ([`Baselines::make_planner`]), every other method still runs.
+    failed: BTreeMap<(Method, usize), String>,
     marl: Option<MarlModel>,
     float: Option<FloatWeights<Vec<f32>>>,
     shield: Option<Arc<Shield>>,
@@ -216,6 +219,7 @@ impl Baselines {
             ws: None,
             mcpp: BTreeMap::new(),
             pm: BTreeMap::new(),
+            failed: BTreeMap::new(),
             marl: None,
             float: None,
             shield: None,
@@ -237,14 +241,28 @@ impl Baselines {
         }
         if methods.contains(&Method::Mcpp) || methods.contains(&Method::Pm) {
             for &n in sizes.iter().filter(|&&n| n > 0) {
-                let p = mcpp::plan(map, s, n).map_err(EvalError::Plan)?;
-                b.mcpp.insert(n, Arc::new(p));
+                match mcpp::plan(map, s, n) {
+                    Ok(p) => {
+                        b.mcpp.insert(n, Arc::new(p));
+                    }
+                    Err(e) => {
+                        for m in [Method::Mcpp, Method::Pm] {
+                            b.failed.insert((m, n), e.clone());
+                        }
+                    }
+                }
             }
         }
         if methods.contains(&Method::Pm) {
             for (&n, m) in &b.mcpp {
-                let p = pm::plan(map, s, m.clone()).map_err(EvalError::Plan)?;
-                b.pm.insert(n, Arc::new(p));
+                match pm::plan(map, s, m.clone()) {
+                    Ok(p) => {
+                        b.pm.insert(n, Arc::new(p));
+                    }
+                    Err(e) => {
+                        b.failed.insert((Method::Pm, n), e);
+                    }
+                }
             }
         }
         Ok(b)
@@ -307,6 +325,9 @@ impl Baselines {
         method: Method,
         n: usize,
     ) -> Result<Box<dyn Planner + '_>, EvalError> {
+        if let Some(e) = self.failed.get(&(method, n)) {
+            return Err(EvalError::Plan(format!("{method} n={n}: {e}")));
+        }
         let missing = || EvalError::Plan(format!("{method} was not prepared for {n} robots"));
         let map = self.site.map.clone();
         let blob = || {
@@ -355,6 +376,16 @@ impl Baselines {
             Method::MarlFloat => marl(float()?, Acting::Shielded),
             Method::MarlFloatRaw => marl(float()?, Acting::Greedy),
         })
+    }
+
+    /// Records that `method` cannot run at team size `n` (its planner is then refused).
+    pub fn mark_failed(&mut self, method: Method, n: usize, reason: String) {
+        self.failed.insert((method, n), reason);
+    }
+
+    /// The (method, team size) cells whose precomputation failed, with the reason.
+    pub fn failed(&self) -> &BTreeMap<(Method, usize), String> {
+        &self.failed
     }
 
     /// FC's placement, if prepared.

@@ -282,7 +282,9 @@ pub fn prepare(scenario: &Scenario, cfg: &SuiteConfig) -> Result<Baselines, Eval
 }
 
 /// Runs the episodes of `cfg` in `shard` over prepared baselines, on the current rayon pool
-/// (the harness behind `cisense eval` and the trainer's `compare`).
+/// (the harness behind the trainer's `compare`, which needs every row): the rows of
+/// [`run_prepared_all`], or an error naming every failed (method, team size) when any episode
+/// failed.
 pub fn run_prepared(
     scenario: &Scenario,
     cfg: &SuiteConfig,
@@ -290,6 +292,63 @@ pub fn run_prepared(
     shard: Shard,
     progress: &(dyn Fn() + Sync),
 ) -> Result<(Vec<Row>, Vec<Timing>), EvalError> {
+    let out = run_prepared_all(scenario, cfg, base, shard, progress)?;
+    if !out.failures.is_empty() {
+        return Err(EvalError::Episode(failures_text(&out.failures)));
+    }
+    Ok((out.rows, out.timings))
+}
+
+/// One (method, team size) whose episodes failed (issue 17: PM's LP at n = 8 and 10 used to
+/// stop the whole evaluation).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Failure {
+    /// Method name.
+    pub method: String,
+    /// Team size.
+    pub robots: usize,
+    /// Episodes of this cell (in the shard) that failed.
+    pub episodes: usize,
+    /// The first failure's error (lowest episode index).
+    pub error: String,
+}
+
+/// What a run produced: the finished episodes' rows and timings in index order, and the cells
+/// whose episodes failed.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunOutput {
+    /// Rows of the episodes that finished.
+    pub rows: Vec<Row>,
+    /// Their wall times.
+    pub timings: Vec<Timing>,
+    /// Failed (method, team size) cells, in episode order.
+    pub failures: Vec<Failure>,
+}
+
+/// One line per failed cell.
+pub fn failures_text(f: &[Failure]) -> String {
+    f.iter()
+        .map(|x| {
+            format!(
+                "{} n={}: {} episode(s) failed: {}",
+                x.method, x.robots, x.episodes, x.error
+            )
+        })
+        .collect::<Vec<_>>()
+        .join("; ")
+}
+
+/// Runs the episodes of `cfg` in `shard` over prepared baselines, on the current rayon pool.
+/// One method failing never loses the others' episodes: a failed episode (its planner could
+/// not be prepared, or it failed while running) is counted in [`RunOutput::failures`] per
+/// (method, team size), and every other episode is run and kept.
+pub fn run_prepared_all(
+    scenario: &Scenario,
+    cfg: &SuiteConfig,
+    base: &Baselines,
+    shard: Shard,
+    progress: &(dyn Fn() + Sync),
+) -> Result<RunOutput, EvalError> {
     let methods = cfg.parsed_methods()?;
     let indices: Vec<usize> = (0..cfg.episodes()).filter(|&i| shard.has(i)).collect();
     let results: Vec<Result<(Row, Timing), EvalError>> = indices
@@ -300,14 +359,51 @@ pub fn run_prepared(
             r
         })
         .collect();
-    let mut rows = Vec::with_capacity(results.len());
-    let mut times = Vec::with_capacity(results.len());
-    for r in results {
-        let (row, t) = r?;
-        rows.push(row);
-        times.push(t);
+    let mut out = RunOutput {
+        rows: Vec::with_capacity(results.len()),
+        timings: Vec::with_capacity(results.len()),
+        failures: Vec::new(),
+    };
+    for (&i, r) in indices.iter().zip(results) {
+        match r {
+            Ok((row, t)) => {
+                out.rows.push(row);
+                out.timings.push(t);
+            }
+            Err(e) => {
+                let (mi, ri, _) = cfg.episode(i);
+                let (method, robots) = (cfg.methods[mi].clone(), cfg.robots[ri]);
+                match out
+                    .failures
+                    .iter_mut()
+                    .find(|f| f.method == method && f.robots == robots)
+                {
+                    Some(f) => f.episodes += 1,
+                    None => out.failures.push(Failure {
+                        method,
+                        robots,
+                        episodes: 1,
+                        error: e.to_string(),
+                    }),
+                }
+            }
+        }
     }
-    Ok((rows, times))
+    Ok(out)
+}
+
+/// [`run_suite`] keeping every finished episode ([`run_prepared_all`]).
+pub fn run_suite_all(
+    scenario: &Scenario,
+    cfg: &SuiteConfig,
+    shard: Shard,
+    threads: usize,
+    progress: &(dyn Fn() + Sync),
+) -> Result<RunOutput, EvalError> {
+    thread_pool(threads)?.install(|| {
+        let base = prepare(scenario, cfg)?;
+        run_prepared_all(scenario, cfg, &base, shard, progress)
+    })
 }
 
 /// Runs episode `index`.

@@ -197,3 +197,40 @@ fn marl_runs_through_the_runtime_policy_reproducibly() {
     c.policy.as_mut().unwrap().digest = "0".repeat(64);
     assert!(run_suite(&scenario, &c, Shard::ALL, 1, &|| {}).is_err());
 }
+
+/// One method failing never loses the others' episodes (issue 17): with PM at n = 3 refused,
+/// every other episode runs and gives the rows of a clean run, the failure is counted per
+/// (method, team size), and `run_prepared` (which needs every row) names it.
+#[test]
+fn a_failing_method_keeps_the_other_episodes() {
+    let scenario = Scenario::default();
+    let c = cfg(&["ws", "pm"], &[2, 3], 2);
+    let clean = {
+        let base = prepare(&scenario, &c).unwrap();
+        run_prepared_all(&scenario, &c, &base, Shard::ALL, &|| {}).unwrap()
+    };
+    assert!(clean.failures.is_empty(), "{:?}", clean.failures);
+    assert_eq!(clean.rows.len(), c.episodes());
+    let mut base = prepare(&scenario, &c).unwrap();
+    base.mark_failed(Method::Pm, 3, "forced for the test".into());
+    let out = run_prepared_all(&scenario, &c, &base, Shard::ALL, &|| {}).unwrap();
+    let kept: Vec<Row> = clean
+        .rows
+        .iter()
+        .filter(|r| !(r.method == "pm" && r.robots == 3))
+        .cloned()
+        .collect();
+    assert_eq!(out.rows, kept);
+    assert_eq!(out.timings.len(), kept.len());
+    assert_eq!(
+        out.failures,
+        vec![Failure {
+            method: "pm".into(),
+            robots: 3,
+            episodes: 2,
+            error: "planner: pm n=3: forced for the test".into(),
+        }]
+    );
+    let e = run_prepared(&scenario, &c, &base, Shard::ALL, &|| {}).unwrap_err();
+    assert!(e.to_string().contains("pm n=3: 2 episode(s) failed"), "{e}");
+}
