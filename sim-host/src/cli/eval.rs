@@ -1,7 +1,9 @@
 //! `cisense eval` and `cisense merge`: the evaluation suites and the shard merger.
 use crate::eval::methods::Method;
 use crate::eval::output::{merge, prepare_dir, write_outputs};
-use crate::eval::{check, run_suite, PolicyRef, Shard, SuiteConfig, EVAL_SEED_MIN};
+use crate::eval::{
+    check, failures_text, run_suite_all, PolicyRef, Shard, SuiteConfig, EVAL_SEED_MIN,
+};
 
 /// The shipped policy (trained with 5 robots, used zero-shot for other team sizes).
 pub const DEFAULT_POLICY: &str = "weights/policies/marl-n5.cisw";
@@ -15,9 +17,9 @@ pub struct Args {
     /// Suite: `main` (the paper's main results: methods × team sizes × scenarios).
     #[arg(long, default_value = "main")]
     suite: String,
-    /// Methods, comma-separated (fc, ws, mcpp, pm, marl, random, still; reference rows: wsd =
-    /// WS with the discrete actions, wsc = coordinated WS, wsdc = both). Default: the four
-    /// baselines, plus marl when the policy blob exists.
+    /// Methods, comma-separated (fc, ws, mcpp, pm, sf, marl, random, still; reference rows: wsd =
+    /// WS with the discrete actions, wsc = coordinated WS, wsdc = both). Default: the five
+    /// baselines (fc, ws, mcpp, pm, sf), plus marl when the policy blob exists.
     #[arg(long)]
     methods: Option<String>,
     /// Policy blob for the marl method.
@@ -177,13 +179,24 @@ pub fn run(a: Args) -> Result<(), String> {
     );
     bar.set_prefix(format!("eval {}", cfg.suite));
     let t = Instant::now();
-    let (rows, timings) =
-        run_suite(&scenario, &cfg, shard, a.threads, &|| bar.inc(1)).map_err(|e| e.to_string())?;
+    let out = run_suite_all(&scenario, &cfg, shard, a.threads, &|| bar.inc(1))
+        .map_err(|e| e.to_string())?;
     bar.finish_and_clear();
     let wall = t.elapsed().as_secs_f64();
-    let manifest =
-        write_outputs(&a.out, &cfg, shard, &rows, &timings, vec![]).map_err(|e| e.to_string())?;
-    report(&a.out, &manifest, a.json, Some(wall))
+    // The finished episodes are written even when some (method, n) failed; the run then ends
+    // with an error naming those cells (its manifest's row count marks it incomplete).
+    let manifest = write_outputs(&a.out, &cfg, shard, &out.rows, &out.timings, vec![])
+        .map_err(|e| e.to_string())?;
+    report(&a.out, &manifest, a.json, Some(wall))?;
+    if out.failures.is_empty() {
+        Ok(())
+    } else {
+        Err(format!(
+            "eval: {} (the other episodes are in {})",
+            failures_text(&out.failures),
+            a.out.display()
+        ))
+    }
 }
 
 pub fn run_merge(a: MergeArgs) -> Result<(), String> {

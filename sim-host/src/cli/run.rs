@@ -14,7 +14,7 @@ use std::time::Instant;
 /// Arguments of `cisense run`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Planner: any method of `cisense eval` (random, still, fc, ws, mcpp, pm, marl, marl-raw,
+    /// Planner: any method of `cisense eval` (random, still, fc, ws, mcpp, pm, sf, marl, marl-raw,
     /// …; FC: `--robots` fixed cameras, no robots).
     #[arg(long, default_value = "random")]
     planner: String,

@@ -42,12 +42,13 @@ use crate::map::Map;
 use cisense_runtime::belief::NEVER;
 use std::sync::Arc;
 
-/// λ, seconds of information age one second of travel is worth. At 1 a robot prefers a closer
-/// estimate unless a farther one is staler by more than the extra drive: the time spent
-/// driving is time the nearer human's estimate ages as well, so an estimate is worth going to
-/// while it is older than the trip. Chosen on selection seeds (see the report in the commit
-/// that set it).
-pub const TRAVEL_WEIGHT: f64 = 1.0;
+/// λ, seconds of information age one second of travel costs. Chosen on selection seeds
+/// (1.1·10⁹ + 0…19, n = 4, 500 steps) over {0, 0.25, 0.5, 1, 2}: 0.5 gave the lowest tracking
+/// (5.82 m vs 5.92 at 1 and 6.00 at 2, 6.17 at 0.25, 6.38 at 0) and occupancy error (9.72;
+/// 10.19–10.53 elsewhere); λ = 0 (pure stalest first, any distance) had the lowest flow error
+/// (15.07 vs 16.55). A larger λ chases humans just lost nearby; a smaller one crosses the
+/// building for an estimate hardly staler than a near one.
+pub const TRAVEL_WEIGHT: f64 = 0.5;
 
 /// Steps without progress on a route after which a robot gives its target up (the value WS
 /// uses for the same follower).
