@@ -12,7 +12,9 @@ use super::EvalError;
 use crate::planners::fc::{self, FcPlanner, Placement};
 use crate::planners::marl::{Acting, MarlModel, MarlPlanner, PolicyWeights};
 use crate::planners::mcpp::{self, McppPlan, McppPlanner};
+use crate::planners::nav::DriveLimits;
 use crate::planners::pm::{self, PmPlan, PmPlanner};
+use crate::planners::sf::SfPlanner;
 use crate::planners::shield;
 use crate::planners::ws::{WsPlanner, WsSite};
 use crate::planners::wsd::WsdPlanner;
@@ -44,6 +46,9 @@ pub enum Method {
     Mcpp,
     /// Persistent monitoring: MCPP loops at LP speed profiles.
     Pm,
+    /// Stalest first: robots assigned to the team belief's stalest estimates by age and path
+    /// distance (the heuristic that reads the learned policy's input, issue 19).
+    Sf,
     /// Uniformly random discrete actions (sanity row).
     Random,
     /// Robots stand still (sanity row).
@@ -70,6 +75,7 @@ impl Method {
         Method::Ws,
         Method::Mcpp,
         Method::Pm,
+        Method::Sf,
         Method::Wsc,
         Method::Wsd,
         Method::Wsdc,
@@ -82,7 +88,8 @@ impl Method {
         Method::MarlFloatRaw,
     ];
     /// The main suite's default methods.
-    pub const MAIN: &'static [Method] = &[Method::Fc, Method::Ws, Method::Mcpp, Method::Pm];
+    pub const MAIN: &'static [Method] =
+        &[Method::Fc, Method::Ws, Method::Mcpp, Method::Pm, Method::Sf];
 
     /// Short name (CSV, CLI).
     pub fn name(self) -> &'static str {
@@ -94,6 +101,7 @@ impl Method {
             Method::Wsdc => "wsdc",
             Method::Mcpp => "mcpp",
             Method::Pm => "pm",
+            Method::Sf => "sf",
             Method::Random => "random",
             Method::Still => "still",
             Method::Marl => "marl",
@@ -114,6 +122,7 @@ impl Method {
             Method::Wsdc => "WS-DC",
             Method::Mcpp => "MCPP",
             Method::Pm => "PM",
+            Method::Sf => "SF",
             Method::Random => "Random",
             Method::Still => "Still",
             Method::Marl => "MARL",
@@ -185,6 +194,9 @@ pub struct Baselines {
     ws: Option<Arc<WsSite>>,
     mcpp: BTreeMap<usize, Arc<McppPlan>>,
     pm: BTreeMap<usize, Arc<PmPlan>>,
+    /// (method, team size) whose precomputation failed, with the reason: their planners are
+    /// refused ([`Baselines::make_planner`]), every other method still runs.
+    failed: BTreeMap<(Method, usize), String>,
     marl: Option<MarlModel>,
     float: Option<FloatWeights<Vec<f32>>>,
     shield: Option<Arc<Shield>>,
@@ -207,6 +219,7 @@ impl Baselines {
             ws: None,
             mcpp: BTreeMap::new(),
             pm: BTreeMap::new(),
+            failed: BTreeMap::new(),
             marl: None,
             float: None,
             shield: None,
@@ -228,14 +241,28 @@ impl Baselines {
         }
         if methods.contains(&Method::Mcpp) || methods.contains(&Method::Pm) {
             for &n in sizes.iter().filter(|&&n| n > 0) {
-                let p = mcpp::plan(map, s, n).map_err(EvalError::Plan)?;
-                b.mcpp.insert(n, Arc::new(p));
+                match mcpp::plan(map, s, n) {
+                    Ok(p) => {
+                        b.mcpp.insert(n, Arc::new(p));
+                    }
+                    Err(e) => {
+                        for m in [Method::Mcpp, Method::Pm] {
+                            b.failed.insert((m, n), e.clone());
+                        }
+                    }
+                }
             }
         }
         if methods.contains(&Method::Pm) {
             for (&n, m) in &b.mcpp {
-                let p = pm::plan(map, s, m.clone()).map_err(EvalError::Plan)?;
-                b.pm.insert(n, Arc::new(p));
+                match pm::plan(map, s, m.clone()) {
+                    Ok(p) => {
+                        b.pm.insert(n, Arc::new(p));
+                    }
+                    Err(e) => {
+                        b.failed.insert((Method::Pm, n), e);
+                    }
+                }
             }
         }
         Ok(b)
@@ -298,6 +325,9 @@ impl Baselines {
         method: Method,
         n: usize,
     ) -> Result<Box<dyn Planner + '_>, EvalError> {
+        if let Some(e) = self.failed.get(&(method, n)) {
+            return Err(EvalError::Plan(format!("{method} n={n}: {e}")));
+        }
         let missing = || EvalError::Plan(format!("{method} was not prepared for {n} robots"));
         let map = self.site.map.clone();
         let blob = || {
@@ -334,6 +364,10 @@ impl Baselines {
                 self.pm.get(&n).cloned().ok_or_else(missing)?,
                 map,
             )),
+            Method::Sf => Box::new(SfPlanner::new(
+                map,
+                DriveLimits::from_scenario(&self.site.scenario),
+            )),
             Method::Random => Box::new(RandomPlanner::default()),
             Method::Still => Box::new(StillPlanner),
             Method::Marl => marl(blob()?, Acting::Shielded),
@@ -342,6 +376,16 @@ impl Baselines {
             Method::MarlFloat => marl(float()?, Acting::Shielded),
             Method::MarlFloatRaw => marl(float()?, Acting::Greedy),
         })
+    }
+
+    /// Records that `method` cannot run at team size `n` (its planner is then refused).
+    pub fn mark_failed(&mut self, method: Method, n: usize, reason: String) {
+        self.failed.insert((method, n), reason);
+    }
+
+    /// The (method, team size) cells whose precomputation failed, with the reason.
+    pub fn failed(&self) -> &BTreeMap<(Method, usize), String> {
+        &self.failed
     }
 
     /// FC's placement, if prepared.
