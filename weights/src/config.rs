@@ -42,8 +42,7 @@ pub enum RewardDetections {
 /// Everything a training run depends on. Two runs with the same config (and code) produce the
 /// same log and the same weights, bit for bit, whatever the thread count of the rollout pool.
 ///
-/// Fixed in code, as CleanRL fixes them: the rewarded task (tracking, the shipped policy's),
-/// Adam's β = (0.9, 0.999) and ε = 1e-5, value normalisation and per-rollout advantage
+/// Fixed in code, as CleanRL fixes them: Adam's β = (0.9, 0.999) and ε = 1e-5, value normalisation and per-rollout advantage
 /// normalisation (always on), the value-loss clip (= `clip`), the warm start's teacher (WS-DC
 /// following the student's intent, `sim-host/src/planners/wsd.rs`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -57,8 +56,34 @@ pub struct TrainConfig {
     /// Scenario TOML (relative to the workspace root or absolute); empty = the built-in
     /// default (the paper's setup, `scenarios/default.toml`).
     pub scenario: String,
-    /// Robots per team during training (the scenario's `robots.count` is overridden).
-    pub robots: usize,
+    /// Robots per team during training (the scenario's `robots.count` is overridden): one
+    /// number, or an inclusive range `[lo, hi]` from which each episode of each world draws its
+    /// team size (uniformly, from the run's seed: [`crate::worlds::Worlds::draw`]), so that one
+    /// policy learns every team size it will be deployed at. With a range, validation runs the
+    /// scenario's own `robots.count` (the evaluation's team size).
+    pub robots: Span<usize>,
+    /// Buildings: an inclusive range `[lo, hi]` of map seeds from which each episode draws
+    /// its building (the sites are generated once and shared); absent = the scenario's own
+    /// `map.seed`. Keep it disjoint from the evaluation's map seeds (1 for the main suite,
+    /// 2 and 3 for the unseen-building check) so evaluation measures transfer. Validation
+    /// always runs the scenario's own map.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub map_seeds: Option<Span<u64>>,
+    /// The wall shield inside the training environment, exactly as on the robot
+    /// (`cisense_runtime::shield`, what `cisense eval`'s `marl` runs): the policy samples an
+    /// action and is credited with that action's log-probability; the world executes the
+    /// shield's choice (the sample if it is safe, else the most likely safe action, else
+    /// stop). Validation then runs the shielded greedy policy. Training and deployment see the
+    /// same dynamics.
+    pub shield: bool,
+    /// Weights of the three tasks' rewards `[tracking, occupancy, flow]`; the team's reward is
+    /// `Σ w_k r_k` (the paper's weighted sum). Units: the tracking reward is metres of L1
+    /// change of the estimated positions per step (clipped at the scenario's
+    /// `r_max_tracking`, 20 m), occupancy and flow are counts per step (clipped at 4), so a
+    /// weight on occupancy or flow is metres per count — what one count of belief change is
+    /// worth against a metre of position correction. With `reward = "error"` the same weights
+    /// combine minus the three errors (m, counts, counts).
+    pub task_weights: [f32; 3],
     /// Episode length in steps during training (0 = the scenario's horizon). Must be a
     /// multiple of `chunk_len`, and a multiple of `rollout_steps`. Validation always runs the
     /// scenario's own horizon.
@@ -120,8 +145,14 @@ pub struct TrainConfig {
     pub val_every: u64,
     /// Write a checkpoint at the first episode boundary after this many seconds.
     pub checkpoint_secs: u64,
-    /// Rollout threads (0 = rayon's default).
+    /// Rollout threads (0 = rayon's default); the update's shards run on the same pool.
     pub rollout_threads: usize,
+    /// Each minibatch's gradient is computed in this many shards of its chunks, in parallel
+    /// on the pool, and summed ([`crate::mappo`]): the update's way onto several cores (burn's
+    /// flex backend runs one op at a time, and per-op overhead dominates at this model size).
+    /// Part of the recipe: the shard count changes the float rounding of the gradient, the
+    /// thread count changes nothing.
+    pub update_shards: usize,
 }
 
 impl Default for TrainConfig {
@@ -130,7 +161,10 @@ impl Default for TrainConfig {
             name: "marl-n5".into(),
             seed: 1,
             scenario: String::new(),
-            robots: 5,
+            robots: Span::one(5),
+            map_seeds: None,
+            shield: false,
+            task_weights: [1.0, 0.0, 0.0],
             horizon: 0,
             reward: RewardKind::Improvement,
             reward_detections: RewardDetections::Truth,
@@ -157,7 +191,50 @@ impl Default for TrainConfig {
             val_every: 5,
             checkpoint_secs: 300,
             rollout_threads: 0,
+            update_shards: 1,
         }
+    }
+}
+
+/// An inclusive range `[lo, hi]`, written as one number when `lo == hi` (so a config of one
+/// team size reads and writes as before).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Span<T> {
+    /// Smallest value.
+    pub lo: T,
+    /// Largest value.
+    pub hi: T,
+}
+
+impl<T: Copy> Span<T> {
+    /// The range of one value.
+    pub fn one(v: T) -> Span<T> {
+        Span { lo: v, hi: v }
+    }
+}
+
+impl<T: Serialize + PartialEq> Serialize for Span<T> {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        if self.lo == self.hi {
+            self.lo.serialize(s)
+        } else {
+            [&self.lo, &self.hi].serialize(s)
+        }
+    }
+}
+
+impl<'de, T: Deserialize<'de> + Copy> Deserialize<'de> for Span<T> {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        #[derive(Deserialize)]
+        #[serde(untagged)]
+        enum Form<T> {
+            One(T),
+            Two([T; 2]),
+        }
+        Ok(match Form::deserialize(d)? {
+            Form::One(v) => Span::one(v),
+            Form::Two([lo, hi]) => Span { lo, hi },
+        })
     }
 }
 
@@ -262,10 +339,27 @@ impl TrainConfig {
             }
         };
         chk(
-            self.robots >= 1 && self.robots <= cisense_runtime::config::MAX_ROBOTS,
-            "robots out of range",
+            self.robots.lo >= 1
+                && self.robots.lo <= self.robots.hi
+                && self.robots.hi <= cisense_runtime::config::MAX_ROBOTS,
+            "robots out of range (1 ≤ lo ≤ hi ≤ MAX_ROBOTS)",
+        )?;
+        chk(
+            self.map_seeds.is_none_or(|m| m.lo <= m.hi && m.hi - m.lo < 64),
+            "map_seeds must be a range [lo, hi] of at most 64 buildings",
+        )?;
+        chk(
+            self.task_weights.iter().all(|w| w.is_finite() && *w >= 0.0)
+                && self.task_weights.iter().any(|w| *w > 0.0),
+            "task_weights must be ≥ 0, not all 0",
+        )?;
+        let teaches = self.bc_updates > 0 || self.bc_aux_coef > 0.0;
+        chk(
+            !teaches || (self.robots.lo == self.robots.hi && self.map_seeds.is_none()),
+            "the warm start's teacher needs one team size and one building",
         )?;
         chk(self.num_envs >= 1, "num_envs must be ≥ 1")?;
+        chk(self.update_shards >= 1, "update_shards must be ≥ 1")?;
         chk(self.chunk_len >= 1, "chunk_len must be ≥ 1")?;
         chk(
             self.rollout_steps >= self.chunk_len && self.rollout_steps % self.chunk_len == 0,
@@ -298,6 +392,29 @@ impl TrainConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_range_reads_as_one_number_or_two_and_writes_back_the_same() {
+        let one: TrainConfig = toml::from_str("robots = 5").unwrap();
+        assert_eq!(one.robots, Span::one(5));
+        assert!(one.to_toml().contains("robots = 5\n"));
+        let two: TrainConfig =
+            toml::from_str("robots = [2, 8]\nmap_seeds = [100, 115]").unwrap();
+        assert_eq!(two.robots, Span { lo: 2, hi: 8 });
+        assert_eq!(two.map_seeds, Some(Span { lo: 100, hi: 115 }));
+        let back: TrainConfig = toml::from_str(&two.to_toml()).unwrap();
+        assert_eq!(back, two);
+        two.validate().unwrap();
+        // An old checkpoint header (a number, no map_seeds) still loads.
+        let v = serde_json::to_value(&one).unwrap();
+        assert_eq!(TrainConfig::from_json(v).unwrap(), one);
+        for bad in ["robots = [3, 2]", "robots = [0, 4]", "task_weights = [0.0, 0.0, 0.0]"] {
+            let c: TrainConfig = toml::from_str(bad).unwrap();
+            assert!(c.validate().is_err(), "{bad}");
+        }
+        let teach: TrainConfig = toml::from_str("robots = [2, 8]\nbc_updates = 5").unwrap();
+        assert!(teach.validate().is_err(), "a teacher needs one team size");
+    }
 
     #[test]
     fn retired_keys_load_only_at_the_hard_wired_value() {

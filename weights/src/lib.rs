@@ -8,6 +8,8 @@
 //!   LOG / VALIDATE / CHECKPOINT.
 //! * [`warmstart`] — behaviour cloning with DAgger from the teacher, the decaying imitation
 //!   term, the critic-only updates: the [`warmstart::Phase`] of each update.
+//! * [`worlds`] — the training buildings (map-seed range, each with its wall shield) and each
+//!   episode's draw of building, team size and seed.
 //! * [`rollout`] — parallel worlds, acting through the runtime's own f32 reference, reward
 //!   from the runtime's `TeamBelief`; buffers and minibatch gathering.
 //! * [`model`] — the float model in burn (flex backend + autodiff): the runtime's actor math
@@ -38,6 +40,7 @@ pub mod plot;
 pub mod rollout;
 pub mod validate;
 pub mod warmstart;
+pub mod worlds;
 
 pub use burn;
 pub use error::TrainError;

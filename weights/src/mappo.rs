@@ -10,9 +10,14 @@
 //!   over the rollout, an entropy bonus per head.
 //! * The warm start (behaviour cloning with DAgger, a decaying imitation term, critic-only
 //!   updates) enters only as the update's [`Phase`] (see [`crate::warmstart`]).
-//! * Rollouts act through the runtime's f32 reference on a rayon pool; the update runs
-//!   single-threaded on burn's flex backend with autodiff (per-op overhead dominates at this
-//!   size, so more threads would not help it).
+//! * Rollouts act through the runtime's f32 reference on a rayon pool; the critic's values
+//!   run per world on the same pool; each minibatch's gradient is computed in
+//!   `update_shards` shards on the pool (burn's flex backend with autodiff runs one op at a
+//!   time and per-op overhead dominates at this size, so the cores are used by running
+//!   independent graphs side by side) and summed in shard order.
+//! * Team sizes may differ between worlds (`robots = [lo, hi]`): a minibatch pads its teams
+//!   to the largest, masks the padding out of team attention and the critic's attention, and
+//!   divides every loss term by its live count.
 //! * Exact resume: a checkpoint is only written at an episode boundary of every world (worlds
 //!   step in lockstep and rollouts divide the horizon), so the whole training state is the
 //!   parameters, the optimiser moments, the value normaliser and two counters; everything
@@ -24,15 +29,15 @@ use crate::gae::{gae, ValueNorm};
 use crate::log::{csv_row, truncate_log, Metrics, LOG_COLUMNS};
 use crate::model::{self, CriticBatch, Net};
 use crate::params::{clip_grad_norm, Adam, ParamStore, CRITIC_HUM_IN};
-use crate::rollout::{
-    actor_batch, norm_of, rollout_env, scenarios, train_seed, EnvBuf, RolloutCtx, Slot,
-};
+use crate::rollout::{actor_batch, norm_of, rollout_env, scenarios, EnvBuf, RolloutCtx, Slot};
 use crate::validate::{validate, ValResult};
 use crate::warmstart::{self, Phase};
+use crate::worlds::Worlds;
 use burn::tensor::{Device, Tensor};
 use cisense_runtime::policy::arch::{D, N_SPEEDS, N_TURNS};
 use cisense_runtime::policy::features::Norm;
 use cisense_runtime::policy::float::FloatWeights;
+use cisense_runtime::shield::Shield;
 use cisense_sim_host::scenario::rng::{substream, Rng};
 use cisense_sim_host::scenario::Scenario;
 use cisense_sim_host::world::Site;
@@ -54,8 +59,13 @@ pub struct Trainer {
     pub scenario: Scenario,
     /// Validation scenario.
     pub val_scenario: Scenario,
-    /// The site (map, routes) shared by every world.
+    /// The validation site (the scenario's own map; also the training site without
+    /// `map_seeds`).
     pub site: Arc<Site>,
+    /// The validation site's wall shield (`shield = true`).
+    pub val_shield: Option<Arc<Shield>>,
+    /// The training buildings and the per-episode draw.
+    pub worlds: Worlds,
     /// Feature normalisation.
     pub norm: Norm,
     envs: Vec<Slot>,
@@ -109,24 +119,33 @@ impl Trainer {
             .num_threads(threads)
             .build()
             .map_err(|e| TrainError::Usage(e.to_string()))?;
+        let worlds = Worlds::new(&cfg, &scenario, &site)?;
         let mut envs = Vec::with_capacity(cfg.num_envs);
         for e in 0..cfg.num_envs {
-            let seed = train_seed(cfg.seed, e, episode, cfg.num_envs);
+            let d = worlds.draw(e, episode);
+            let env = worlds.env(&d, cfg.reward_detections.into())?;
             let teacher = warmstart::teacher(&cfg, &site);
-            let sensing = cfg.reward_detections;
-            envs.push(Slot::new(
-                e, &scenario, &site, seed, episode, sensing, teacher,
-            )?);
+            envs.push(Slot::from_env(e, env, episode, worlds.shield(&d), teacher));
         }
+        let val_shield = match (&cfg.map_seeds, cfg.shield) {
+            (_, false) => None,
+            (None, true) => worlds.buildings[0].shield.clone(),
+            (Some(_), true) => Some(Arc::new(
+                cisense_sim_host::planners::shield::for_site(&site.map.grid, &val_scenario)
+                    .map_err(|e| TrainError::Invalid(format!("shield: {e:?}")))?,
+            )),
+        };
         let m = scenario.humans.count;
         let bufs = (0..cfg.num_envs)
-            .map(|_| EnvBuf::new(cfg.rollout_steps, cfg.robots, m, cfg.chunk_len))
+            .map(|_| EnvBuf::new(cfg.rollout_steps, cfg.robots.hi, m, cfg.chunk_len))
             .collect();
         Ok(Trainer {
             st,
             scenario,
             val_scenario,
             site,
+            val_shield,
+            worlds,
             norm,
             envs,
             bufs,
@@ -158,11 +177,13 @@ impl Trainer {
         self.st.actor.to_float_weights(self.norm)
     }
 
-    /// Validation of the current actor (greedy, float) on the validation seeds.
+    /// Validation of the current actor (greedy, float; behind the shield when the run
+    /// trains behind it) on the validation seeds.
     pub fn validate(&self) -> Result<ValResult> {
         let fw = self.float_weights();
         let (n, vs, site) = (self.cfg().val_episodes, &self.val_scenario, &self.site);
-        self.pool.install(|| validate(vs, site, n, &fw))
+        let sh = self.val_shield.clone();
+        self.pool.install(|| validate(vs, site, n, &fw, sh))
     }
 
     /// One full update (rollout → values → GAE → epochs of minibatches); returns metrics.
@@ -171,10 +192,9 @@ impl Trainer {
         let phase = warmstart::phase(&cfg, self.st.update);
         let mut mx = Metrics::default();
         mx.set("charts/phase", if phase.cloning { 0.0 } else { 1.0 });
-        let (t_len, e_len, n, m, l) = (
+        let (t_len, e_len, m, l) = (
             cfg.rollout_steps,
             cfg.num_envs,
-            cfg.robots,
             self.scenario.humans.count,
             cfg.chunk_len,
         );
@@ -183,13 +203,14 @@ impl Trainer {
         let fw = self.float_weights();
         let cx = RolloutCtx {
             fw: &fw,
-            scenario: &self.scenario,
+            worlds: &self.worlds,
             seed: cfg.seed,
             envs: e_len,
             update: self.st.update,
             steps: t_len,
             chunk: l,
             reward: cfg.reward,
+            task_weights: cfg.task_weights,
             teacher_beta: phase.beta,
             labels: phase.labels(),
         };
@@ -212,21 +233,40 @@ impl Trainer {
                 finished.iter().map(|v| f64::from(*v)).sum::<f64>() / finished.len() as f64
             },
         );
+        let per_task = |k: usize| {
+            self.bufs.iter().map(|b| b.task_rewards[k]).sum::<f64>() / e_len as f64
+        };
+        mx.set("charts/reward_tracking", per_task(0));
+        mx.set("charts/reward_occupancy", per_task(1));
+        mx.set("charts/reward_flow", per_task(2));
+        let robot_steps: usize = self.bufs.iter().map(|b| b.agents * t_len).sum();
+        let shielded: u64 = self.bufs.iter().map(|b| b.shielded).sum();
+        mx.set("charts/shielded_frac", shielded as f64 / robot_steps as f64);
+        mx.set(
+            "charts/team_size",
+            self.bufs.iter().map(|b| b.agents as f64).sum::<f64>() / e_len as f64,
+        );
         // ---- VALUES (critic, no graph) ----------------------------------------------------
         let t1 = Instant::now();
-        let cdev = Device::flex();
-        let cnet = Net::new(&self.st.critic, &cdev, false);
-        let mut vraw: Vec<Vec<f32>> = Vec::with_capacity(e_len);
-        for b in &self.bufs {
-            let cb = CriticBatch {
-                samples: t_len + 1,
-                agents: n,
-                humans: m,
-                h_int: b.h_int.clone(),
-                hum: b.chum.clone(),
-            };
-            vraw.push(model::to_vec(model::critic_forward(&cnet, &cb)));
-        }
+        let critic = &self.st.critic;
+        let vraw: Vec<Vec<f32>> = self.pool.install(|| {
+            self.bufs
+                .par_iter()
+                .map(|b| {
+                    let cnet = Net::new(critic, &Device::flex(), false);
+                    let n = b.agents;
+                    let cb = CriticBatch {
+                        samples: t_len + 1,
+                        agents: n,
+                        humans: m,
+                        h_int: b.h_int[..(t_len + 1) * n * D].to_vec(),
+                        hum: b.chum.clone(),
+                        live: vec![],
+                    };
+                    model::to_vec(model::critic_forward(&cnet, &cb))
+                })
+                .collect()
+        });
         // ---- GAE ---------------------------------------------------------------------------
         for (b, vr) in self.bufs.iter_mut().zip(&vraw) {
             for (v, r) in b.values.iter_mut().zip(vr) {
@@ -311,125 +351,63 @@ impl Trainer {
     }
 
     /// One gradient step on the chunks `sel`; returns the metrics in [`STEP_METRICS`] order.
+    ///
+    /// The minibatch is cut into `update_shards` contiguous shards whose gradients are computed
+    /// on the rollout pool's threads and summed in shard order. Every shard's loss is a sum
+    /// over its rows divided by the whole minibatch's count (live robot-rows for the policy
+    /// terms, team-steps for the value term), so the shards' gradients add up to the
+    /// minibatch's gradient; the result depends on the shard count (float rounding), never on
+    /// the thread count.
     fn minibatch_step(
         &mut self,
         sel: &[(usize, usize)],
         phase: &Phase,
-        (adv_mean, adv_std): (f32, f32),
+        adv_norm: (f32, f32),
         vraw: &[Vec<f32>],
     ) -> Result<[f64; 9]> {
         let cfg = self.st.config.clone();
-        let (n, m, l) = (cfg.robots, self.scenario.humans.count, cfg.chunk_len);
-        let b_len = sel.len();
-        let rows = l * b_len * n;
-        // Gather the minibatch, step-major: row (τ, chunk, robot).
-        let ab = actor_batch(&self.bufs, sel, n, l);
-        let mut cb = CriticBatch {
-            samples: l * b_len,
-            agents: n,
-            humans: m,
-            h_int: Vec::with_capacity(l * b_len * n * D),
-            hum: Vec::with_capacity(l * b_len * m * CRITIC_HUM_IN),
+        let l = cfg.chunk_len;
+        let k = cfg.update_shards.clamp(1, sel.len());
+        let parts: Vec<&[(usize, usize)]> = (0..k)
+            .map(|p| &sel[p * sel.len() / k..(p + 1) * sel.len() / k])
+            .collect();
+        let rows: usize = sel.iter().map(|&(e, _)| self.bufs[e].agents * l).sum();
+        let totals = Totals {
+            rows: rows as f32,
+            samples: (sel.len() * l) as f32,
         };
-        let mut act_s = Vec::with_capacity(rows);
-        let mut act_t = Vec::with_capacity(rows);
-        let mut lab_s = Vec::with_capacity(rows);
-        let mut lab_t = Vec::with_capacity(rows);
-        let mut old_logp = Vec::with_capacity(rows);
-        let mut adv = Vec::with_capacity(rows);
-        let mut vold = Vec::with_capacity(l * b_len);
-        let mut ret = Vec::with_capacity(l * b_len);
-        for tau in 0..l {
-            for &(e, c) in sel {
-                let b = &self.bufs[e];
-                let t = c * l + tau;
-                for i in 0..n {
-                    let row = t * n + i;
-                    act_s.push(b.act_speed[row]);
-                    act_t.push(b.act_turn[row]);
-                    lab_s.push(b.label_speed[row]);
-                    lab_t.push(b.label_turn[row]);
-                    old_logp.push(b.logp[row]);
-                    adv.push((b.adv[t] - adv_mean) / (adv_std + 1e-5));
-                }
-                cb.h_int
-                    .extend_from_slice(&b.h_int[t * n * D..(t + 1) * n * D]);
-                cb.hum
-                    .extend_from_slice(&b.chum[t * m * CRITIC_HUM_IN..(t + 1) * m * CRITIC_HUM_IN]);
-                vold.push(vraw[e][t]);
-                ret.push(self.st.value_norm.normalize(b.ret[t]));
+        let cx = ShardCtx {
+            bufs: &self.bufs,
+            st: &self.st,
+            m: self.scenario.humans.count,
+            phase,
+            adv_norm,
+            vraw,
+            totals,
+            device: &self.device,
+        };
+        let outs: Vec<ShardOut> = self
+            .pool
+            .install(|| parts.par_iter().map(|p| shard_grad(&cx, p)).collect());
+        let mut ga = vec![0.0f32; self.st.actor.len()];
+        let mut gc = vec![0.0f32; self.st.critic.len()];
+        let mut pre = [0.0f64; 7];
+        for o in &outs {
+            for (a, b) in ga.iter_mut().zip(&o.ga) {
+                *a += b;
+            }
+            for (a, b) in gc.iter_mut().zip(&o.gc) {
+                *a += b;
+            }
+            for (a, b) in pre.iter_mut().zip(o.metrics) {
+                *a += b;
             }
         }
-        // Forward: actor over the chunks from their stored hidden states, critic per step.
-        let dev = self.device.clone();
-        let anet = Net::new(&self.st.actor, &dev, true);
-        let cnet = Net::new(&self.st.critic, &dev, true);
-        let out = model::actor_forward(&anet, &ab);
-        let hs = model::head_stats(
-            &out,
-            model::one_hot(&act_s, N_SPEEDS, &dev),
-            model::one_hot(&act_t, N_TURNS, &dev),
-        );
-        // Value loss: clipped, ½·max of the squared errors, on normalised values.
-        let s_len = l * b_len;
-        let v = model::critic_forward(&cnet, &cb);
-        let vold_t = model::tensor(vold, [s_len], &dev);
-        let ret_t = model::tensor(ret, [s_len], &dev);
-        let vclip = vold_t.clone() + (v.clone() - vold_t).clamp(-cfg.clip, cfg.clip);
-        let e1 = (v - ret_t.clone()).powi_scalar(2);
-        let e2 = (vclip - ret_t).powi_scalar(2);
-        let vloss = e1.max_pair(e2).mean() * 0.5;
-        let ent_s = hs.ent_speed.clone().mean();
-        let ent_t = hs.ent_turn.clone().mean();
-        let old_t = model::tensor(old_logp, [rows], &dev);
-        let logratio = hs.logp.clone() - old_t;
-        let ratio = logratio.clone().exp();
-        // The loss: behaviour cloning (imitation + value) during the warm start, else the
-        // clipped surrogate − entropy bonus + value, plus the decaying imitation term.
-        let (loss, ploss, bcloss) = if phase.cloning {
-            let bcl = warmstart::imitation_loss(&out, &lab_s, &lab_t, &dev);
-            let b = scalar(&bcl);
-            (bcl + vloss.clone() * cfg.value_coef, f64::NAN, b)
-        } else {
-            let adv_t = model::tensor(adv, [rows], &dev);
-            let s1 = ratio.clone() * adv_t.clone();
-            let s2 = ratio.clone().clamp(1.0 - cfg.clip, 1.0 + cfg.clip) * adv_t;
-            let pl = -s1.min_pair(s2).mean();
-            let loss = pl.clone() - ent_s.clone() * cfg.ent_speed - ent_t.clone() * cfg.ent_turn
-                + vloss.clone() * cfg.value_coef;
-            let p = scalar(&pl);
-            if phase.imitation > 0.0 {
-                let bcl = warmstart::imitation_loss(&out, &lab_s, &lab_t, &dev);
-                let b = scalar(&bcl);
-                (loss + bcl * phase.imitation, p, b)
-            } else {
-                (loss, p, f64::NAN)
-            }
-        };
-        // Diagnostics: approximate KL ((r − 1) − log r) and the clipped fraction.
-        let lr_host = model::to_vec(logratio.detach());
-        let (mut kl, mut cf) = (0.0f64, 0.0f64);
-        for x in &lr_host {
-            let r = f64::from(*x).exp();
-            kl += (r - 1.0) - f64::from(*x);
-            if (r - 1.0).abs() > f64::from(cfg.clip) {
-                cf += 1.0;
-            }
+        if phase.cloning {
+            pre[0] = f64::NAN;
+        } else if phase.imitation <= 0.0 {
+            pre[2] = f64::NAN;
         }
-        let nr = lr_host.len().max(1) as f64;
-        let pre = [
-            ploss,
-            scalar(&vloss),
-            bcloss,
-            scalar(&ent_s),
-            scalar(&ent_t),
-            kl / nr,
-            cf / nr,
-        ];
-        // Backward, clip each network's gradient, Adam steps.
-        let grads = loss.backward();
-        let mut ga = anet.grads(&grads, &self.st.actor);
-        let mut gc = cnet.grads(&grads, &self.st.critic);
         let na = clip_grad_norm(&mut ga, cfg.max_grad_norm);
         let nc = clip_grad_norm(&mut gc, cfg.max_grad_norm);
         if !(na.is_finite() && nc.is_finite()) {
@@ -448,6 +426,167 @@ impl Trainer {
         out[..7].copy_from_slice(&pre);
         out[8] = f64::from(nc);
         Ok(out)
+    }
+}
+
+/// A minibatch's counts, the denominators of every shard's loss terms.
+#[derive(Clone, Copy)]
+struct Totals {
+    /// Live robot-rows (policy, entropy, imitation, KL and clip fraction).
+    rows: f32,
+    /// Team-steps (value loss).
+    samples: f32,
+}
+
+/// What a shard's gradient reads (shared by the shards' threads).
+struct ShardCtx<'a> {
+    bufs: &'a [EnvBuf],
+    st: &'a TrainState,
+    m: usize,
+    phase: &'a Phase,
+    adv_norm: (f32, f32),
+    vraw: &'a [Vec<f32>],
+    totals: Totals,
+    device: &'a Device,
+}
+
+/// A shard's gradients and its share of the metrics (already divided by the totals).
+struct ShardOut {
+    ga: Vec<f32>,
+    gc: Vec<f32>,
+    metrics: [f64; 7],
+}
+
+/// Forward and backward over the chunks `sel` (one shard of a minibatch).
+fn shard_grad(cx: &ShardCtx<'_>, sel: &[(usize, usize)]) -> ShardOut {
+    let (cfg, st) = (&cx.st.config, cx.st);
+    let (m, l) = (cx.m, cfg.chunk_len);
+    let (adv_mean, adv_std) = cx.adv_norm;
+    let b_len = sel.len();
+    // Gather the shard, step-major: row (τ, chunk, robot), teams padded to the largest.
+    let ab = actor_batch(cx.bufs, sel, l);
+    let n = ab.agents;
+    let rows = l * b_len * n;
+    let mut cb = CriticBatch {
+        samples: l * b_len,
+        agents: n,
+        humans: m,
+        h_int: vec![0.0; l * b_len * n * D],
+        hum: Vec::with_capacity(l * b_len * m * CRITIC_HUM_IN),
+        live: Vec::with_capacity(l * b_len),
+    };
+    let mut act_s = vec![0u8; rows];
+    let mut act_t = vec![0u8; rows];
+    let mut lab_s = vec![0u8; rows];
+    let mut lab_t = vec![0u8; rows];
+    let mut old_logp = vec![0.0f32; rows];
+    let mut adv = vec![0.0f32; rows];
+    let mut w = vec![0.0f32; rows];
+    let mut vold = Vec::with_capacity(l * b_len);
+    let mut ret = Vec::with_capacity(l * b_len);
+    for tau in 0..l {
+        for (bi, &(e, c)) in sel.iter().enumerate() {
+            let b = &cx.bufs[e];
+            let k = b.agents;
+            let t = c * l + tau;
+            let s = tau * b_len + bi;
+            for i in 0..k {
+                let (row, o) = (t * k + i, s * n + i);
+                act_s[o] = b.act_speed[row];
+                act_t[o] = b.act_turn[row];
+                lab_s[o] = b.label_speed[row];
+                lab_t[o] = b.label_turn[row];
+                old_logp[o] = b.logp[row];
+                adv[o] = (b.adv[t] - adv_mean) / (adv_std + 1e-5);
+                w[o] = 1.0;
+            }
+            cb.h_int[s * n * D..(s * n + k) * D]
+                .copy_from_slice(&b.h_int[t * k * D..(t + 1) * k * D]);
+            cb.hum
+                .extend_from_slice(&b.chum[t * m * CRITIC_HUM_IN..(t + 1) * m * CRITIC_HUM_IN]);
+            cb.live.push(k as u8);
+            vold.push(cx.vraw[e][t]);
+            ret.push(st.value_norm.normalize(b.ret[t]));
+        }
+    }
+    let (rt, stot) = (cx.totals.rows, cx.totals.samples);
+    // Forward: actor over the chunks from their stored hidden states, critic per step.
+    let dev = cx.device.clone();
+    let anet = Net::new(&st.actor, &dev, true);
+    let cnet = Net::new(&st.critic, &dev, true);
+    let out = model::actor_forward(&anet, &ab);
+    let hs = model::head_stats(
+        &out,
+        model::one_hot(&act_s, N_SPEEDS, &dev),
+        model::one_hot(&act_t, N_TURNS, &dev),
+    );
+    let w_t = model::tensor(w.clone(), [rows], &dev);
+    // Value loss: clipped, ½·max of the squared errors, on normalised values.
+    let s_len = l * b_len;
+    let v = model::critic_forward(&cnet, &cb);
+    let vold_t = model::tensor(vold, [s_len], &dev);
+    let ret_t = model::tensor(ret, [s_len], &dev);
+    let vclip = vold_t.clone() + (v.clone() - vold_t).clamp(-cfg.clip, cfg.clip);
+    let e1 = (v - ret_t.clone()).powi_scalar(2);
+    let e2 = (vclip - ret_t).powi_scalar(2);
+    let vloss = e1.max_pair(e2).sum() * (0.5 / stot);
+    let ent_s = (hs.ent_speed.clone() * w_t.clone()).sum() / rt;
+    let ent_t = (hs.ent_turn.clone() * w_t.clone()).sum() / rt;
+    let old_t = model::tensor(old_logp, [rows], &dev);
+    let logratio = hs.logp.clone() - old_t;
+    let ratio = logratio.clone().exp();
+    // The imitation term: NLL of the teacher's labels (a teacher needs one team size, so no
+    // row is padding there).
+    let imitation = || -(warmstart::label_logp(&out, &lab_s, &lab_t, &dev) * w_t.clone()).sum() / rt;
+    // The loss: behaviour cloning (imitation + value) during the warm start, else the
+    // clipped surrogate − entropy bonus + value, plus the decaying imitation term.
+    let (loss, ploss, bcloss) = if cx.phase.cloning {
+        let bcl = imitation();
+        let b = scalar(&bcl);
+        (bcl + vloss.clone() * cfg.value_coef, 0.0, b)
+    } else {
+        let adv_t = model::tensor(adv, [rows], &dev);
+        let s1 = ratio.clone() * adv_t.clone();
+        let s2 = ratio.clone().clamp(1.0 - cfg.clip, 1.0 + cfg.clip) * adv_t;
+        let pl = -(s1.min_pair(s2) * w_t.clone()).sum() / rt;
+        let loss = pl.clone() - ent_s.clone() * cfg.ent_speed - ent_t.clone() * cfg.ent_turn
+            + vloss.clone() * cfg.value_coef;
+        let p = scalar(&pl);
+        if cx.phase.imitation > 0.0 {
+            let bcl = imitation();
+            let b = scalar(&bcl);
+            (loss + bcl * cx.phase.imitation, p, b)
+        } else {
+            (loss, p, 0.0)
+        }
+    };
+    // Diagnostics: approximate KL ((r − 1) − log r) and the clipped fraction (live rows).
+    let lr_host = model::to_vec(logratio.detach());
+    let (mut kl, mut cf) = (0.0f64, 0.0f64);
+    for (x, wi) in lr_host.iter().zip(&w) {
+        if *wi == 0.0 {
+            continue;
+        }
+        let r = f64::from(*x).exp();
+        kl += (r - 1.0) - f64::from(*x);
+        if (r - 1.0).abs() > f64::from(cfg.clip) {
+            cf += 1.0;
+        }
+    }
+    let metrics = [
+        ploss,
+        scalar(&vloss),
+        bcloss,
+        scalar(&ent_s),
+        scalar(&ent_t),
+        kl / f64::from(rt),
+        cf / f64::from(rt),
+    ];
+    let grads = loss.backward();
+    ShardOut {
+        ga: anet.grads(&grads, &st.actor),
+        gc: cnet.grads(&grads, &st.critic),
+        metrics,
     }
 }
 
@@ -498,6 +637,7 @@ pub const FIXED_ON_RESUME: &[&str] = &[
     "seed",
     "scenario",
     "robots",
+    "map_seeds",
     "horizon",
     "num_envs",
     "rollout_steps",
@@ -522,6 +662,7 @@ pub fn train(
         let same = a.seed == b.seed
             && a.scenario == b.scenario
             && a.robots == b.robots
+            && a.map_seeds == b.map_seeds
             && a.horizon == b.horizon
             && a.num_envs == b.num_envs
             && a.rollout_steps == b.rollout_steps

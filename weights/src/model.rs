@@ -151,6 +151,9 @@ pub struct ActorBatch {
     pub h0_ego: Vec<f32>,
     /// `h_int` at each chunk start `[B·N, D]`.
     pub h0_int: Vec<f32>,
+    /// Robots of each chunk's team `[B]` (≤ N; the rest are padding, masked out of team
+    /// attention and of the losses). Empty = every team has N.
+    pub live: Vec<u8>,
 }
 
 impl ActorBatch {
@@ -158,6 +161,40 @@ impl ActorBatch {
     pub fn rows(&self) -> usize {
         self.steps * self.chunks * self.agents
     }
+
+    /// Whether row `(t·B + b)·N + i` is a real robot.
+    pub fn is_live(&self, row: usize) -> bool {
+        let (n, b) = (self.agents, self.chunks);
+        self.live
+            .get((row / n) % b.max(1))
+            .is_none_or(|k| row % n < usize::from(*k))
+    }
+
+    /// Whether some team of the batch is padded.
+    pub fn padded(&self) -> bool {
+        self.live.iter().any(|k| usize::from(*k) < self.agents)
+    }
+}
+
+/// Additive attention mask `[G, HEADS, Q, T]` hiding the keys `hide(g)` of group `g`
+/// (`-1e9`: exactly zero weight after the softmax, so a padded team attends as the unpadded
+/// one).
+fn key_mask(
+    [g, q, t]: [usize; 3],
+    hide: impl Fn(usize) -> std::ops::Range<usize>,
+    dev: &Device,
+) -> Tensor<4> {
+    let mut m = vec![0.0f32; g * HEADS * q * t];
+    for gi in 0..g {
+        let k = hide(gi);
+        for h in 0..HEADS {
+            for qi in 0..q {
+                let o = ((gi * HEADS + h) * q + qi) * t;
+                m[o + k.start.min(t)..o + k.end.min(t)].fill(-1e9);
+            }
+        }
+    }
+    tensor(m, [g, HEADS, q, t], dev)
 }
 
 /// What the actor computes for a batch.
@@ -224,7 +261,11 @@ pub fn actor_forward(net: &Net, b: &ActorBatch) -> ActorOut {
         .swap_dims(1, 2);
     let kt = net.lin("team.wk", h_ego.clone()).reshape([lb, n, D]);
     let vt = net.lin("team.wv", h_ego.clone()).reshape([lb, n, D]);
-    let at = attend(qt, kt, vt, None).reshape([r, D]);
+    let team_mask = b.padded().then(|| {
+        let nb = b.chunks;
+        key_mask([lb, n, n], |g| usize::from(b.live[g % nb])..n, dev)
+    });
+    let at = attend(qt, kt, vt, team_mask).reshape([r, D]);
     let c_ego = net.lin("team.wo", at);
     // GRU_int over h_ego ∥ c_ego.
     let x2 = Tensor::cat(vec![h_ego, c_ego], 1);
@@ -251,6 +292,9 @@ pub struct CriticBatch {
     pub h_int: Vec<f32>,
     /// Ground-truth humans `[S, M, CRITIC_HUM_IN]`.
     pub hum: Vec<f32>,
+    /// Robots of each team-step's team `[S]` (≤ N; the rest of `h_int` is padding, masked out
+    /// of the critic's attention). Empty = every team has N.
+    pub live: Vec<u8>,
 }
 
 /// The centralised critic: V for every team-step `[S]`.
@@ -274,7 +318,12 @@ pub fn critic_forward(net: &Net, c: &CriticBatch) -> Tensor<1> {
         .lin("critic.attn.wq", net.p("critic.query"))
         .reshape([1, HEADS, 1, HEAD_DIM])
         .expand([s, HEADS, 1, HEAD_DIM]);
-    let z = net.lin("critic.attn.wo", attend(q, k, v, None).reshape([s, D]));
+    let mask = c
+        .live
+        .iter()
+        .any(|k| usize::from(*k) < n)
+        .then(|| key_mask([s, 1, nt], |g| usize::from(c.live[g])..n, dev));
+    let z = net.lin("critic.attn.wo", attend(q, k, v, mask).reshape([s, D]));
     let h = relu(net.lin("critic.v.0", z));
     net.lin("critic.v.1", h).reshape([s])
 }

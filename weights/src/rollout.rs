@@ -3,7 +3,12 @@
 //! (sim-host's [`float_team_step`], the deployed two-phase team step), the team reward from
 //! the runtime's `TeamBelief` (fed ground-truth detections of the humans some robot sees, as
 //! the paper trains, or the team's own noisy ones), and preallocated per-world buffers shaped
-//! `(steps, agents, …)`. The rewarded task is tracking.
+//! `(steps, agents, …)`. The team reward is the config's weighted sum of the three tasks'
+//! rewards ([`team_reward`]). Each episode's building and team size come from
+//! [`crate::worlds::Worlds`]; with the wall shield on, the world executes the shield's choice
+//! of each robot's sampled action ([`shielded`]) while the buffer keeps the sample and its
+//! log-probability. A buffer holds one team size (episodes start at rollout boundaries), its
+//! rows packed with that size ([`EnvBuf::agents`]).
 //!
 //! Seeds: the evaluation suites use seeds ≥ 10⁹ (`cisense_sim_host::eval`, `EVAL_SEED_MIN`);
 //! training episodes use [`train_seed`] in [10⁸, 10⁹), validation [`val_seed`] 5·10⁷ + i, so
@@ -12,13 +17,17 @@ use crate::config::{RewardDetections, RewardKind, TrainConfig};
 use crate::error::{Result, TrainError};
 use crate::model::ActorBatch;
 use crate::params::CRITIC_HUM_IN;
+use crate::worlds::Worlds;
 use cisense_runtime::action::Action;
 use cisense_runtime::belief::Task;
 use cisense_runtime::config::MAX_HUMANS;
 use cisense_runtime::policy::arch::{D, EGO_IN, HUM_IN, N_SPEEDS, N_TURNS};
 use cisense_runtime::policy::features::{dequantised, ego_features, human_features, Norm};
-use cisense_runtime::policy::float::FloatWeights;
-use cisense_runtime::TeamBelief;
+use cisense_runtime::policy::float::{FloatLogits, FloatWeights};
+use cisense_runtime::policy::QLogits;
+use cisense_runtime::shield::{Shield, State};
+use cisense_runtime::metrics::StepErrors;
+use cisense_runtime::{Frame, StepReward, TeamBelief};
 use cisense_sim_host::episode::{Env, Sensing};
 use cisense_sim_host::planners::marl::float_team_step;
 use cisense_sim_host::planners::{Command, Planner};
@@ -42,15 +51,20 @@ pub fn train_seed(seed: u64, env: usize, episode: u64, envs: usize) -> u64 {
     TRAIN_SEED_BASE + k % (EVAL_SEED_MIN - TRAIN_SEED_BASE)
 }
 
-/// The scenario a config trains on (robots and horizon overridden) and the validation
-/// scenario (same, with the scenario's own horizon).
+/// The scenario a config trains on (robots — the largest of the range — and horizon
+/// overridden) and the validation scenario (same, with the scenario's own horizon, and its own
+/// team size when `robots` is a range).
 pub fn scenarios(cfg: &TrainConfig, root: &Path) -> Result<(Scenario, Scenario)> {
     let mut s = match cfg.scenario_path(root) {
         Some(p) => Scenario::load(&p).map_err(TrainError::sim)?,
         None => Scenario::default(),
     };
-    s.robots.count = cfg.robots;
-    let val = s.clone();
+    let own = s.robots.count;
+    s.robots.count = cfg.robots.hi;
+    let mut val = s.clone();
+    if cfg.robots.lo != cfg.robots.hi {
+        val.robots.count = own;
+    }
     if cfg.horizon > 0 {
         s.episode.horizon = cfg.horizon;
     }
@@ -150,6 +164,13 @@ pub struct EnvBuf {
     pub ret: Vec<f32>,
     /// Undiscounted reward sums of the episodes that ended in this rollout.
     pub finished: Vec<f32>,
+    /// Robots of this rollout's team: rows are `t · agents + i` (the buffer is allocated for
+    /// the largest team).
+    pub agents: usize,
+    /// This rollout's undiscounted reward sum per task `[tracking, occupancy, flow]` (log).
+    pub task_rewards: [f64; 3],
+    /// Robot-steps of this rollout whose sampled action the shield replaced.
+    pub shielded: u64,
 }
 
 impl EnvBuf {
@@ -175,6 +196,9 @@ impl EnvBuf {
             adv: vec![0.0; t],
             ret: vec![0.0; t],
             finished: vec![],
+            agents: n,
+            task_rewards: [0.0; 3],
+            shielded: 0,
         }
     }
 }
@@ -195,6 +219,8 @@ pub struct Slot {
     pub ep_reward: f32,
     /// The warm start's teacher, if the run has one ([`crate::warmstart::teacher`]).
     pub teacher: Option<Box<dyn Planner>>,
+    /// The wall shield of the episode's building, when the run trains behind it.
+    pub shield: Option<Arc<Shield>>,
 }
 
 impl From<RewardDetections> for Sensing {
@@ -219,31 +245,48 @@ impl Slot {
     ) -> Result<Slot> {
         let env = Env::new(scenario, site.clone(), seed, vec![], sensing.into())
             .map_err(TrainError::sim)?;
+        Ok(Slot::from_env(index, env, episode, None, teacher))
+    }
+
+    /// Slot `index` at episode `episode` of `env` (behind `shield` when given).
+    pub fn from_env(
+        index: usize,
+        env: Env,
+        episode: u64,
+        shield: Option<Arc<Shield>>,
+        teacher: Option<Box<dyn Planner>>,
+    ) -> Slot {
         let mut slot = Slot {
             index,
             env,
-            state: vec![([0.0; D], [0.0; D]); scenario.robots.count],
+            state: vec![],
             episode,
             ep_reward: 0.0,
             teacher,
+            shield,
         };
         slot.start_episode();
-        Ok(slot)
+        slot
+    }
+
+    /// Robots of the running episode's team.
+    pub fn agents(&self) -> usize {
+        self.env.world().scenario().robots.count
     }
 
     fn start_episode(&mut self) {
-        self.state
-            .iter_mut()
-            .for_each(|s| *s = ([0.0; D], [0.0; D]));
+        self.state = vec![([0.0; D], [0.0; D]); self.agents()];
         self.ep_reward = 0.0;
         if let Some(p) = self.teacher.as_mut() {
             p.reset(&self.env.episode_context());
         }
     }
 
-    /// The next episode, with seed `seed`.
-    pub fn reset(&mut self, seed: u64) -> Result<()> {
-        self.env.reset(seed).map_err(TrainError::sim)?;
+    /// The next episode: what `worlds` draws for this slot's next episode index.
+    pub fn next_episode(&mut self, worlds: &Worlds) -> Result<()> {
+        let d = worlds.draw(self.index, self.episode + 1);
+        self.env = worlds.env(&d, self.env.sensing())?;
+        self.shield = worlds.shield(&d);
         self.episode += 1;
         self.start_episode();
         Ok(())
@@ -284,12 +327,48 @@ fn label_of(c: &Command) -> Action {
     }
 }
 
+/// The executed action of a robot behind the wall shield: its sampled action `a` when that is
+/// safe, else the shield's choice on its logits — the most likely safe action, else stop
+/// (`Shield::choose`, ranking the f32 logits on the quantised heads' 2⁻¹² grid as the robot
+/// and `cisense eval`'s `marl-float` do). At the greedy action this is exactly the deployed
+/// `Shield::choose`.
+pub fn shielded(sh: &Shield, f: &Frame, l: &FloatLogits, a: Action) -> Action {
+    if sh.safe(State::of(f), a) {
+        return a;
+    }
+    let q = |v: &f32| (v * 4096.0).round() as i32;
+    sh.choose(
+        f,
+        &QLogits {
+            speed: l.speed.each_ref().map(q),
+            turn: l.turn.each_ref().map(q),
+        },
+    )
+}
+
+/// The team's reward of one step: `Σ w_k r_k` over the three tasks (the config's
+/// `task_weights`), from the active improvement or from minus the step's errors.
+pub fn team_reward(kind: RewardKind, w: &[f32; 3], r: &StepReward, e: &StepErrors) -> [f32; 3] {
+    match kind {
+        RewardKind::Improvement => [
+            w[0] * r.get(Task::Tracking),
+            w[1] * r.get(Task::Occupancy),
+            w[2] * r.get(Task::Flow),
+        ],
+        RewardKind::Error => [
+            -w[0] * e.tracking as f32,
+            -w[1] * e.occupancy as f32,
+            -w[2] * e.flow as f32,
+        ],
+    }
+}
+
 /// What the trainer hands a rollout.
 pub struct RolloutCtx<'a, T> {
     /// Actor weights.
     pub fw: &'a FloatWeights<T>,
-    /// The training scenario.
-    pub scenario: &'a Scenario,
+    /// The buildings and the per-episode draw.
+    pub worlds: &'a Worlds,
     /// Master seed.
     pub seed: u64,
     /// World slots.
@@ -302,6 +381,8 @@ pub struct RolloutCtx<'a, T> {
     pub chunk: usize,
     /// Which reward.
     pub reward: RewardKind,
+    /// Its task weights `[tracking, occupancy, flow]`.
+    pub task_weights: [f32; 3],
     /// Probability that a robot executes the teacher's action instead of its sample (DAgger's
     /// β; 0 draws no coin).
     pub teacher_beta: f32,
@@ -315,10 +396,10 @@ pub fn rollout_env<T: AsRef<[f32]>>(
     env: &mut Slot,
     buf: &mut EnvBuf,
 ) -> Result<()> {
-    let n = cx.scenario.robots.count;
-    let m = cx.scenario.humans.count;
+    let n = env.agents();
+    let m = env.env.world().scenario().humans.count;
     let norm = cx.fw.norm;
-    let horizon = cx.scenario.episode.horizon;
+    let horizon = env.env.horizon();
     let mut rng = substream(
         cx.seed ^ cx.update.wrapping_mul(0x9E37_79B9),
         "train.act",
@@ -327,6 +408,9 @@ pub fn rollout_env<T: AsRef<[f32]>>(
     let mut commands = vec![Command::STILL; n];
     let mut expert_cmd = vec![Command::STILL; n];
     buf.finished.clear();
+    buf.agents = n;
+    buf.task_rewards = [0.0; 3];
+    buf.shielded = 0;
     for t in 0..cx.steps {
         if t % cx.chunk == 0 {
             let c = t / cx.chunk;
@@ -387,24 +471,41 @@ pub fn rollout_env<T: AsRef<[f32]>>(
             let k = N_SPEEDS + N_TURNS;
             buf.logits[row * k..row * k + N_SPEEDS].copy_from_slice(&l.speed);
             buf.logits[row * k + N_SPEEDS..(row + 1) * k].copy_from_slice(&l.turn);
-            commands[i] = Command::Discrete(Action::new(s, t_).unwrap_or(Action::STILL));
+            let a = Action::new(s, t_).unwrap_or(Action::STILL);
+            let a = match &env.shield {
+                Some(sh) => shielded(sh, &out.frames[i], l, a),
+                None => a,
+            };
+            buf.shielded += u64::from(a != Action::new(s, t_).unwrap_or(Action::STILL));
+            commands[i] = Command::Discrete(a);
             let o = row * D;
             buf.h_int[o..o + D].copy_from_slice(&state[i].1);
         }
         env.state = state;
         env.env.step(&commands).map_err(TrainError::sim)?;
-        let r = match cx.reward {
-            RewardKind::Improvement => env.env.reward().get(Task::Tracking),
-            RewardKind::Error => -(env.env.errors().tracking as f32),
-        };
+        let rk = team_reward(
+            cx.reward,
+            &cx.task_weights,
+            &env.env.reward(),
+            &env.env.errors(),
+        );
+        for (a, v) in buf.task_rewards.iter_mut().zip(rk) {
+            *a += f64::from(v);
+        }
+        let r = rk[0] + rk[1] + rk[2];
         env.ep_reward += r;
         buf.reward[t] = r;
         let done = env.env.step_index() >= horizon;
         buf.done[t] = done;
         if done {
             buf.finished.push(env.ep_reward);
-            let seed = train_seed(cx.seed, env.index, env.episode + 1, cx.envs);
-            env.reset(seed)?;
+            env.next_episode(cx.worlds)?;
+            if t + 1 < cx.steps && env.agents() != n {
+                return Err(TrainError::Invalid(
+                    "the team size changed inside a rollout (rollout_steps must divide the horizon)"
+                        .into(),
+                ));
+            }
         }
     }
     // Bootstrap inputs at T (state not committed).
@@ -416,22 +517,34 @@ pub fn rollout_env<T: AsRef<[f32]>>(
         &norm,
         &mut buf.chum[t * m * CRITIC_HUM_IN..(t + 1) * m * CRITIC_HUM_IN],
     );
-    let (state, _) = float_team_step(cx.fw, &env.state, &out.frames);
-    for (i, s) in state.iter().enumerate() {
-        let o = (t * n + i) * D;
-        buf.h_int[o..o + D].copy_from_slice(&s.1);
+    // After an episode's end the bootstrap value is unused (GAE's `done`), and the next
+    // episode's team may differ in size: its row stays zero.
+    if buf.done[t - 1] {
+        buf.h_int[t * n * D..(t + 1) * n * D].fill(0.0);
+    } else {
+        let (state, _) = float_team_step(cx.fw, &env.state, &out.frames);
+        for (i, s) in state.iter().enumerate() {
+            let o = (t * n + i) * D;
+            buf.h_int[o..o + D].copy_from_slice(&s.1);
+        }
     }
     Ok(())
 }
 
-/// The actor's minibatch of chunks `sel` (`(world, chunk)` pairs), step-major rows, human
-/// tokens padded to the batch's longest set.
-pub fn actor_batch(bufs: &[EnvBuf], sel: &[(usize, usize)], n: usize, l: usize) -> ActorBatch {
+/// The actor's minibatch of chunks `sel` (`(world, chunk)` pairs), step-major rows, teams
+/// padded to the batch's largest (padding robots have zero inputs and states, and are masked
+/// out of team attention and every loss: [`ActorBatch::live`]), human tokens padded to the
+/// batch's longest set.
+pub fn actor_batch(bufs: &[EnvBuf], sel: &[(usize, usize)], l: usize) -> ActorBatch {
     let b_len = sel.len();
+    let n = sel.iter().map(|&(e, _)| bufs[e].agents).max().unwrap_or(1);
     let rows = l * b_len * n;
     let hmax = sel
         .iter()
-        .flat_map(|&(e, c)| bufs[e].counts[c * l * n..(c + 1) * l * n].iter().copied())
+        .flat_map(|&(e, c)| {
+            let k = bufs[e].agents;
+            bufs[e].counts[c * l * k..(c + 1) * l * k].iter().copied()
+        })
         .max()
         .unwrap_or(0) as usize;
     let mut ab = ActorBatch {
@@ -439,33 +552,34 @@ pub fn actor_batch(bufs: &[EnvBuf], sel: &[(usize, usize)], n: usize, l: usize) 
         chunks: b_len,
         agents: n,
         hmax,
-        ego: Vec::with_capacity(rows * EGO_IN),
+        ego: vec![0.0; rows * EGO_IN],
         hum: vec![0.0; rows * hmax * HUM_IN],
-        counts: Vec::with_capacity(rows),
-        h0_ego: Vec::with_capacity(b_len * n * D),
-        h0_int: Vec::with_capacity(b_len * n * D),
+        counts: vec![0; rows],
+        h0_ego: vec![0.0; b_len * n * D],
+        h0_int: vec![0.0; b_len * n * D],
+        live: sel.iter().map(|&(e, _)| bufs[e].agents as u8).collect(),
     };
-    for &(e, c) in sel {
+    for (bi, &(e, c)) in sel.iter().enumerate() {
         let b = &bufs[e];
-        ab.h0_ego
-            .extend_from_slice(&b.h0_ego[c * n * D..(c + 1) * n * D]);
-        ab.h0_int
-            .extend_from_slice(&b.h0_int[c * n * D..(c + 1) * n * D]);
+        let k = b.agents;
+        let (src, dst) = (c * k * D, bi * n * D);
+        ab.h0_ego[dst..dst + k * D].copy_from_slice(&b.h0_ego[src..src + k * D]);
+        ab.h0_int[dst..dst + k * D].copy_from_slice(&b.h0_int[src..src + k * D]);
     }
     for tau in 0..l {
-        for &(e, c) in sel {
+        for (bi, &(e, c)) in sel.iter().enumerate() {
             let b = &bufs[e];
             let t = c * l + tau;
-            for i in 0..n {
-                let row = t * n + i;
-                let out_row = ab.counts.len();
-                ab.ego
-                    .extend_from_slice(&b.ego[row * EGO_IN..(row + 1) * EGO_IN]);
+            for i in 0..b.agents {
+                let row = t * b.agents + i;
+                let out_row = (tau * b_len + bi) * n + i;
+                ab.ego[out_row * EGO_IN..(out_row + 1) * EGO_IN]
+                    .copy_from_slice(&b.ego[row * EGO_IN..(row + 1) * EGO_IN]);
                 let k = usize::from(b.counts[row]);
                 let src = row * MAX_HUMANS * HUM_IN;
                 let dst = out_row * hmax * HUM_IN;
                 ab.hum[dst..dst + k * HUM_IN].copy_from_slice(&b.hum[src..src + k * HUM_IN]);
-                ab.counts.push(b.counts[row]);
+                ab.counts[out_row] = b.counts[row];
             }
         }
     }

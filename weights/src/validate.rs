@@ -4,6 +4,7 @@
 use crate::error::{Result, TrainError};
 use crate::rollout::val_seed;
 use cisense_runtime::policy::float::FloatWeights;
+use cisense_runtime::shield::Shield;
 use cisense_sim_host::episode::{run_episode, Env, EpisodeOptions, Sensing};
 use cisense_sim_host::planners::marl::{Acting, MarlPlanner, PolicyWeights};
 use cisense_sim_host::planners::Planner;
@@ -25,18 +26,25 @@ pub struct ValResult {
     pub reward: f64,
 }
 
-/// The greedy f32 reference of `fw` on `episodes` validation seeds.
+/// The greedy f32 reference of `fw` on `episodes` validation seeds, behind `shield` when
+/// given (`cisense eval`'s `marl-float`), else raw.
 pub fn validate(
     scenario: &Scenario,
     site: &Arc<Site>,
     episodes: usize,
     fw: &FloatWeights<Vec<f32>>,
+    shield: Option<Arc<Shield>>,
 ) -> Result<ValResult> {
+    let acting = if shield.is_some() {
+        Acting::Shielded
+    } else {
+        Acting::Greedy
+    };
     let make = || -> Box<dyn Planner + '_> {
         Box::new(MarlPlanner::new(
             PolicyWeights::Float(fw),
-            Acting::Greedy,
-            None,
+            acting,
+            shield.clone(),
         ))
     };
     validate_with(scenario, site, episodes, &make)

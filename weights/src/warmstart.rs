@@ -88,12 +88,22 @@ pub fn imitation_loss(
     label_turn: &[u8],
     dev: &Device,
 ) -> Tensor<1> {
-    let hl = model::head_stats(
+    -label_logp(out, label_speed, label_turn, dev).mean()
+}
+
+/// The student's joint log-probability of the teacher's labels, per row.
+pub fn label_logp(
+    out: &ActorOut,
+    label_speed: &[u8],
+    label_turn: &[u8],
+    dev: &Device,
+) -> Tensor<1> {
+    model::head_stats(
         out,
         model::one_hot(label_speed, N_SPEEDS, dev),
         model::one_hot(label_turn, N_TURNS, dev),
-    );
-    -hl.logp.mean()
+    )
+    .logp
 }
 
 #[cfg(test)]

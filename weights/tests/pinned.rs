@@ -8,7 +8,7 @@
 //! this development machine's. Run it with `--ignored` on the same kind of machine after a
 //! change that must not change training.
 use cisense_sim_host::scenario::Scenario;
-use cisense_weights::config::{RewardDetections, RewardKind, TrainConfig};
+use cisense_weights::config::{RewardDetections, RewardKind, Span, TrainConfig};
 use cisense_weights::log::is_timing_column;
 use cisense_weights::mappo::{train, LegOptions};
 use std::path::Path;
@@ -51,7 +51,7 @@ fn training_matches_the_pinned_digests() {
         name: "tiny".into(),
         seed: 7,
         scenario: sc.display().to_string(),
-        robots: 2,
+        robots: Span::one(2),
         horizon: 100,
         num_envs: 4,
         rollout_steps: 100,

@@ -12,7 +12,7 @@ use cisense_sim_host::scenario::Scenario;
 use cisense_sim_host::world::Site;
 use cisense_weights::checkpoint;
 use cisense_weights::config::RewardDetections;
-use cisense_weights::config::{RewardKind, TrainConfig};
+use cisense_weights::config::{RewardKind, Span, TrainConfig};
 use cisense_weights::export::{export_blob, record_episodes};
 use cisense_weights::log::{is_timing_column, LOG_COLUMNS};
 use cisense_weights::mappo::{train, LegOptions};
@@ -22,6 +22,7 @@ use cisense_weights::rollout::{
     actor_batch, norm_of, rollout_env, train_seed, EnvBuf, RolloutCtx, Slot,
 };
 use cisense_weights::validate::validate_with;
+use cisense_weights::worlds::Worlds;
 use std::path::Path;
 
 /// A small building: 40 × 20 m, 4 rooms, 5 humans, 2 robots, 100-step episodes.
@@ -47,7 +48,7 @@ fn tiny_config(dir: &Path) -> (TrainConfig, std::path::PathBuf) {
         name: "tiny".into(),
         seed: 7,
         scenario: sc.display().to_string(),
-        robots: 2,
+        robots: Span::one(2),
         horizon: 100,
         num_envs: 4,
         rollout_steps: 100,
@@ -68,20 +69,21 @@ fn tiny_config(dir: &Path) -> (TrainConfig, std::path::PathBuf) {
 /// paper's reward) — tests override fields with `..`.
 fn one_world<'a>(
     fw: &'a cisense_runtime::policy::float::FloatWeights<Vec<f32>>,
-    sc: &'a Scenario,
+    worlds: &'a Worlds,
     seed: u64,
     steps: usize,
     chunk: usize,
 ) -> RolloutCtx<'a, Vec<f32>> {
     RolloutCtx {
         fw,
-        scenario: sc,
+        worlds,
         seed,
         envs: 1,
         update: 0,
         steps,
         chunk,
         reward: RewardKind::Improvement,
+        task_weights: [1.0, 0.0, 0.0],
         teacher_beta: 0.0,
         labels: false,
     }
@@ -129,10 +131,11 @@ fn export_matches_the_runtime_float_and_quantised_paths() {
     )
     .unwrap();
     let mut buf = EnvBuf::new(t, n, sc.humans.count, l);
-    let cx = one_world(&fw, &sc, 1, t, l);
+    let w = Worlds::one(&sc, &site, None, 1, 1);
+    let cx = one_world(&fw, &w, 1, t, l);
     rollout_env(&cx, &mut env, &mut buf).unwrap();
     let sel: Vec<(usize, usize)> = (0..t / l).map(|c| (0, c)).collect();
-    let ab = actor_batch(std::slice::from_ref(&buf), &sel, n, l);
+    let ab = actor_batch(std::slice::from_ref(&buf), &sel, l);
     assert!(ab.hmax > 0, "the rollout should see someone");
     let dev = Device::flex();
     let net = Net::new(&actor, &dev, false);
@@ -263,6 +266,101 @@ fn smoke_training_beats_the_random_policy() {
     );
 }
 
+/// The from-scratch recipe on the tiny building (`weights/configs/marl-scratch.toml`'s shape):
+/// team sizes 1–3 and three buildings drawn per episode, the wall shield in the environment,
+/// the three tasks' rewards summed, two update shards, no teacher.
+fn scratch_config(dir: &Path) -> TrainConfig {
+    let (cfg, _) = tiny_config(dir);
+    TrainConfig {
+        name: "tiny-scratch".into(),
+        robots: Span { lo: 1, hi: 3 },
+        map_seeds: Some(Span { lo: 100, hi: 102 }),
+        shield: true,
+        task_weights: [1.0, 2.0, 2.0],
+        update_shards: 2,
+        ..cfg
+    }
+}
+
+#[test]
+fn scratch_run_resumes_exactly_with_ranges_shield_and_shards() {
+    let tmp = tempfile::tempdir().unwrap();
+    let cfg = TrainConfig {
+        total_steps: 4 * 100 * 3,
+        epochs: 1,
+        ..scratch_config(tmp.path())
+    };
+    let opts = LegOptions {
+        no_validation: true,
+        ..LegOptions::default()
+    };
+    let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
+    let ta = train(cfg.clone(), &a, Path::new("."), false, &opts).unwrap();
+    let first = LegOptions {
+        max_updates: Some(2),
+        ..opts.clone()
+    };
+    train(cfg.clone(), &b, Path::new("."), false, &first).unwrap();
+    let tb = train(cfg.clone(), &b, Path::new("."), true, &opts).unwrap();
+    assert_eq!((ta.st.update, tb.st.update), (3, 3));
+    assert!(ta.st.actor.data == tb.st.actor.data, "actor parameters differ");
+    assert!(ta.st.critic.data == tb.st.critic.data, "critic parameters differ");
+    assert_eq!(ta.st.adam_critic, tb.st.adam_critic);
+    let log = |p: &Path| std::fs::read_to_string(p.join("log.csv")).unwrap();
+    let col = |text: &str, name: &str| -> Vec<String> {
+        let k = LOG_COLUMNS.iter().position(|c| *c == name).unwrap();
+        text.lines()
+            .skip(1)
+            .map(|l| l.split(',').nth(k).unwrap_or("").to_string())
+            .collect()
+    };
+    let num = |v: Vec<String>| -> Vec<f64> { v.iter().map(|x| x.parse().unwrap()).collect() };
+    let (la, lb) = (log(&a), log(&b));
+    for c in LOG_COLUMNS.iter().filter(|c| !is_timing_column(c) && !c.starts_with("val/")) {
+        assert_eq!(col(&la, c), col(&lb, c), "{c}");
+    }
+    // The draw really varies the team, and the shield really steps in.
+    let sizes = num(col(&la, "charts/team_size"));
+    assert!(sizes.iter().any(|s| s.fract() != 0.0 || *s != sizes[0]), "{sizes:?}");
+    assert!(num(col(&la, "charts/shielded_frac")).iter().any(|f| *f > 0.0));
+    // Same run on one thread: the same bits (the shards' sum does not depend on threads).
+    let one = TrainConfig {
+        rollout_threads: 1,
+        ..cfg
+    };
+    let tc = train(one, &tmp.path().join("c"), Path::new("."), false, &opts).unwrap();
+    assert!(ta.st.actor.data == tc.st.actor.data, "thread count changed the run");
+}
+
+#[test]
+fn scratch_smoke_training_beats_the_random_policy() {
+    let tmp = tempfile::tempdir().unwrap();
+    let cfg = TrainConfig {
+        total_steps: 4 * 100 * 12,
+        lr: 1e-3,
+        ..scratch_config(tmp.path())
+    };
+    let dir = tmp.path().join("run");
+    let opts = LegOptions {
+        no_validation: true,
+        ..LegOptions::default()
+    };
+    let tr = train(cfg, &dir, Path::new("."), false, &opts).unwrap();
+    let mk_random =
+        || -> Box<dyn cisense_sim_host::planners::Planner> { Box::new(RandomPlanner::default()) };
+    let random = validate_with(&tr.val_scenario, &tr.site, 6, &mk_random).unwrap();
+    let trained = {
+        let mut t = tr;
+        t.st.config.val_episodes = 6;
+        t.validate().unwrap()
+    };
+    eprintln!("random {random:?}\ntrained {trained:?}");
+    assert!(
+        trained.reward > random.reward && trained.tracking < random.tracking,
+        "trained {trained:?} vs random {random:?}"
+    );
+}
+
 /// DAgger labels: the teacher labels every visited state; with β = 1 it drives (the executed
 /// actions are its labels), with β = 0 the student drives and the labels are still the
 /// teacher's (they differ from a random student's actions on most steps).
@@ -284,10 +382,11 @@ fn dagger_labels_the_students_states() {
         )
         .unwrap();
         let mut buf = EnvBuf::new(t, n, sc.humans.count, l);
+        let w = Worlds::one(&sc, &site, None, 1, 1);
         let cx = RolloutCtx {
             teacher_beta: beta,
             labels: true,
-            ..one_world(&fw, &sc, 1, t, l)
+            ..one_world(&fw, &w, 1, t, l)
         };
         rollout_env(&cx, &mut env, &mut buf).unwrap();
         buf
@@ -538,9 +637,10 @@ fn error_reward_is_minus_the_step_error() {
         )
         .unwrap();
         let mut buf = EnvBuf::new(steps, n, sc.humans.count, steps);
+        let w = Worlds::one(&sc, &site, None, 2, 1);
         let cx = RolloutCtx {
             reward,
-            ..one_world(&fw, &sc, 2, steps, steps)
+            ..one_world(&fw, &w, 2, steps, steps)
         };
         rollout_env(&cx, &mut env, &mut buf).unwrap();
         (env, buf)
@@ -588,16 +688,18 @@ fn team_detections_make_the_error_reward_the_evaluated_error() {
     let fw = test_actor(9).to_float_weights(norm_of(&sc));
     let (n, steps) = (sc.robots.count, 40usize);
     let seed = train_seed(2, 0, 0, 1);
-    let run = |sensing: RewardDetections| {
+    let run_as = |sensing: RewardDetections, reward: RewardKind| {
         let mut env = Slot::new(0, &sc, &site, seed, 0, sensing, None).unwrap();
         let mut buf = EnvBuf::new(steps, n, sc.humans.count, steps);
+        let w = Worlds::one(&sc, &site, None, 2, 1);
         let cx = RolloutCtx {
-            reward: RewardKind::Error,
-            ..one_world(&fw, &sc, 2, steps, steps)
+            reward,
+            ..one_world(&fw, &w, 2, steps, steps)
         };
         rollout_env(&cx, &mut env, &mut buf).unwrap();
         buf
     };
+    let run = |sensing| run_as(sensing, RewardKind::Error);
     let team = run(RewardDetections::Team);
     let actions: Vec<(u8, u8)> = team
         .act_speed
@@ -633,13 +735,16 @@ fn team_detections_make_the_error_reward_the_evaluated_error() {
             "step {t}: reward {r} vs error {e}"
         );
     }
-    let truth = run(RewardDetections::Truth);
+    // The errors are always the team belief's (what evaluation scores); the detections only
+    // choose the belief whose active improvement is the reward.
+    let truth = run_as(RewardDetections::Truth, RewardKind::Improvement);
+    let team_imp = run_as(RewardDetections::Team, RewardKind::Improvement);
     assert_eq!(
         truth.act_speed, team.act_speed,
         "same actions, other belief"
     );
     assert!(
-        truth.reward.iter().zip(&team.reward).any(|(a, b)| a != b),
-        "ground-truth and noisy detections gave the same belief"
+        truth.reward.iter().zip(&team_imp.reward).any(|(a, b)| a != b),
+        "ground-truth and noisy detections gave the same reward belief"
     );
 }

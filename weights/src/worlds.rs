@@ -1,0 +1,147 @@
+//! The worlds a run trains in: the buildings of the config's map-seed range (each generated
+//! once, with its wall shield, shared by every world slot) and the draw of each episode's
+//! building, team size and episode seed.
+//!
+//! Everything drawn is a function of (master seed, world slot, episode index) alone — stream
+//! `"train.world"`, one substream per episode of each slot — so a run is the same whatever the
+//! thread count, and resuming at an episode boundary draws what the uninterrupted run drew.
+//! Human routes are built lazily per building (the route cache is content-addressed, so the
+//! order in which worlds fill it changes no result).
+use crate::config::{Span, TrainConfig};
+use crate::error::{Result, TrainError};
+use crate::rollout::train_seed;
+use cisense_runtime::shield::Shield;
+use cisense_sim_host::episode::{Env, Sensing};
+use cisense_sim_host::planners::shield::for_site;
+use cisense_sim_host::scenario::rng::substream;
+use cisense_sim_host::scenario::Scenario;
+use cisense_sim_host::world::Site;
+use rand_core::RngCore;
+use rayon::prelude::*;
+use std::sync::Arc;
+
+/// One training building: its scenario (the training scenario with this `map.seed`), its
+/// site and, when the run trains behind the shield, the runtime's shield for its walls.
+pub struct Building {
+    /// The training scenario on this building.
+    pub scenario: Scenario,
+    /// The generated site.
+    pub site: Arc<Site>,
+    /// The wall shield of this building (`shield = true`).
+    pub shield: Option<Arc<Shield>>,
+}
+
+/// What one episode of one world slot runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Draw {
+    /// Index into [`Worlds::buildings`].
+    pub building: usize,
+    /// Team size.
+    pub robots: usize,
+    /// Episode seed ([`train_seed`]).
+    pub seed: u64,
+}
+
+/// The run's buildings and the per-episode draw.
+pub struct Worlds {
+    /// The buildings, in map-seed order.
+    pub buildings: Vec<Building>,
+    /// Team sizes drawn from.
+    pub robots: Span<usize>,
+    seed: u64,
+    envs: usize,
+}
+
+impl Worlds {
+    /// The buildings of `cfg` on the training scenario `scenario` (generated here, once; the
+    /// scenario's own site is reused when the run trains on the scenario's own map).
+    pub fn new(cfg: &TrainConfig, scenario: &Scenario, own: &Arc<Site>) -> Result<Worlds> {
+        let seeds: Vec<Option<u64>> = match cfg.map_seeds {
+            None => vec![None],
+            Some(s) => (s.lo..=s.hi).map(Some).collect(),
+        };
+        // Generated in parallel (each building is a function of its map seed alone).
+        let buildings = seeds
+            .into_par_iter()
+            .map(|s| -> Result<Building> {
+                let mut sc = scenario.clone();
+                let site = match s {
+                    None => own.clone(),
+                    Some(m) => {
+                        sc.map.seed = m;
+                        Site::generate(&sc).map_err(TrainError::sim)?
+                    }
+                };
+                let shield = if cfg.shield {
+                    let sh = for_site(&site.map.grid, &sc)
+                        .map_err(|e| TrainError::Invalid(format!("shield: {e:?}")))?;
+                    Some(Arc::new(sh))
+                } else {
+                    None
+                };
+                Ok(Building {
+                    scenario: sc,
+                    site,
+                    shield,
+                })
+            })
+            .collect::<Result<Vec<Building>>>()?;
+        Ok(Worlds {
+            buildings,
+            robots: cfg.robots,
+            seed: cfg.seed,
+            envs: cfg.num_envs,
+        })
+    }
+
+    /// The building, team size and seed of episode `episode` of world slot `env`.
+    pub fn draw(&self, env: usize, episode: u64) -> Draw {
+        let k = episode * self.envs as u64 + env as u64;
+        let mut rng = substream(self.seed, "train.world", k);
+        let nb = self.buildings.len() as u64;
+        let building = (rng.next_u64() % nb.max(1)) as usize;
+        let span = (self.robots.hi - self.robots.lo + 1) as u64;
+        let robots = self.robots.lo + (rng.next_u64() % span) as usize;
+        Draw {
+            building,
+            robots,
+            seed: train_seed(self.seed, env, episode, self.envs),
+        }
+    }
+
+    /// The environment of a draw, its belief fed as `sensing` says.
+    pub fn env(&self, d: &Draw, sensing: Sensing) -> Result<Env> {
+        let b = &self.buildings[d.building];
+        let mut sc = b.scenario.clone();
+        sc.robots.count = d.robots;
+        Env::new(&sc, b.site.clone(), d.seed, vec![], sensing).map_err(TrainError::sim)
+    }
+
+    /// The shield of a draw's building (`None` when the run trains unshielded).
+    pub fn shield(&self, d: &Draw) -> Option<Arc<Shield>> {
+        self.buildings[d.building].shield.clone()
+    }
+}
+
+impl Worlds {
+    /// One building and one team size (`scenario.robots.count`): the worlds of a run without
+    /// ranges, and of the tests' single-world rollouts.
+    pub fn one(
+        scenario: &Scenario,
+        site: &Arc<Site>,
+        shield: Option<Arc<Shield>>,
+        seed: u64,
+        envs: usize,
+    ) -> Worlds {
+        Worlds {
+            buildings: vec![Building {
+                scenario: scenario.clone(),
+                site: site.clone(),
+                shield,
+            }],
+            robots: Span::one(scenario.robots.count),
+            seed,
+            envs,
+        }
+    }
+}
