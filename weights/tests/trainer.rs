@@ -173,6 +173,50 @@ fn export_matches_the_runtime_float_and_quantised_paths() {
     );
 }
 
+/// Teams of different sizes in one minibatch: padded to the largest, the padding masked out of
+/// team attention, every live robot's logits are still the runtime f32 reference's.
+#[test]
+fn padded_teams_match_the_runtime_float_path() {
+    let actor = test_actor(4);
+    let (t, l) = (50usize, 25usize);
+    let mut bufs = vec![];
+    for (e, n) in [(0usize, 1usize), (1, 3)] {
+        let mut sc = tiny();
+        sc.robots.count = n;
+        let site = Site::generate(&sc).unwrap();
+        let fw = actor.to_float_weights(norm_of(&sc));
+        let mut env = Slot::new(e, &sc, &site, train_seed(1, e, 0, 2), 0, RewardDetections::Truth, None)
+            .unwrap();
+        let mut buf = EnvBuf::new(t, 3, sc.humans.count, l);
+        let w = Worlds::one(&sc, &site, None, 1, 2);
+        rollout_env(&one_world(&fw, &w, 1, t, l), &mut env, &mut buf).unwrap();
+        assert_eq!(buf.agents, n);
+        bufs.push(buf);
+    }
+    let sel = [(0usize, 0usize), (1, 1), (0, 1), (1, 0)];
+    let ab = actor_batch(&bufs, &sel, l);
+    assert!(ab.padded() && ab.agents == 3);
+    let net = Net::new(&actor, &Device::flex(), false);
+    let out = actor_forward(&net, &ab);
+    let sp = to_vec(out.speed);
+    let k = N_SPEEDS + N_TURNS;
+    let mut max_err = 0.0f32;
+    for tau in 0..l {
+        for (bi, &(e, c)) in sel.iter().enumerate() {
+            let n = bufs[e].agents;
+            for i in 0..n {
+                let row = (tau * sel.len() + bi) * 3 + i;
+                let src = (c * l + tau) * n + i;
+                for j in 0..N_SPEEDS {
+                    let d = sp[row * N_SPEEDS + j] - bufs[e].logits[src * k + j];
+                    max_err = max_err.max(d.abs());
+                }
+            }
+        }
+    }
+    assert!(max_err < 1e-4, "padded batch vs runtime f32 logits differ by {max_err}");
+}
+
 #[test]
 fn resume_continues_exactly_as_if_never_stopped() {
     let tmp = tempfile::tempdir().unwrap();
