@@ -13,12 +13,13 @@ use std::path::{Path, PathBuf};
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum RewardKind {
-    /// The paper's active-improvement reward of the tracking task (the runtime `TeamBelief`'s
-    /// `StepReward`: how much the belief's tracking measure improved this step). The DAgger
-    /// run `marl-n5-wsdci` trains with it.
+    /// The paper's active-improvement reward (the runtime `TeamBelief`'s `StepReward`: how
+    /// much each task's estimate improved this step), the tasks combined by `task_weights`
+    /// (tracking only in the shipped runs). The DAgger run `marl-n5-wsdci` and
+    /// `marl-scratch` train with it.
     #[default]
     Improvement,
-    /// Minus this step's tracking error of the belief against ground truth (the runtime's
+    /// Minus this step's errors of the team belief against ground truth (the runtime's
     /// `metrics::GroundTruth::errors`, exactly what the evaluation averages). Not the paper's
     /// reward: it rewards the metric itself where active improvement also pays for watching
     /// people who are in view already. The MAPPO leg `marl-n5-mappo` trains with it.
@@ -88,7 +89,8 @@ pub struct TrainConfig {
     /// multiple of `chunk_len`, and a multiple of `rollout_steps`. Validation always runs the
     /// scenario's own horizon.
     pub horizon: u32,
-    /// Which reward (`improvement`, the paper's, or `error`, minus the tracking error).
+    /// Which reward (`improvement`, the paper's, or `error`, minus the errors), its tasks
+    /// weighted by `task_weights`.
     pub reward: RewardKind,
     /// Which detections feed the training belief (`truth`, the paper's, or `team`).
     pub reward_detections: RewardDetections,
@@ -149,7 +151,7 @@ pub struct TrainConfig {
     pub rollout_threads: usize,
     /// Each minibatch's gradient is computed in this many shards of its chunks, in parallel
     /// on the pool, and summed ([`crate::mappo`]): the update's way onto several cores (burn's
-    /// flex backend runs one op at a time, and per-op overhead dominates at this model size).
+    /// flex backend, as built here without its `rayon` feature, runs every op on one thread).
     /// Part of the recipe: the shard count changes the float rounding of the gradient, the
     /// thread count changes nothing.
     pub update_shards: usize,

@@ -12,9 +12,9 @@
 //!   updates) enters only as the update's [`Phase`] (see [`crate::warmstart`]).
 //! * Rollouts act through the runtime's f32 reference on a rayon pool; the critic's values
 //!   run per world on the same pool; each minibatch's gradient is computed in
-//!   `update_shards` shards on the pool (burn's flex backend with autodiff runs one op at a
-//!   time and per-op overhead dominates at this size, so the cores are used by running
-//!   independent graphs side by side) and summed in shard order.
+//!   `update_shards` shards on the pool (burn's flex backend, built without its `rayon`
+//!   feature, runs every op on one thread, so the cores are used by running independent
+//!   autodiff graphs side by side) and summed in shard order.
 //! * Team sizes may differ between worlds (`robots = [lo, hi]`): a minibatch pads its teams
 //!   to the largest, masks the padding out of team attention and the critic's attention, and
 //!   divides every loss term by its live count.
