@@ -5,7 +5,8 @@
 //! * `policy.cisw` — `synth::random_blob(GOLDEN_SEED)` (deterministic random weights,
 //!   calibrated on synthetic frames);
 //! * `frames.bin` — 3 robots × 16 steps of `synth::episode`, each frame as `u16` LE length +
-//!   postcard;
+//!   postcard; each step is observed with the team belief `synth::priors(12, …)` folds from
+//!   the frames before it (12 humans believed at the centre, then the robots' fusion rule);
 //! * `expected.bin` — per team step, per robot: the `Message` (postcard, `u16` length
 //!   prefix), then the greedy `Action`'s two indices, the sampled action's two indices
 //!   (Pcg32 seeded with 42, one generator for the run), then the six Q.12 logits as i32 LE.
@@ -48,21 +49,23 @@ fn decode_frames(mut bytes: &[u8]) -> Vec<Vec<Frame>> {
 
 fn run(blob: &[u8], steps: &[Vec<Frame>]) -> Vec<u8> {
     let w = Weights::from_bytes(blob).unwrap();
+    let priors = synth::priors(12, steps);
+    assert_eq!(priors.len(), steps.len());
     let mut greedy: Vec<Policy> = (0..ROBOTS).map(|_| Policy::new(&w)).collect();
     let mut sampled = greedy.clone();
     let mut rng = rand_pcg::Pcg32::seed_from_u64(42);
     let mut out = Vec::new();
     let mut buf = [0u8; 512];
-    for st in steps {
+    for (st, b) in steps.iter().zip(&priors) {
         let msgs: Vec<_> = greedy
             .iter_mut()
             .zip(st)
-            .map(|(p, f)| p.observe(f))
+            .map(|(p, f)| p.observe(f, b))
             .collect();
         let smsgs: Vec<_> = sampled
             .iter_mut()
             .zip(st)
-            .map(|(p, f)| p.observe(f))
+            .map(|(p, f)| p.observe(f, b))
             .collect();
         for ((p, s), m) in greedy.iter_mut().zip(sampled.iter_mut()).zip(&msgs) {
             let b = postcard::to_slice(m, &mut buf).unwrap();
@@ -115,7 +118,10 @@ fn writer_rebuilds_the_golden_blob() {
 #[ignore]
 fn regenerate_golden() {
     let (_, blob) = synth::random_blob(GOLDEN_SEED);
-    let steps = synth::episode(GOLDEN_SEED, ROBOTS, 12, 16);
+    let steps: Vec<Vec<Frame>> = synth::episode(GOLDEN_SEED, ROBOTS, 12, 16)
+        .into_iter()
+        .map(|s| s.frames)
+        .collect();
     std::fs::create_dir_all(dir()).unwrap();
     std::fs::write(dir().join("policy.cisw"), &blob).unwrap();
     std::fs::write(dir().join("frames.bin"), encode_frames(&steps)).unwrap();

@@ -1,10 +1,10 @@
 //! Policy-level checks: memory budgets, float ≡ integer agreement, per-layer error bounds,
 //! permutation invariance, the two-phase contract, sampling, and the blob's checked door.
-use cisense_runtime::policy::arch::{self, Tensor, N_TENSORS};
+use cisense_runtime::policy::arch::{self, Obs, Tensor, N_TENSORS};
 use cisense_runtime::policy::blob::format::{header, HEADER_LEN};
 use cisense_runtime::policy::float::FloatPolicy;
 use cisense_runtime::policy::{check, export, synth, BlobError, Policy, PolicyError, Weights};
-use cisense_runtime::{Frame, Message};
+use cisense_runtime::{Frame, Message, TeamBelief};
 use rand_core::SeedableRng;
 use std::sync::OnceLock;
 
@@ -13,21 +13,43 @@ fn blob() -> &'static (export::OwnedWeights, Vec<u8>) {
     B.get_or_init(|| synth::random_blob(1))
 }
 
+/// The test blob in paper mode (same seed, same tensors).
+fn paper_blob() -> &'static (export::OwnedWeights, Vec<u8>) {
+    static B: OnceLock<(export::OwnedWeights, Vec<u8>)> = OnceLock::new();
+    B.get_or_init(|| synth::random_blob_obs(1, Obs::Paper))
+}
+
+fn blob_of(obs: Obs) -> &'static (export::OwnedWeights, Vec<u8>) {
+    match obs {
+        Obs::Belief => blob(),
+        Obs::Paper => paper_blob(),
+    }
+}
+
 fn weights() -> Weights<'static> {
     Weights::from_bytes(&blob().1).expect("test blob is valid")
 }
 
+const MODES: [Obs; 2] = [Obs::Belief, Obs::Paper];
+
 #[test]
 fn memory_budgets() {
-    // State + scratch for MAX_HUMANS = 32, MAX_ROBOTS = 10, plus the weights view it borrows.
+    // State + scratch for MAX_HUMANS = 32, MAX_ROBOTS = 10, plus the weights view it borrows
+    // and the team belief it observes with (the robot holds one): the Cortex-M4 budget is
+    // 24 KiB of RAM for all three, 128 KiB of flash for the blob.
     let policy = core::mem::size_of::<Policy<'static, 32, 10>>();
     let view = core::mem::size_of::<Weights<'static>>();
+    let belief = core::mem::size_of::<TeamBelief>();
     println!(
-        "policy state+scratch {policy} B, weights view {view} B, blob {} B",
+        "policy state+scratch {policy} B, weights view {view} B, team belief {belief} B \
+         (total {} B of 24 KiB), blob {} B (of 128 KiB)",
+        policy + view + belief,
         blob().1.len()
     );
     assert!(policy <= 16 * 1024, "policy is {policy} bytes");
     assert!(policy + view <= 16 * 1024);
+    assert!(policy + view + belief <= 24 * 1024);
+    assert_eq!(blob().1.len(), paper_blob().1.len(), "modes differ in one byte's value only");
     assert!(
         blob().1.len() <= 128 * 1024,
         "blob is {} bytes",
@@ -37,18 +59,26 @@ fn memory_budgets() {
 
 #[test]
 fn greedy_agreement_on_10k_frames() {
-    let (fw, _) = blob();
-    let w = weights();
     // 40 episodes × 50 steps × 1–10 robots ≈ 10.8k robot-steps, team sizes 1…10, crowds 0…30.
     let eps = synth::episodes(7, 40, 50);
-    let a = check::agreement(fw, &w, check::team_steps(&eps));
-    println!("{a:?} rate {:.4}", a.rate());
+    for obs in MODES {
+        agreement_in(obs, &eps);
+    }
+}
+
+fn agreement_in(obs: Obs, eps: &[export::RecordedFrames]) {
+    let (fw, b) = blob_of(obs);
+    let w = Weights::from_bytes(b).expect("test blob is valid");
+    assert_eq!(w.obs, obs);
+    let a = check::agreement(fw, &w, check::team_steps(eps));
+    println!("{obs:?}: {a:?} rate {:.4}", a.rate());
     assert!(a.frames >= 10_000, "only {} frames", a.frames);
     assert!(a.rate() >= 0.99, "greedy agreement {:.4}", a.rate());
-    // Logits within a stated tolerance: 0.1 absolute worst case (logits span ±5 here),
-    // 0.02 mean.
+    // Logits within a stated tolerance: 0.15 absolute worst case (logits span ±4 here; belief
+    // mode attends over every human of the belief, up to 30 tokens a step, and its worst case
+    // over 10.8k steps measures 0.12), 0.02 mean.
     assert!(
-        a.max_logit_err <= 0.1,
+        a.max_logit_err <= 0.15,
         "max logit error {}",
         a.max_logit_err
     );
@@ -64,8 +94,14 @@ fn greedy_agreement_on_10k_frames() {
 /// regression in any kernel or in the quantiser trips the layer it is in.
 #[test]
 fn per_layer_error_bounds() {
-    let (fw, _) = blob();
-    let w = weights();
+    for obs in MODES {
+        per_layer_error_bounds_in(obs);
+    }
+}
+
+fn per_layer_error_bounds_in(obs: Obs) {
+    let (fw, b) = blob_of(obs);
+    let w = Weights::from_bytes(b).expect("test blob is valid");
     let bound = |t: Tensor| match t {
         Tensor::EgoIn | Tensor::HumIn => 1e-6,
         Tensor::Ego1 | Tensor::Hum1 => 0.02,
@@ -75,19 +111,20 @@ fn per_layer_error_bounds() {
     let mut err = [0f32; N_TENSORS];
     let mut mx = [0f32; N_TENSORS];
     for ep in synth::episodes(11, 6, 30) {
-        for st in &ep {
+        for rs in &ep {
+            let (st, prior) = (&rs.frames, &rs.prior);
             let mut fps: Vec<_> = st.iter().map(|_| FloatPolicy::new(fw)).collect();
             let mut qps: Vec<Policy> = st.iter().map(|_| Policy::new(&w)).collect();
             let (mut fr, mut qr) = (check::FloatTrace::default(), check::QuantTrace::new(&w));
             let fm: Vec<_> = fps
                 .iter_mut()
                 .zip(st)
-                .map(|(p, f)| p.observe_probed(f, &mut fr))
+                .map(|(p, f)| p.observe_probed(f, prior, &mut fr))
                 .collect();
             let qm: Vec<_> = qps
                 .iter_mut()
                 .zip(st)
-                .map(|(p, f)| p.observe_probed(f, &mut qr))
+                .map(|(p, f)| p.observe_probed(f, prior, &mut qr))
                 .collect();
             for (p, q) in fps.iter_mut().zip(qps.iter_mut()) {
                 p.act_probed(&fm, &mut fr).unwrap();
@@ -106,7 +143,7 @@ fn per_layer_error_bounds() {
     for t in Tensor::ALL {
         let rel = err[t.index()] / mx[t.index()].max(1e-6);
         println!(
-            "{t:?}: max err {:.5} (max |x| {:.3}, rel {rel:.4})",
+            "{obs:?} {t:?}: max err {:.5} (max |x| {:.3}, rel {rel:.4})",
             err[t.index()],
             mx[t.index()]
         );
@@ -118,21 +155,28 @@ fn per_layer_error_bounds() {
     }
 }
 
-fn some_frame() -> Frame {
+/// The most crowded frame of a synthetic episode and the belief it was observed with.
+fn some_frame() -> (Frame, TeamBelief) {
     let eps = synth::episode(3, 3, 30, 40);
     eps.into_iter()
-        .flatten()
-        .max_by_key(|f| f.detections.len())
+        .flat_map(|s| s.frames.into_iter().map(move |f| (f, s.prior.clone())))
+        .max_by_key(|(f, _)| f.detections.len())
         .unwrap()
 }
 
 #[test]
 fn detections_in_any_order_give_the_same_bits() {
-    let w = weights();
-    let f = some_frame();
+    for obs in MODES {
+        detections_in_any_order_in(obs);
+    }
+}
+
+fn detections_in_any_order_in(obs: Obs) {
+    let w = Weights::from_bytes(&blob_of(obs).1).unwrap();
+    let (f, b) = some_frame();
     assert!(f.detections.len() >= 4, "need a crowded frame");
     let mut base = Policy::<32, 10>::new(&w);
-    let m0 = base.observe(&f);
+    let m0 = base.observe(&f, &b);
     let mut rng = rand_pcg::Pcg32::seed_from_u64(5);
     for _ in 0..20 {
         let mut g = f.clone();
@@ -142,7 +186,7 @@ fn detections_in_any_order_give_the_same_bits() {
             g.detections.swap(i, j);
         }
         let mut p = Policy::<32, 10>::new(&w);
-        assert_eq!(p.observe(&g), m0);
+        assert_eq!(p.observe(&g, &b), m0);
     }
 }
 
@@ -154,8 +198,12 @@ fn messages_in_any_order_and_own_included_or_not() {
     let mut pols: Vec<Policy> = (0..5).map(|_| Policy::new(&w)).collect();
     let mut msgs = Vec::new();
     for st in &ep[..3] {
-        msgs = pols.iter_mut().zip(st).map(|(p, f)| p.observe(f)).collect();
-        if st.as_ptr() != step.as_ptr() {
+        msgs = pols
+            .iter_mut()
+            .zip(&st.frames)
+            .map(|(p, f)| p.observe(f, &st.prior))
+            .collect();
+        if !std::ptr::eq(st, step) {
             for p in pols.iter_mut() {
                 p.act(&msgs).unwrap();
             }
@@ -182,9 +230,9 @@ fn with_robot(mut m: Message, r: u8) -> Message {
 #[test]
 fn team_sizes_one_to_capacity_and_overflow_is_an_error() {
     let w = weights();
-    let f = some_frame();
+    let (f, b) = some_frame();
     let mut p = Policy::<32, 10>::new(&w);
-    let own = p.observe(&f);
+    let own = p.observe(&f, &b);
     assert!(p.act(&[]).is_ok(), "team of one");
     for n in 1..=10u8 {
         let msgs: Vec<Message> = (0..n).map(|r| with_robot(own, r)).collect();
@@ -208,7 +256,11 @@ fn reset_and_sampling_are_deterministic() {
         let mut rng = rand_pcg::Pcg32::seed_from_u64(seed);
         let mut out = Vec::new();
         for st in &ep {
-            let msgs: Vec<Message> = pols.iter_mut().zip(st).map(|(p, f)| p.observe(f)).collect();
+            let msgs: Vec<Message> = pols
+                .iter_mut()
+                .zip(&st.frames)
+                .map(|(p, f)| p.observe(f, &st.prior))
+                .collect();
             for p in pols.iter_mut() {
                 out.push(p.act_sampled(&msgs, &mut rng).unwrap());
             }
@@ -219,7 +271,7 @@ fn reset_and_sampling_are_deterministic() {
     assert_eq!(run(1), (a.clone(), sa.clone()));
     assert_ne!(run(2).0, a, "different seeds sample differently");
     let mut p = Policy::<32, 10>::new(&w);
-    p.observe(&ep[0][0]);
+    p.observe(&ep[0].frames[0], &ep[0].prior);
     p.reset();
     assert_eq!(p.state(), Policy::<32, 10>::new(&w).state());
 }
@@ -228,7 +280,7 @@ fn reset_and_sampling_are_deterministic() {
 fn garbage_frames_do_not_panic() {
     let w = weights();
     let mut p = Policy::<32, 10>::new(&w);
-    let mut f = some_frame();
+    let (mut f, b) = some_frame();
     f.x = f32::NAN;
     f.heading = f32::INFINITY;
     f.lidar[3] = -1e30;
@@ -236,7 +288,7 @@ fn garbage_frames_do_not_panic() {
         d.speed = f32::NAN;
         d.x = f32::NEG_INFINITY;
     }
-    let m = p.observe(&f);
+    let m = p.observe(&f, &b);
     let _ = p.act(&[m]).unwrap();
 }
 
@@ -247,9 +299,9 @@ fn checked_observe_rejects_bad_frames_and_keeps_state() {
     let mut limits = cisense_runtime::FrameLimits::DEFAULT;
     limits.humans = 32;
     limits.robots = 10;
-    let good = some_frame();
+    let (good, b) = some_frame();
     let m = p
-        .observe_checked(&good, &limits)
+        .observe_checked(&good, &b, &limits)
         .expect("synthetic frame is valid");
     let _ = p.act(&[m]).unwrap();
     let before = p.state().clone();
@@ -271,20 +323,35 @@ fn checked_observe_rejects_bad_frames_and_keeps_state() {
             ..good.clone()
         },
     ] {
-        assert!(p.observe_checked(&bad, &limits).is_err());
+        assert!(p.observe_checked(&bad, &b, &limits).is_err());
         assert_eq!(p.state(), &before, "state changed on a rejected frame");
     }
 }
 
 #[test]
 fn macs_for_the_default_case() {
-    assert_eq!(arch::macs(5, 5), arch::macs(5, 5));
     assert!(arch::macs(0, 1) < arch::macs(5, 5));
     assert!(arch::macs(20, 10) > arch::macs(5, 5));
+    // One more human token costs its MLP, its key and value and its attention terms.
+    let per_token = arch::HUM_IN * arch::D + 3 * arch::D * arch::D + 3 * arch::D;
+    assert_eq!(arch::macs(21, 5) - arch::macs(20, 5), per_token as u64);
+    // Belief mode reads every human of the belief (20 here); paper mode the visible ones —
+    // measured on synthetic episodes with 20 humans and 5 robots.
+    let eps: Vec<_> = (0..8).map(|s| synth::episode(s, 5, 20, 100)).collect();
+    let frames: Vec<&Frame> = eps.iter().flatten().flat_map(|s| &s.frames).collect();
+    let visible =
+        frames.iter().map(|f| f.detections.len()).sum::<usize>() as f64 / frames.len() as f64;
+    let paper = |k: usize| arch::macs(k, 5) as f64;
+    let paper_mean = paper(visible.floor() as usize)
+        + (visible - visible.floor()) * (paper(visible.floor() as usize + 1) - paper(visible.floor() as usize));
     println!(
-        "MACs per robot-step (5 humans, 5 robots): {}",
-        arch::macs(5, 5)
+        "MACs per robot-step at 20 humans / 5 robots: belief mode {}, paper mode {:.0} \
+         (mean {visible:.2} visible), paper worst case (all 20 visible) {}",
+        arch::macs(20, 5),
+        paper_mean,
+        arch::macs(20, 5)
     );
+    assert!(visible < 20.0);
 }
 
 // ----- the checked door -----
@@ -309,8 +376,14 @@ fn blob_door_rejects_with_typed_errors() {
     b[0] = b'X';
     assert_eq!(Weights::from_bytes(&b).unwrap_err(), BlobError::Magic);
     let mut b = good.clone();
-    b[4] = 2;
-    assert_eq!(Weights::from_bytes(&b).unwrap_err(), BlobError::Version(2));
+    b[4] = 3;
+    assert_eq!(Weights::from_bytes(&b).unwrap_err(), BlobError::Version(3));
+    // The paper-only format 1 is refused, and the message says what to do.
+    let mut b = good.clone();
+    b[4] = 1;
+    let e = Weights::from_bytes(&b).unwrap_err();
+    assert_eq!(e, BlobError::Version(1));
+    assert!(e.to_string().contains("re-export"), "{e}");
     let mut b = good.clone();
     b[6] = 9;
     assert_eq!(Weights::from_bytes(&b).unwrap_err(), BlobError::Scheme(9));
@@ -337,9 +410,9 @@ fn blob_door_rejects_with_typed_errors() {
         BlobError::Checksum { .. }
     ));
     // A payload that passes the CRC but not the shape checks: the first linear's row count
-    // is its first byte after the 6 f32 norms and 18 f32 scales.
+    // is its first byte after the mode (one byte), the 7 f32 norms and 18 f32 scales.
     let mut b = good.clone();
-    b[HEADER_LEN + 4 * (6 + N_TENSORS)] = 63;
+    b[HEADER_LEN + 1 + 4 * (7 + N_TENSORS)] = 63;
     reseal(&mut b);
     assert_eq!(
         Weights::from_bytes(&b).unwrap_err(),
@@ -355,7 +428,7 @@ fn every_truncation_and_many_corruptions_fail_cleanly() {
     }
     // Corrupt a byte, re-seal the CRC so the parser's deeper checks see it: never a panic,
     // and if it is accepted, the policy runs on it without panicking.
-    let f = some_frame();
+    let (f, fb) = some_frame();
     let mut rng = rand_pcg::Pcg32::seed_from_u64(77);
     for _ in 0..300 {
         let mut b = good.clone();
@@ -365,7 +438,7 @@ fn every_truncation_and_many_corruptions_fail_cleanly() {
         reseal(&mut b);
         if let Ok(w) = Weights::from_bytes(&b) {
             let mut p = Policy::<32, 10>::new(&w);
-            let m = p.observe(&f);
+            let m = p.observe(&f, &fb);
             let _ = p.act(&[m]).unwrap();
         }
     }

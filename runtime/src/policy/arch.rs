@@ -4,12 +4,31 @@
 //!
 //! ```text
 //! ego features (EGO_IN) ─ Linear+ReLU ─ Linear+ReLU ─► h_rob (D) ───────────────┐ query
-//! each detection (HUM_IN) ─ Linear+ReLU ─ Linear+ReLU ─► token (D) ┐             │
+//! each human token (HUM_IN) ─ Linear+ReLU ─ Linear+ReLU ─► token (D) ┐           │
 //!                                        learnable dummy token (D) ┴► keys/values ┴► MHA ─► c_hum
 //! GRU_ego(h_ego, h_rob ∥ c_hum) ─► h_ego ─► Message (broadcast)
 //! MHA(query h_ego, keys/values = team's h_ego, own included) ─► c_ego
 //! GRU_int(h_int, h_ego ∥ c_ego) ─► h_int ─► Linear ─► speed logits (3), Linear ─► turn logits (3)
 //! ```
+//!
+//! ## The human tokens: two observation modes, one layout
+//!
+//! The blob says which set of human tokens the network reads ([`Obs`], stored in the payload);
+//! everything downstream of the token MLP is the same network.
+//!
+//! * [`Obs::Belief`] (the shipped mode): at step t a robot observes with the team belief
+//!   b(t−1) — every team detection fused through step t−1, at t = 0 the prior — plus its own
+//!   frame of t. One token per human of the belief, in id order; a human in the robot's own
+//!   frame now is encoded from that detection (seen = 1, age 0), every other from the
+//!   belief's estimate (seen = 0, heading/speed 0, age since last seen). The belief's
+//!   staleness is what the reward pays for, so the policy reads it instead of having to
+//!   memorise it in its GRUs.
+//! * [`Obs::Paper`] (the paper's observation, the `marl-paper` ablation): one token per
+//!   detection of this frame (seen = 1, age 0); the belief is not read.
+//!
+//! Both fill the same [`HUM_IN`] features ([`super::features::human_tokens`]): the modes
+//! differ only in which tokens exist, so one trainer, one exporter and one integer path serve
+//! both, and the `marl-paper` row differs from `marl` in its input alone.
 use crate::action::{SPEEDS, TURNS};
 use crate::config::{HIDDEN, LIDAR_RAYS};
 
@@ -21,8 +40,30 @@ pub const HEADS: usize = 4;
 pub const HEAD_DIM: usize = D / HEADS;
 /// Ego features: x, y, sin θ, cos θ, speed, LiDAR beams, visible-count (see [`super::features`]).
 pub const EGO_IN: usize = 5 + LIDAR_RAYS + 1;
-/// Per-detection features: ego-frame x, y, distance, sin/cos of relative heading, speed.
-pub const HUM_IN: usize = 6;
+/// Per-human-token features (see [`super::features`]): near field — ego-frame forward, left
+/// and distance over the camera range (clamped), sin/cos of the relative heading, speed — then
+/// far field — forward and left over the map diagonal — then age since last seen and the
+/// seen-now flag. The first six are the format-1 (paper) features, in the same order.
+pub const HUM_IN: usize = 10;
+
+/// Which human tokens the network reads (stored in the blob; see the module docs).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+pub enum Obs {
+    /// One token per human of the team belief b(t−1), this frame's detections overriding.
+    Belief,
+    /// The paper's: one token per detection of this frame.
+    Paper,
+}
+
+impl Obs {
+    /// The name used in configs, reports and method names.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Obs::Belief => "belief",
+            Obs::Paper => "paper",
+        }
+    }
+}
 /// GRU gate rows (r, z, n — PyTorch order).
 pub const GATES: usize = 3 * D;
 /// GRU input width (`h_rob ∥ c_hum`, and `h_ego ∥ c_ego`).
@@ -121,10 +162,12 @@ impl Tensor {
     }
 }
 
-/// Multiply-accumulates of one robot-step (observe + act) with `humans` visible detections and
+/// Multiply-accumulates of one robot-step (observe + act) with `humans` human tokens — in
+/// [`Obs::Belief`] every human of the belief, in [`Obs::Paper`] the visible detections — and
 /// `team` robots attending (own included). Counts every weight × activation product, the
 /// attention dot products (twice: the kernel's max pass and weight pass recompute them rather
-/// than buffer scores) and the attention-weighted sums; not the table look-ups or requants.
+/// than buffer scores) and the attention-weighted sums; not the table look-ups or requants
+/// nor the feature computation (a few hundred float operations per token).
 pub const fn macs(humans: usize, team: usize) -> u64 {
     let tokens = humans + 1; // + dummy
     let ego = EGO_IN * D + D * D;

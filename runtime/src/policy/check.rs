@@ -10,6 +10,7 @@ use super::float::{argmax_f32, FloatMessage, FloatPolicy, FloatWeights, Probe};
 use super::qpolicy::{Policy, QProbe, QVals};
 use super::Weights;
 use crate::action::Action;
+use crate::belief::TeamBelief;
 use crate::frame::Frame;
 use crate::message::Message;
 use std::vec::Vec;
@@ -55,6 +56,8 @@ pub struct TeamStep<'a> {
     pub new_episode: bool,
     /// The team's frames this step.
     pub frames: &'a [Frame],
+    /// The team belief b(t−1) every robot observes with.
+    pub prior: &'a TeamBelief,
 }
 
 /// The measurement.
@@ -130,8 +133,8 @@ pub fn agreement<'a, T: AsRef<[f32]>>(
         for f in st.frames {
             let i = usize::from(f.robot);
             if let (Some(p), Some(q)) = (fp.get_mut(i), qp.get_mut(i)) {
-                fm.push(p.observe(f));
-                qm.push(q.observe(f));
+                fm.push(p.observe(f, st.prior));
+                qm.push(q.observe(f, st.prior));
             }
         }
         for f in st.frames {
@@ -177,9 +180,10 @@ pub fn team_steps(
     episodes: &[super::export::RecordedFrames],
 ) -> impl Iterator<Item = TeamStep<'_>> {
     episodes.iter().flat_map(|ep| {
-        ep.iter().enumerate().map(|(t, frames)| TeamStep {
+        ep.iter().enumerate().map(|(t, s)| TeamStep {
             new_episode: t == 0,
-            frames,
+            frames: &s.frames,
+            prior: &s.prior,
         })
     })
 }

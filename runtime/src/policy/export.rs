@@ -15,6 +15,7 @@ use super::arch::{Tensor, D, GATES, HEAD_DIM, N_TENSORS};
 use super::blob::format::{header, AttnRepr, GruRepr, LinearRepr, PayloadRepr};
 use super::float::{FloatMessage, FloatPolicy, FloatWeights, Gru, Linear, Mha, Probe};
 use super::kernels::{Requant, TableKind};
+use crate::belief::TeamBelief;
 use crate::frame::Frame;
 use std::vec;
 use std::vec::Vec;
@@ -39,8 +40,18 @@ impl Probe for Calibration {
     }
 }
 
-/// One recorded episode: `steps × robots` frames (robot `i`'s frame at `[t][i]`).
-pub type RecordedFrames = Vec<Vec<Frame>>;
+/// One recorded team step: every robot's frame (robot `i`'s at `[i]`) and the team belief
+/// b(t−1) they observed with (what [`super::arch::Obs::Belief`] reads).
+#[derive(Clone, Debug, PartialEq)]
+pub struct RecordedStep {
+    /// The team's frames.
+    pub frames: Vec<Frame>,
+    /// The team belief before this step's detections.
+    pub prior: TeamBelief,
+}
+
+/// One recorded episode, step by step.
+pub type RecordedFrames = Vec<RecordedStep>;
 
 /// Runs the float reference over episodes (reset at each start, all robots observing, then
 /// acting on the team's messages — the deployed order) and records activation ranges.
@@ -53,13 +64,13 @@ pub fn calibrate<T: AsRef<[f32]>>(
         steps: 0,
     };
     for ep in episodes {
-        let robots = ep.first().map_or(0, |s| s.len());
+        let robots = ep.first().map_or(0, |s| s.frames.len());
         let mut pols: Vec<FloatPolicy<'_, T>> = (0..robots).map(|_| FloatPolicy::new(fw)).collect();
         for step in ep {
             let msgs: Vec<FloatMessage> = pols
                 .iter_mut()
-                .zip(step)
-                .map(|(p, f)| p.observe_probed(f, &mut cal))
+                .zip(&step.frames)
+                .map(|(p, f)| p.observe_probed(f, &step.prior, &mut cal))
                 .collect();
             for p in pols.iter_mut() {
                 let _ = p.act_probed(&msgs, &mut cal);
@@ -288,6 +299,7 @@ pub fn write_blob<T: AsRef<[f32]>>(
         table_bytes(TableKind::Exp),
     );
     let repr = PayloadRepr {
+        obs: fw.obs,
         norm: fw.norm,
         scales: s,
         ego: [ego[0].repr(), ego[1].repr()],

@@ -15,7 +15,9 @@
 //! The MLPs apply ReLU after both layers (MAPPO's `MLPBase` habit); there is no LayerNorm (the
 //! paper names none, and an integer LayerNorm would cost a square root per token).
 use super::arch::{Tensor, D, EGO_IN, GATES, GRU_IN, HEADS, HEAD_DIM, HUM_IN, N_SPEEDS, N_TURNS};
-use super::features::{dequantised, ego_features, human_features, Norm};
+use super::arch::Obs;
+use super::features::{dequantised, ego_features, human_tokens, Norm};
+use crate::belief::TeamBelief;
 use crate::config::{MAX_HUMANS, MAX_ROBOTS};
 use crate::frame::Frame;
 
@@ -64,6 +66,8 @@ pub struct Gru<T> {
 /// and the blob writer.
 #[derive(Clone, Debug, PartialEq)]
 pub struct FloatWeights<T> {
+    /// Which human tokens the network reads (see [`super::arch`]).
+    pub obs: Obs,
     /// Feature normalisation constants.
     pub norm: Norm,
     /// Ego MLP: `EGO_IN → D → D`.
@@ -370,15 +374,21 @@ impl<'w, T: AsRef<[f32]>> FloatPolicy<'w, T> {
         self.h_int = [0.0; D];
     }
 
-    /// Phase 1: encode the frame, update `h_ego`, return the broadcast.
-    pub fn observe<const H: usize>(&mut self, f: &Frame<H>) -> FloatMessage {
-        self.observe_probed(f, &mut NoProbe)
+    /// Phase 1: encode the frame and the team belief b(t−1) (read in [`Obs::Belief`] mode
+    /// only), update `h_ego`, return the broadcast.
+    pub fn observe<const H: usize, const Z: usize>(
+        &mut self,
+        f: &Frame<H>,
+        belief: &TeamBelief<H, Z>,
+    ) -> FloatMessage {
+        self.observe_probed(f, belief, &mut NoProbe)
     }
 
     /// [`Self::observe`], reporting every activation to `p`.
-    pub fn observe_probed<const H: usize>(
+    pub fn observe_probed<const H: usize, const Z: usize>(
         &mut self,
         f: &Frame<H>,
+        belief: &TeamBelief<H, Z>,
         p: &mut impl Probe,
     ) -> FloatMessage {
         let w = self.w;
@@ -395,9 +405,14 @@ impl<'w, T: AsRef<[f32]>> FloatPolicy<'w, T> {
         let mut keys = [[0.0f32; D]; MAX_HUMANS + 1];
         let mut values = [[0.0f32; D]; MAX_HUMANS + 1];
         let mut n = 0usize;
-        let dets = f.detections.iter().take(MAX_HUMANS);
-        for (d, (k, v)) in dets.zip(keys.iter_mut().zip(values.iter_mut())) {
-            let xh = dequantised(&human_features(f, d, &w.norm));
+        human_tokens(f, belief, w.obs, &w.norm, |x| {
+            let (Some(k), Some(v)) = (keys.get_mut(n), values.get_mut(n)) else {
+                return;
+            };
+            if n >= MAX_HUMANS {
+                return;
+            }
+            let xh = dequantised(&x);
             p.record(Tensor::HumIn, &xh);
             let mut t1 = [0.0f32; D];
             linear_f32(&w.human_mlp[0], &xh, &mut t1, true);
@@ -410,7 +425,7 @@ impl<'w, T: AsRef<[f32]>> FloatPolicy<'w, T> {
             p.record(Tensor::CrossK, k);
             p.record(Tensor::CrossV, v);
             n += 1;
-        }
+        });
         let mut dummy = [0.0f32; D];
         for (o, v) in dummy.iter_mut().zip(w.dummy_token.as_ref()) {
             *o = *v;

@@ -8,7 +8,8 @@
 //!
 //! * **The architecture layer** ([`arch`]): the one description of widths, named tensors,
 //!   fixed-point formats and the MAC count; both paths are written against it.
-//! * **The feature layer** ([`features`]): `Frame` → normalised inputs, the only `f32` on the
+//! * **The feature layer** ([`features`]): `Frame` and team belief → normalised inputs (the
+//!   blob's observation mode, [`arch::Obs`], picks the human tokens), the only `f32` on the
 //!   inference path, quantised at the door to int8 (`libm` only, so bit-exact everywhere).
 //! * **The format layer** ([`blob`]): the `.cisw` weight blob. One checked door,
 //!   [`Weights::from_bytes`], validates everything (magic, version, scheme, dimensions,
@@ -18,7 +19,8 @@
 //!   multiplier + shift requantisation per output row, int16 GRU gates and state, masked
 //!   multi-head attention with a table softmax, sigmoid/tanh/exp tables from the blob.
 //! * **The policy layer** ([`Policy`]): the two-phase step of robots sharing a radio —
-//!   [`Policy::observe`]`(&Frame) -> Message`, then [`Policy::act`]`(&[Message]) -> Action`
+//!   [`Policy::observe`]`(&Frame, &TeamBelief) -> Message` (the belief is b(t−1), what the
+//!   team knew before this step), then [`Policy::act`]`(&[Message]) -> Action`
 //!   (greedy) or [`Policy::act_sampled`] (with a caller-supplied seeded `rand_core` generator).
 //!   Recurrent state persists in the policy; [`Policy::reset`] starts an episode.
 //! * **The reference layer** ([`float`]): the same network in f32 (`no_std`, `libm`), the
@@ -33,7 +35,7 @@
 //! | stage | shape | integer form (weights always int8, per-row scales) |
 //! |---|---|---|
 //! | ego MLP | 22 → 64 → 64, ReLU | int8 inputs (1/127), int16 activations |
-//! | human MLP (shared, per detection) | 6 → 64 → 64, ReLU | int8 inputs, int16 tokens |
+//! | human MLP (shared, per human token) | 10 → 64 → 64, ReLU | int8 inputs, int16 tokens |
 //! | dummy token | 64 | int16 at the token scale, from the blob |
 //! | cross-attention, 4 heads, query h_rob | K, V over live tokens | int8 q/k, int16 v, Q.12 scores, Q0.15 weights |
 //! | GRU_ego over h_rob ∥ c_hum | 128 → 64 | int16 in, Q3.12 gates, Q0.15 state = the [`Message`] |
@@ -47,10 +49,10 @@
 //!   door); the message slice is bounded by the team capacity `R` (more distinct robots is a
 //!   [`PolicyError`], state unchanged); blobs go through the checked door. The crate denies
 //!   `unwrap`/`expect`/`panic`/indexing lints.
-//! * **No heap.** Capacities are const generics (`H` detections, `R` robots); the policy is a
-//!   fixed-size value. For `H = 32`, `R = 10`: state + scratch = 9,312 B, plus 1,632 B for
-//!   the [`Weights`] view (`size_of`, checked by a test against 16 KiB); the blob is
-//!   129,646 B of flash (checked against 128 KiB = 131,072 B). Stack use per call is a few
+//! * **No heap.** Capacities are const generics (`H` detections and belief humans, `R`
+//!   robots); the policy is a fixed-size value. Its `size_of` with the [`Weights`] view and
+//!   the team belief is checked by a test against 24 KiB, the blob against 128 KiB of flash
+//!   (`memory_budgets` prints the figures). Stack use per call is a few
 //!   hundred bytes of locals (feature vectors, one token, the GRU input).
 //! * **Determinism.** Integer arithmetic with explicit widening, wrapping and saturation; the
 //!   only float is the feature computation at the door (IEEE-754 basic ops and `libm`). Every

@@ -1,7 +1,8 @@
 //! The integer policy: what a robot runs.
 use super::arch::{Tensor, D, EGO_IN, GATES, GRU_IN, N_SPEEDS, N_TURNS};
 use super::blob::Weights;
-use super::features::{ego_features, human_features, quantise_features};
+use super::features::{ego_features, human_tokens, quantise_features};
+use crate::belief::TeamBelief;
 use super::kernels::{
     attention, gru_cell, linear, relu_i16, sat_i16, sat_i32, sat_i8, softmax_q15, Kv,
 };
@@ -205,26 +206,34 @@ impl<'w, const H: usize, const R: usize> Policy<'w, H, R> {
         self.w
     }
 
-    /// Phase 1: encode the frame, update `h_ego`, return the message to broadcast.
-    /// Infallible: any frame (validated or not; NaN reads as 0) gives a message.
-    pub fn observe(&mut self, f: &Frame<H>) -> Message {
-        self.observe_probed(f, &mut NoQProbe)
+    /// Phase 1: encode the frame and the team belief b(t−1) (every team detection fused
+    /// through step t−1; read in [`super::arch::Obs::Belief`] mode only), update `h_ego`,
+    /// return the message to broadcast. Infallible: any frame and belief (validated or not;
+    /// NaN reads as 0) give a message.
+    pub fn observe<const Z: usize>(&mut self, f: &Frame<H>, belief: &TeamBelief<H, Z>) -> Message {
+        self.observe_probed(f, belief, &mut NoQProbe)
     }
 
     /// Phase 1 behind the checked door: the frame is validated against `limits` first
     /// ([`Frame::validate`]); a rejected frame returns its typed error and leaves the policy's
     /// state unchanged. This is what a robot fed by an untrusted perception stack should call.
-    pub fn observe_checked(
+    pub fn observe_checked<const Z: usize>(
         &mut self,
         f: &Frame<H>,
+        belief: &TeamBelief<H, Z>,
         limits: &crate::frame::FrameLimits,
     ) -> Result<Message, crate::frame::FrameError> {
         f.validate(limits)?;
-        Ok(self.observe(f))
+        Ok(self.observe(f, belief))
     }
 
     /// [`Self::observe`], reporting every integer activation to `p`.
-    pub fn observe_probed(&mut self, f: &Frame<H>, p: &mut impl QProbe) -> Message {
+    pub fn observe_probed<const Z: usize>(
+        &mut self,
+        f: &Frame<H>,
+        belief: &TeamBelief<H, Z>,
+        p: &mut impl QProbe,
+    ) -> Message {
         let w = self.w;
         let s = &mut self.scratch;
         let xe: [i8; EGO_IN] = quantise_features(&ego_features(f, &w.norm));
@@ -237,8 +246,12 @@ impl<'w, const H: usize, const R: usize> Policy<'w, H, R> {
         p.record(Tensor::HRob, QVals::I16(&h_rob));
 
         let mut n = 0usize;
-        for (d, kv) in f.detections.iter().zip(s.humans.iter_mut()) {
-            let xh = quantise_features(&human_features(f, d, &w.norm));
+        let humans = &mut s.humans;
+        human_tokens(f, belief, w.obs, &w.norm, |x| {
+            let Some(kv) = humans.get_mut(n) else {
+                return;
+            };
+            let xh = quantise_features(&x);
             p.record(Tensor::HumIn, QVals::I8(&xh));
             let mut t1 = [0i16; D];
             linear(&w.human[0], &xh, &mut t1, relu_i16);
@@ -251,7 +264,7 @@ impl<'w, const H: usize, const R: usize> Policy<'w, H, R> {
             p.record(Tensor::CrossK, QVals::I8(&kv.k));
             p.record(Tensor::CrossV, QVals::I16(&kv.v));
             n += 1;
-        }
+        });
         let mut dummy = [0i16; D];
         for (o, b) in dummy.iter_mut().zip(w.dummy.chunks_exact(2)) {
             *o = match b {

@@ -8,13 +8,18 @@
 //! 0.8–1.4 m/s with dwell pauses and reflecting off the border; detections are humans within
 //! 10 m and ±45° of the robot's heading, with σ_p = 0.2 m and σ_θ = 0.1 rad noise; LiDAR is a
 //! ray cast against the walls and the border (10 m cap). No occlusion, walls don't block
-//! motion — plausibility, not physics.
+//! motion — plausibility, not physics. The team belief beside every step is the robots' rule:
+//! an initial census, then each step's team detections fused in robot order, so step t carries
+//! b(t−1); its zones are the eight rooms.
 use super::arch::{D, GATES, GRU_IN};
-use super::export::{calibrate, write_blob, OwnedWeights, RecordedFrames};
+use super::arch::Obs;
+use super::export::{calibrate, write_blob, OwnedWeights, RecordedFrames, RecordedStep};
 use super::float::{FloatWeights, Gru, Linear, Mha};
 use crate::action::{DEFAULT_SPEEDS, DEFAULT_TURNS};
+use crate::belief::{BeliefConfig, TeamBelief};
 use crate::config::LIDAR_RAYS;
 use crate::frame::{Detection, Frame};
+use crate::zone::{ZoneMap, ZoneRect};
 use std::vec;
 use std::vec::Vec;
 
@@ -88,7 +93,53 @@ fn reflect(b: &mut Body) {
     b.h = libm::remainderf(b.h, 2.0 * core::f32::consts::PI);
 }
 
-/// One episode of `steps` team steps with `robots` robots and `humans` humans.
+/// The eight 20 × 20 m rooms as zones.
+fn rooms() -> Option<ZoneMap> {
+    let mut rects = Vec::new();
+    for (k, (x, y)) in (0..4)
+        .flat_map(|i| (0..2).map(move |j| (i, j)))
+        .enumerate()
+    {
+        rects.push(ZoneRect {
+            x0: 20.0 * x as f32,
+            y0: 20.0 * y as f32,
+            x1: 20.0 * (x + 1) as f32,
+            y1: 20.0 * (y + 1) as f32,
+            zone: k as u8,
+        });
+    }
+    ZoneMap::new(8, &rects).ok()
+}
+
+/// The robots' rule: one step's team detections, robot by robot in frame order, fused into
+/// `belief` (a step the belief refuses — an unknown id — leaves it unchanged, as on a robot).
+pub fn fuse(belief: &mut TeamBelief, frames: &[Frame]) {
+    let team: Vec<Detection> = frames.iter().flat_map(|f| f.detections.clone()).collect();
+    if let Some(t) = frames.first().map(|f| f.step) {
+        let _ = belief.update(t, &team);
+    }
+}
+
+/// The beliefs b(t−1) of frames recorded without them (the golden files): from `humans`
+/// humans all believed at the map's centre (the prior when nothing is known), over the rooms.
+pub fn priors(humans: usize, steps: &[Vec<Frame>]) -> Vec<TeamBelief> {
+    let centre = vec![[W / 2.0, HGT / 2.0]; humans];
+    let Some(mut b) =
+        rooms().and_then(|z| TeamBelief::new(BeliefConfig::default(), z, &centre).ok())
+    else {
+        return Vec::new();
+    };
+    steps
+        .iter()
+        .map(|frames| {
+            let prior = b.clone();
+            fuse(&mut b, frames);
+            prior
+        })
+        .collect()
+}
+
+/// One episode of `steps` team steps with `robots` robots and `humans` (≤ `MAX_HUMANS`) humans.
 pub fn episode(seed: u64, robots: usize, humans: usize, steps: usize) -> RecordedFrames {
     let mut rng = SplitMix64(seed.wrapping_mul(0x2545_F491_4F6C_DD1D) ^ 0x5eed);
     let walls = walls();
@@ -114,6 +165,13 @@ pub fn episode(seed: u64, robots: usize, humans: usize, steps: usize) -> Recorde
     }
     let mut cmd: Vec<(usize, usize)> = vec![(1, 1); robots];
     let mut out = Vec::with_capacity(steps);
+    let census: Vec<[f32; 2]> = hb.iter().map(|h| [h.x, h.y]).collect();
+    // More humans than the belief holds (or a bad zone map) gives no episode.
+    let Some(mut belief) =
+        rooms().and_then(|z| TeamBelief::new(BeliefConfig::default(), z, &census).ok())
+    else {
+        return Vec::new();
+    };
     for t in 0..steps {
         let mut frames = Vec::with_capacity(robots);
         for (i, r) in rb.iter().enumerate() {
@@ -148,7 +206,9 @@ pub fn episode(seed: u64, robots: usize, humans: usize, steps: usize) -> Recorde
             }
             frames.push(f);
         }
-        out.push(frames);
+        let prior = belief.clone();
+        fuse(&mut belief, &frames);
+        out.push(RecordedStep { frames, prior });
         for (r, c) in rb.iter_mut().zip(cmd.iter_mut()) {
             if rng.unit() < 0.2 {
                 *c = ((rng.next_u64() % 3) as usize, (rng.next_u64() % 3) as usize);
@@ -266,10 +326,17 @@ fn rand_mha(rng: &mut SplitMix64) -> Mha<Vec<f32>> {
 /// Deterministic random weights for tests and benchmarks until trained weights exist: scaled
 /// uniform (Kaiming-uniform for ReLU layers, gain 2 on q/k so attention is not uniform, gain 3
 /// on the heads so greedy actions are decided rather than near-ties).
+/// In the shipped mode ([`Obs::Belief`]); [`random_weights_obs`] for either.
 pub fn random_weights(seed: u64) -> OwnedWeights {
+    random_weights_obs(seed, Obs::Belief)
+}
+
+/// [`random_weights`] reading the human tokens of `obs` (same tensors for the same seed).
+pub fn random_weights_obs(seed: u64, obs: Obs) -> OwnedWeights {
     let mut rng = SplitMix64(seed ^ 0x6369_7365_6e73_6521);
     let sq2 = core::f64::consts::SQRT_2;
     FloatWeights {
+        obs,
         norm: super::features::Norm::DEFAULT,
         ego_mlp: [
             rand_linear(&mut rng, D, super::arch::EGO_IN, sq2),
@@ -292,7 +359,12 @@ pub fn random_weights(seed: u64) -> OwnedWeights {
 /// The deterministic test blob: [`random_weights`]`(seed)` calibrated on
 /// [`calibration_set`]`(seed)`. Same seed → same bytes on every machine.
 pub fn random_blob(seed: u64) -> (OwnedWeights, Vec<u8>) {
-    let fw = random_weights(seed);
+    random_blob_obs(seed, Obs::Belief)
+}
+
+/// [`random_blob`] in observation mode `obs`.
+pub fn random_blob_obs(seed: u64, obs: Obs) -> (OwnedWeights, Vec<u8>) {
+    let fw = random_weights_obs(seed, obs);
     let cal = calibrate(&fw, &calibration_set(seed));
     let blob = write_blob(&fw, &cal).unwrap_or_default();
     (fw, blob)

@@ -82,8 +82,9 @@ pub trait PolicyPort {
     }
     /// A new episode for robot `robot` in a team of `robots`: clear its recurrent state.
     fn reset(&mut self, robot: u8, robots: u8);
-    /// Phase one: robot `frame.robot`'s frame → its message.
-    fn observe(&mut self, frame: &Frame) -> Result<Message, u32>;
+    /// Phase one: robot `frame.robot`'s frame and the episode's team belief b(t−1) → its
+    /// message.
+    fn observe(&mut self, frame: &Frame, belief: &TeamBelief) -> Result<Message, u32>;
     /// Phase two: the team's messages → robot `robot`'s action. A single-robot port may
     /// ignore `robot` (the node only passes the robot it serves).
     fn act(&mut self, robot: u8, messages: &[Message]) -> Result<Action, u32>;
@@ -112,8 +113,8 @@ impl<const R: usize> PolicyPort for Policy<'_, MAX_HUMANS, R> {
     fn reset(&mut self, _robot: u8, _robots: u8) {
         Policy::reset(self);
     }
-    fn observe(&mut self, frame: &Frame) -> Result<Message, u32> {
-        Ok(Policy::observe(self, frame))
+    fn observe(&mut self, frame: &Frame, belief: &TeamBelief) -> Result<Message, u32> {
+        Ok(Policy::observe(self, frame, belief))
     }
     fn act(&mut self, _robot: u8, messages: &[Message]) -> Result<Action, u32> {
         Policy::act(self, messages).map_err(policy_detail)
@@ -141,8 +142,8 @@ impl<P: PolicyPort + ?Sized> PolicyPort for &mut P {
     fn reset(&mut self, robot: u8, robots: u8) {
         (**self).reset(robot, robots);
     }
-    fn observe(&mut self, frame: &Frame) -> Result<Message, u32> {
-        (**self).observe(frame)
+    fn observe(&mut self, frame: &Frame, belief: &TeamBelief) -> Result<Message, u32> {
+        (**self).observe(frame, belief)
     }
     fn act(&mut self, robot: u8, messages: &[Message]) -> Result<Action, u32> {
         (**self).act(robot, messages)
@@ -171,11 +172,11 @@ impl<P: PolicyPort> PolicyPort for [P] {
             p.reset(robot, robots);
         }
     }
-    fn observe(&mut self, frame: &Frame) -> Result<Message, u32> {
+    fn observe(&mut self, frame: &Frame, belief: &TeamBelief) -> Result<Message, u32> {
         let p = self
             .get_mut(usize::from(frame.robot))
             .ok_or(code(2, u32::from(frame.robot)))?;
-        p.observe(frame)
+        p.observe(frame, belief)
     }
     fn act(&mut self, robot: u8, messages: &[Message]) -> Result<Action, u32> {
         let p = self
@@ -246,8 +247,8 @@ impl<const N: usize> PolicyPort for Team<'_, N> {
             *s = RecurrentState::default();
         }
     }
-    fn observe(&mut self, frame: &Frame) -> Result<Message, u32> {
-        self.run(frame.robot, |p| Ok(p.observe(frame)))
+    fn observe(&mut self, frame: &Frame, belief: &TeamBelief) -> Result<Message, u32> {
+        self.run(frame.robot, |p| Ok(p.observe(frame, belief)))
     }
     fn act(&mut self, robot: u8, messages: &[Message]) -> Result<Action, u32> {
         self.run(robot, |p| p.act(messages).map_err(policy_detail))
@@ -277,8 +278,8 @@ impl<P: PolicyPort, const N: usize> PolicyPort for [P; N] {
     fn reset(&mut self, robot: u8, robots: u8) {
         self.as_mut_slice().reset(robot, robots);
     }
-    fn observe(&mut self, frame: &Frame) -> Result<Message, u32> {
-        self.as_mut_slice().observe(frame)
+    fn observe(&mut self, frame: &Frame, belief: &TeamBelief) -> Result<Message, u32> {
+        self.as_mut_slice().observe(frame, belief)
     }
     fn act(&mut self, robot: u8, messages: &[Message]) -> Result<Action, u32> {
         self.as_mut_slice().act(robot, messages)
@@ -302,7 +303,7 @@ impl PolicyPort for NoPolicy {
         false
     }
     fn reset(&mut self, _robot: u8, _robots: u8) {}
-    fn observe(&mut self, _frame: &Frame) -> Result<Message, u32> {
+    fn observe(&mut self, _frame: &Frame, _belief: &TeamBelief) -> Result<Message, u32> {
         Err(0)
     }
     fn act(&mut self, _robot: u8, _messages: &[Message]) -> Result<Action, u32> {
@@ -600,7 +601,7 @@ impl<P: PolicyPort> Node<P> {
         }
         let m = self
             .policy
-            .observe(f)
+            .observe(f, &ep.belief)
             .map_err(|c| err(ErrorClass::Policy, c))?;
         if let Some(slot) = self.last.get_mut(usize::from(f.robot)) {
             *slot = Some(shield::State::of(f));
@@ -662,6 +663,14 @@ mod tests {
     extern crate std;
     use std::vec::Vec;
 
+    /// The belief a node holds after `reset` (and no Belief request).
+    fn reset_prior(reset: &Request) -> TeamBelief {
+        match reset {
+            Request::Reset(r) => check_reset(r).expect("reset").belief,
+            _ => panic!("not a reset"),
+        }
+    }
+
     fn team_reset(robots: u8, robot: u8) -> Request {
         let mut r = golden::GoldenEpisode::new(3).reset(robot);
         r.limits.robots = robots;
@@ -691,11 +700,13 @@ mod tests {
             handle(&team_reset(robots as u8, TEAM)),
             Response::Ready(_)
         ));
-        for step in &ep {
+        // No Belief request is sent: the node's belief stays its reset prior.
+        let prior = reset_prior(&team_reset(robots as u8, TEAM));
+        for step in ep.iter().map(|s| &s.frames) {
             let msgs: Vec<Message> = solo
                 .iter_mut()
                 .zip(step)
-                .map(|(p, f)| p.observe(f))
+                .map(|(p, f)| p.observe(f, &prior))
                 .collect();
             let mut act = Act {
                 step: step[0].step,
@@ -803,11 +814,12 @@ mod tests {
         let ep = synth::episode(11, robots, 12, 40);
         let mut solo: Vec<Policy> = (0..robots).map(|_| Policy::new(&w)).collect();
         let mut replaced = 0;
-        for step in &ep {
+        let prior = reset_prior(&team_reset(robots as u8, TEAM));
+        for step in ep.iter().map(|s| &s.frames) {
             let msgs: Vec<Message> = solo
                 .iter_mut()
                 .zip(step)
-                .map(|(p, f)| p.observe(f))
+                .map(|(p, f)| p.observe(f, &prior))
                 .collect();
             let mut act = Act {
                 step: step[0].step,

@@ -1,6 +1,6 @@
 //! Header, payload representation and the one checked constructor.
 use super::super::arch::{
-    Tensor, D, EGO_IN, GATES, GRU_IN, HEADS, HUM_IN, N_SPEEDS, N_TENSORS, N_TURNS, TABLE_LEN,
+    Obs, Tensor, D, EGO_IN, GATES, GRU_IN, HEADS, HUM_IN, N_SPEEDS, N_TENSORS, N_TURNS, TABLE_LEN,
 };
 use super::super::features::Norm;
 use super::super::kernels::{QLinear, Requant, Table};
@@ -9,8 +9,12 @@ use serde::{Deserialize, Serialize};
 
 /// First four bytes of every blob.
 pub const MAGIC: [u8; 4] = *b"CISW";
-/// The payload layout this crate reads and writes.
-pub const VERSION: u16 = 1;
+/// The payload layout this crate reads and writes. Version 2: the observation mode ([`Obs`])
+/// and the age scale in [`Norm`], human tokens of [`HUM_IN`] = 10 features.
+pub const VERSION: u16 = 2;
+/// The format before belief-conditioned observation (6 per-detection features, no mode):
+/// refused with [`BlobError::Version`], whose message says to re-export.
+pub const VERSION_PAPER_ONLY: u16 = 1;
 /// Scheme 1: int8 symmetric weights with per-row scales, int16 activations (int8 for inputs,
 /// attention queries and keys; Q0.15 for recurrent state), int32 accumulators and biases, Q15 multiplier + shift requantisation,
 /// Q3.12 gate pre-activations, 257-entry Q0.15 activation tables.
@@ -67,6 +71,11 @@ impl fmt::Display for BlobError {
         match self {
             Self::TooShort => write!(f, "blob is shorter than its {HEADER_LEN}-byte header"),
             Self::Magic => write!(f, "not a cisense weight blob (bad magic)"),
+            Self::Version(VERSION_PAPER_ONLY) => write!(
+                f,
+                "blob format version {VERSION_PAPER_ONLY} predates belief-conditioned \
+                 observation (reader knows {VERSION}): re-export it from its checkpoint"
+            ),
             Self::Version(v) => write!(
                 f,
                 "unsupported blob format version {v} (reader knows {VERSION})"
@@ -142,9 +151,11 @@ pub struct GruRepr<'a> {
     pub hh: LinearRepr<'a>,
 }
 
-/// The payload, field by field, in postcard order (format version 1).
+/// The payload, field by field, in postcard order (format version 2).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct PayloadRepr<'a> {
+    /// Which human tokens the network reads.
+    pub obs: Obs,
     /// Feature normalisation.
     pub norm: Norm,
     /// Diagnostic real scale of each [`Tensor`] (never read on the inference path).
@@ -212,6 +223,8 @@ pub struct QGru<'a> {
 /// Validated, zero-copy weights: every slice borrows the blob.
 #[derive(Clone, Copy, Debug)]
 pub struct Weights<'a> {
+    /// Which human tokens the network reads.
+    pub obs: Obs,
     /// Feature normalisation.
     pub norm: Norm,
     /// Diagnostic scales per [`Tensor`].
@@ -340,9 +353,10 @@ impl<'a> Weights<'a> {
         match Self::parse(blob) {
             Ok((w, crc)) => {
                 log::info!(
-                    "weights loaded: {} bytes, crc {:#010x}, hidden {}, heads {}, ego_in {}, hum_in {}, actions {}x{}",
+                    "weights loaded: {} bytes, crc {:#010x}, obs {}, hidden {}, heads {}, ego_in {}, hum_in {}, actions {}x{}",
                     blob.len(),
                     crc,
+                    w.obs.name(),
                     D,
                     HEADS,
                     EGO_IN,
@@ -426,6 +440,7 @@ impl<'a> Weights<'a> {
         }
         let table = |b: &'a [u8], n: &'static str| Table::checked(b).ok_or(BlobError::Table(n));
         Ok(Weights {
+            obs: r.obs,
             norm: r.norm,
             scales: r.scales,
             ego: [

@@ -7,12 +7,12 @@
 //! sizes and the normalisation constants — and returns a typed [`BlobError`]. Once it returns
 //! `Ok`, no accessor and no kernel reading the weights can fail or panic.
 //!
-//! ## Layout (format version 1)
+//! ## Layout (format version 2)
 //!
 //! | offset | size | field |
 //! |---|---|---|
 //! | 0 | 4 | magic `b"CISW"` |
-//! | 4 | 2 | format version (`1`) |
+//! | 4 | 2 | format version (`2`; `1`, the paper-only format, is refused with a message to re-export) |
 //! | 6 | 2 | quantisation scheme (`1`, see [`SCHEME_INT8_Q15`]) |
 //! | 8 | 2 × 4 | `EGO_IN`, `HUM_IN`, `D`, `HEADS` (u16 each) |
 //! | 16 | 1 × 2 | speeds, turns (u8) |
@@ -42,4 +42,4 @@
 //! The writer lives in [`crate::policy::export`] (feature `std`).
 pub mod format;
 
-pub use format::{BlobError, Weights, HEADER_LEN, MAGIC, SCHEME_INT8_Q15, VERSION};
+pub use format::{BlobError, Weights, HEADER_LEN, MAGIC, SCHEME_INT8_Q15, VERSION, VERSION_PAPER_ONLY};
