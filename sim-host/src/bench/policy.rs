@@ -1,20 +1,24 @@
 //! `cisense bench policy`: the quantised policy's cost per robot-step on this host.
 //!
-//! For every case (0, 5, 20 visible humans × team sizes 1, 5, 10) a team of integer policies
-//! runs the two-phase step — every robot `observe`s its frame, then every robot `act`s on the
-//! team's messages — over `STEPS` synthetic team steps after `WARMUP` untimed ones; a team
+//! For every case (0, 5, 20 humans × team sizes 1, 5, 10) a team of integer policies runs the
+//! two-phase step — every robot `observe`s its frame with the team belief, then every robot
+//! `act`s on the team's messages — over `STEPS` synthetic team steps after `WARMUP` untimed
+//! ones. Every human is in the belief and in view, so the case's count is the number of human
+//! tokens in either observation mode (belief mode: the belief's humans; paper mode: the
+//! visible ones), the one quantity the cost depends on; a team
 //! step's time divided by the team size is one sample, and the figure is the median sample.
 //! Weights are the deterministic test blob (`synth::random_blob(1)`; trained weights cost
 //! the same). MACs are counted analytically ([`arch::macs`]); on a Cortex-M4 the floor is
-//! about MACs / 2 cycles (dual 16-bit `SMLAD`), which `m4_floor_cycles` states.
+//! about MACs / 2 cycles (dual 16-bit `SMLAD`), which `m4_floor_cycles` states. RAM is the
+//! policy's state and scratch, its weights view and the team belief it observes with.
 use crate::math;
 use cisense_runtime::policy::{arch, synth, Policy, Weights};
-use cisense_runtime::{Detection, Frame, Message};
+use cisense_runtime::{Detection, Frame, Message, TeamBelief};
 use serde::Serialize;
 use std::hint::black_box;
 use std::time::Instant;
 
-/// Visible humans per frame in the grid.
+/// Human tokens (humans in the belief, all in view) per frame in the grid.
 pub const HUMANS: [usize; 3] = [0, 5, 20];
 /// Team sizes in the grid.
 pub const TEAMS: [usize; 3] = [1, 5, 10];
@@ -26,7 +30,7 @@ const STEPS: usize = 101;
 /// One case of the grid.
 #[derive(Clone, Debug, Serialize)]
 pub struct PolicyCase {
-    /// Visible humans per frame.
+    /// Human tokens per frame.
     pub humans: usize,
     /// Robots in the team.
     pub robots: usize,
@@ -45,7 +49,7 @@ pub struct PolicyBench {
     pub macs: u64,
     /// Median host ns per robot-step, default case.
     pub ns_per_step: f64,
-    /// Policy state + scratch + the weights view, bytes (RAM on the robot).
+    /// Policy state + scratch + the weights view + the team belief, bytes (RAM on the robot).
     pub ram_bytes: usize,
     /// Blob size, bytes (flash on the robot).
     pub weight_bytes: usize,
@@ -86,19 +90,21 @@ fn time_case(w: &Weights<'_>, humans: usize, robots: usize) -> f64 {
         .iter()
         .enumerate()
         .map(|(t, st)| {
-            st.iter()
+            st.frames
+                .iter()
                 .enumerate()
                 .map(|(r, f)| frame(f, r, t, humans))
                 .collect()
         })
         .collect();
+    let priors = synth::priors(humans, &steps);
     let mut samples = Vec::with_capacity(STEPS);
     let mut msgs: Vec<Message> = Vec::with_capacity(robots);
-    for (t, st) in steps.iter().enumerate() {
+    for (t, (st, b)) in steps.iter().zip(&priors).enumerate() {
         let t0 = Instant::now();
         msgs.clear();
         for (p, f) in pols.iter_mut().zip(st) {
-            msgs.push(p.observe(black_box(f)));
+            msgs.push(p.observe(black_box(f), black_box(b)));
         }
         for p in pols.iter_mut() {
             let _ = black_box(p.act(black_box(&msgs)));
@@ -146,7 +152,8 @@ pub fn bench_policy() -> PolicyBench {
         macs: arch::macs(dh, dr),
         ns_per_step,
         ram_bytes: core::mem::size_of::<Policy<'static>>()
-            + core::mem::size_of::<Weights<'static>>(),
+            + core::mem::size_of::<Weights<'static>>()
+            + core::mem::size_of::<TeamBelief>(),
         weight_bytes: blob.len(),
         cases,
     }
@@ -188,7 +195,7 @@ mod tests {
         print_human(&b);
         assert_eq!(b.cases.len(), 9);
         assert_eq!(b.macs, arch::macs(5, 5));
-        assert!(b.weight_bytes <= 128 * 1024 && b.ram_bytes <= 16 * 1024);
+        assert!(b.weight_bytes <= 128 * 1024 && b.ram_bytes <= 24 * 1024);
         let v = serde_json::to_value(&b).unwrap();
         for k in ["macs", "ns_per_step", "ram_bytes", "weight_bytes", "cases"] {
             assert!(v.get(k).is_some(), "missing {k}");

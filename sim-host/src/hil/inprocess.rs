@@ -32,17 +32,6 @@ impl InProcess {
             last: Vec::new(),
         }
     }
-
-    fn policy(&mut self, robot: u8, step: u32, op: Op) -> Result<&mut Policy<'static>, HilError> {
-        self.policies
-            .get_mut(usize::from(robot))
-            .ok_or(HilError::Unexpected {
-                robot,
-                step,
-                op,
-                what: "no such robot (reset first)".into(),
-            })
-    }
 }
 
 impl Transport for InProcess {
@@ -74,7 +63,20 @@ impl Transport for InProcess {
     }
 
     fn observe(&mut self, robot: u8, frame: &Frame) -> Result<Message, HilError> {
-        let m = self.policy(robot, frame.step, Op::Observe)?.observe(frame);
+        // The belief holds every update through the previous step (the episode runner folds a
+        // step's detections after its planner acted): b(t−1), what the robot observes with.
+        let (Some(belief), Some(p)) = (
+            self.belief.as_ref(),
+            self.policies.get_mut(usize::from(robot)),
+        ) else {
+            return Err(HilError::Unexpected {
+                robot,
+                step: frame.step,
+                op: Op::Observe,
+                what: "no such robot or no belief (reset first)".into(),
+            });
+        };
+        let m = p.observe(frame, belief);
         if let Some(slot) = self.last.get_mut(usize::from(robot)) {
             *slot = Some(shield::State::of(frame));
         }

@@ -1,6 +1,12 @@
 //! MARL: the learned policy as a planner — the one planner for every use of it (evaluation,
 //! validation during training, the quantised-vs-float comparison, the HIL reference).
 //!
+//! Every robot observes its frame of step t with the team belief b(t−1)
+//! ([`Observation::prior`], what the robots' fused messages give them before this step's
+//! detections); the blob's observation mode ([`cisense_runtime::policy::arch::Obs`]) decides
+//! whether the network reads it (`Belief`, the shipped `marl`) or only the frame (`Paper`, the
+//! paper's observation: a `marl-paper` row is this planner over a paper-mode blob).
+//!
 //! Over the runtime's quantised [`Policy`] (the very code a robot runs) or its f32 reference
 //! ([`PolicyWeights`]), each robot has its own recurrent state. A step is the robots' two
 //! phases: every robot `observe`s its frame and broadcasts its [`Message`]; then every robot
@@ -18,7 +24,7 @@ use cisense_runtime::policy::float::{
 };
 use cisense_runtime::policy::{BlobError, Policy, QLogits, Weights};
 use cisense_runtime::shield::Shield;
-use cisense_runtime::{Action, Frame, Message};
+use cisense_runtime::{Action, Frame, Message, TeamBelief};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -207,7 +213,7 @@ impl Planner for MarlPlanner<'_> {
         match self.weights {
             PolicyWeights::Quantised(_) => self.act_quantised(obs, out),
             PolicyWeights::Float(fw) => {
-                let (state, logits) = float_team_step(fw, &self.float, obs.frames);
+                let (state, logits) = float_team_step(fw, &self.float, obs.frames, obs.prior);
                 self.float = state;
                 for ((c, l), f) in out.iter_mut().zip(&logits).zip(obs.frames) {
                     let a = match &self.shield {
@@ -241,7 +247,7 @@ impl MarlPlanner<'_> {
     fn act_quantised(&mut self, obs: &Observation, out: &mut [Command]) {
         self.messages.clear();
         for (p, f) in self.quantised.iter_mut().zip(obs.frames) {
-            self.messages.push(p.observe(f));
+            self.messages.push(p.observe(f, obs.prior));
         }
         for ((p, c), f) in self
             .quantised
@@ -262,14 +268,16 @@ impl MarlPlanner<'_> {
 /// One robot's f32 recurrent state `(h_ego, h_int)`.
 pub type FloatState = ([f32; D], [f32; D]);
 
-/// The deployed two-phase step of a team in f32 (every robot observes, then every robot acts
-/// on the team's messages) from the robots' recurrent states `(h_ego, h_int)`: the new states
-/// and each robot's logits. The trainer's rollout steps its policy with this function too.
+/// The deployed two-phase step of a team in f32 (every robot observes its frame with the team
+/// belief b(t−1), `prior`; then every robot acts on the team's messages) from the robots'
+/// recurrent states `(h_ego, h_int)`: the new states and each robot's logits. The trainer's
+/// rollout steps its policy with this function too.
 #[allow(clippy::type_complexity)] // (new states, logits): a tuple the trainer destructures
 pub fn float_team_step<T: AsRef<[f32]>>(
     fw: &FloatWeights<T>,
     state: &[FloatState],
     frames: &[Frame],
+    prior: &TeamBelief,
 ) -> (Vec<FloatState>, Vec<FloatLogits>) {
     let mut pols: Vec<FloatPolicy<'_, T>> = state
         .iter()
@@ -282,7 +290,7 @@ pub fn float_team_step<T: AsRef<[f32]>>(
     let msgs: Vec<FloatMessage> = pols
         .iter_mut()
         .zip(frames)
-        .map(|(p, f)| p.observe(f))
+        .map(|(p, f)| p.observe(f, prior))
         .collect();
     let logits = pols
         .iter_mut()
@@ -369,6 +377,68 @@ mod tests {
             "the random policy should hit walls unshielded ({raw})"
         );
         assert_eq!(shielded, 0, "shielded {shielded} vs raw {raw} contacts");
+    }
+
+    /// Records `episodes` greedy episodes of `model` on the default scenario: each step's frames
+    /// with the belief b(t−1) the robots observed them with.
+    fn record(
+        model: &MarlModel,
+        episodes: u64,
+        steps: u32,
+    ) -> Vec<cisense_runtime::policy::export::RecordedFrames> {
+        use cisense_runtime::policy::export::RecordedStep;
+        let scenario = Scenario::default();
+        let site = Site::generate(&scenario).unwrap();
+        let opts = EpisodeOptions {
+            steps: Some(steps),
+            ..Default::default()
+        };
+        (0..episodes)
+            .map(|seed| {
+                let mut env =
+                    Env::new(&scenario, site.clone(), 40 + seed, vec![], Sensing::Team).unwrap();
+                let mut prior = env.prior().clone();
+                let mut ep = Vec::new();
+                let w = PolicyWeights::Quantised(model.weights);
+                let mut p = MarlPlanner::new(w, Acting::Greedy, None);
+                run_episode_with(&mut env, &mut p, &opts, &mut |_, v| {
+                    ep.push(RecordedStep {
+                        frames: v.output.frames.clone(),
+                        prior: prior.clone(),
+                    });
+                    prior = v.belief.clone();
+                })
+                .unwrap();
+                ep
+            })
+            .collect()
+    }
+
+    /// The f32 reference and the integer policy agree on simulator frames in both observation
+    /// modes (random weights), and only the belief mode reads the belief.
+    #[test]
+    fn float_and_integer_agree_on_simulated_frames_in_both_modes() {
+        use cisense_runtime::policy::arch::Obs;
+        use cisense_runtime::policy::check::{agreement, team_steps};
+        use cisense_runtime::policy::synth::random_blob_obs;
+        for obs in [Obs::Belief, Obs::Paper] {
+            let (fw, blob) = random_blob_obs(5, obs);
+            let model = MarlModel::from_bytes(Path::new("r.cisw"), blob).unwrap();
+            assert_eq!(model.weights.obs, obs);
+            let eps = record(&model, 3, 120);
+            let a = agreement(&fw, model.weights, team_steps(&eps));
+            println!("{obs:?}: greedy agreement {:.4} on {} robot-steps, {a:?}", a.rate(), a.frames);
+            assert!(a.frames >= 3 * 120);
+            assert!(a.rate() >= 0.97, "{obs:?}: agreement {:.4}", a.rate());
+            // The same frame with the episode's first and last belief.
+            let (first, last) = (&eps[0][0].prior, &eps[0][119].prior);
+            let f = &eps[0][60].frames[0];
+            let m = |b: &TeamBelief| Policy::<'_, 32, 10>::new(model.weights).observe(f, b);
+            match obs {
+                Obs::Belief => assert_ne!(m(first), m(last), "belief mode reads the belief"),
+                Obs::Paper => assert_eq!(m(first), m(last), "paper mode ignores it"),
+            }
+        }
     }
 
     #[test]
