@@ -13,7 +13,8 @@
 //!    `Policy`s over that blob → an FNV-1a digest of every `Message` and greedy `Action`
 //!    (postcard bytes), written to `$OUT_DIR/golden_policy.rs`.
 use cisense_runtime::policy::{Policy, Weights};
-use cisense_runtime::Frame;
+use cisense_runtime::wire::{golden, node::TEAM};
+use cisense_runtime::{Frame, TeamBelief, ZoneMap};
 use std::{env, fs, path::PathBuf};
 
 /// Robots in `frames.bin` (see runtime/tests/golden.rs).
@@ -130,13 +131,19 @@ fn main() {
     }
     assert_eq!(frames.len() % GOLDEN_ROBOTS, 0);
     let mut policies: Vec<Policy> = (0..GOLDEN_ROBOTS).map(|_| Policy::new(&w)).collect();
+    // The self-test's node observes with its reset's belief (no Belief request is sent):
+    // golden episode 1, 12 humans.
+    let mut reset = golden::GoldenEpisode::new(1).reset(TEAM);
+    reset.initial.truncate(12);
+    let zones = ZoneMap::new(reset.zones, &reset.rects).expect("golden zones");
+    let prior = TeamBelief::new(reset.config, zones, &reset.initial).expect("golden belief");
     let mut h = 0x811C_9DC5u32;
     let mut buf = [0u8; 512];
     for step in frames.chunks(GOLDEN_ROBOTS) {
         let msgs: Vec<_> = policies
             .iter_mut()
             .zip(step)
-            .map(|(p, f)| p.observe(f))
+            .map(|(p, f)| p.observe(f, &prior))
             .collect();
         for m in &msgs {
             fnv(&mut h, postcard::to_slice(m, &mut buf).expect("message"));

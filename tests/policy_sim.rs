@@ -5,7 +5,7 @@
 //! episodes; agreement is measured on four others (different seeds), each robot keeping its
 //! own recurrent state, exactly as `cisense eval --methods marl` runs it.
 use cisense_runtime::policy::check::{agreement, TeamStep};
-use cisense_runtime::policy::export::{calibrate, write_blob, RecordedFrames};
+use cisense_runtime::policy::export::{calibrate, write_blob, RecordedFrames, RecordedStep};
 use cisense_runtime::policy::synth::random_weights;
 use cisense_runtime::policy::Weights;
 use cisense_sim_host::episode::{run_episode_with, Env, EpisodeOptions, Sensing};
@@ -13,7 +13,7 @@ use cisense_sim_host::eval::methods::{Baselines, Method};
 use cisense_sim_host::scenario::Scenario;
 use cisense_sim_host::world::Site;
 
-/// One recorded episode: per step, every robot's frame.
+/// One recorded episode: per step, every robot's frame and the belief b(t−1) it was seen with.
 fn record(
     site: &std::sync::Arc<Site>,
     scenario: &Scenario,
@@ -26,12 +26,17 @@ fn record(
     let base = Baselines::prepare(site.clone(), &[m], &[n]).expect("baselines");
     let mut planner = base.make_planner(m, n).expect("planner");
     let mut frames: RecordedFrames = Vec::new();
+    let mut prior = world.prior().clone();
     run_episode_with(
         &mut world,
         planner.as_mut(),
         &EpisodeOptions::default(),
         &mut |_, v| {
-            frames.push(v.output.frames.clone());
+            frames.push(RecordedStep {
+                frames: v.output.frames.clone(),
+                prior: prior.clone(),
+            });
+            prior = v.belief.clone();
         },
     )
     .expect("episode");

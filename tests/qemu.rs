@@ -326,10 +326,10 @@ fn team_policy_episode_is_byte_identical_on_target_on(board: Board) {
     assert!(matches!(node.handle(&reqs[0]), Response::Ready(_)));
     for step in synth::episode(77, ROBOTS, HUMANS, 30) {
         let mut act = Act {
-            step: step[0].step,
+            step: step.frames[0].step,
             messages: Default::default(),
         };
-        for f in step {
+        for f in step.frames {
             let req = Request::Observe(f);
             let Response::Message(m) = node.handle(&req) else {
                 panic!("observe rejected on the host")

@@ -7,7 +7,7 @@
 //! byte (≈ 1,600 flips; the CRC-32 over header ‖ payload must reject all of them).
 #![no_main]
 use cisense_runtime::policy::{Policy, Weights};
-use cisense_runtime::{Frame, Message};
+use cisense_runtime::{BeliefConfig, Frame, Message, TeamBelief, ZoneMap};
 use libfuzzer_sys::fuzz_target;
 use std::sync::Once;
 
@@ -20,7 +20,10 @@ fn exercise(w: &Weights<'_>) {
         y: 5.0,
         ..Frame::default()
     };
-    let m = p.observe(&f);
+    let zones = ZoneMap::new(0, &[]).expect("no zones");
+    let b: TeamBelief =
+        TeamBelief::new(BeliefConfig::default(), zones, &[[3.0, 4.0], [60.0, 30.0]]).expect("belief");
+    let m = p.observe(&f, &b);
     let other = Message { robot: 1, ..m };
     let _ = p.act(&[m, other]);
 }

@@ -36,10 +36,11 @@ fn main() {
             [0usize; N_TENSORS],
         );
         for ep in &eps {
-            let n = ep[0].len();
+            let n = ep[0].frames.len();
             let mut fps: Vec<_> = (0..n).map(|_| FloatPolicy::new(&fw)).collect();
             let mut qps: Vec<Policy> = (0..n).map(|_| Policy::new(&w)).collect();
-            for st in ep {
+            for rs in ep {
+                let (st, prior) = (&rs.frames, &rs.prior);
                 if !drift {
                     fps.iter_mut().for_each(|p| p.reset());
                     qps.iter_mut().for_each(|p| p.reset());
@@ -48,12 +49,12 @@ fn main() {
                 let fm: Vec<_> = fps
                     .iter_mut()
                     .zip(st)
-                    .map(|(p, f)| p.observe_probed(f, &mut fr))
+                    .map(|(p, f)| p.observe_probed(f, prior, &mut fr))
                     .collect();
                 let qm: Vec<_> = qps
                     .iter_mut()
                     .zip(st)
-                    .map(|(p, f)| p.observe_probed(f, &mut qr))
+                    .map(|(p, f)| p.observe_probed(f, prior, &mut qr))
                     .collect();
                 for (p, q) in fps.iter_mut().zip(qps.iter_mut()) {
                     let _ = p.act_probed(&fm, &mut fr);

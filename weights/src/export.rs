@@ -9,7 +9,7 @@
 //! episodes.
 use crate::error::{Result, TrainError};
 use cisense_runtime::policy::check::{agreement, team_steps, Agreement};
-use cisense_runtime::policy::export::{calibrate, write_blob, RecordedFrames};
+use cisense_runtime::policy::export::{calibrate, write_blob, RecordedFrames, RecordedStep};
 use cisense_runtime::policy::float::FloatWeights;
 use cisense_runtime::Weights;
 use cisense_sim_host::episode::{run_episode_with, Env, EpisodeOptions, Sensing};
@@ -50,8 +50,14 @@ pub fn record_episodes(
                 steps,
                 ..EpisodeOptions::default()
             };
+            // Each step's frames with the belief b(t−1) they were observed with.
+            let mut prior = env.prior().clone();
             run_episode_with(&mut env, &mut p, &opts, &mut |_, v| {
-                ep.push(v.output.frames.clone());
+                ep.push(RecordedStep {
+                    frames: v.output.frames.clone(),
+                    prior: prior.clone(),
+                });
+                prior = v.belief.clone();
             })
             .map_err(TrainError::sim)?;
             Ok(ep)

@@ -6,7 +6,7 @@
 //! flat buffers: the autodiff graph is rebuilt from the store for every minibatch (the copy is
 //! ~0.2 M floats, negligible next to the forward pass), so the training state is plain vectors
 //! that a checkpoint writes and reads back exactly.
-use cisense_runtime::policy::arch::{D, EGO_IN, GATES, GRU_IN, HUM_IN, N_SPEEDS, N_TURNS};
+use cisense_runtime::policy::arch::{D, EGO_IN, GATES, GRU_IN, HUM_IN, N_SPEEDS, N_TURNS, Obs};
 use cisense_runtime::policy::features::Norm;
 use cisense_runtime::policy::float::{FloatWeights, Gru, Linear, Mha};
 use rand_core::RngCore;
@@ -16,6 +16,10 @@ use serde::{Deserialize, Serialize};
 /// heading, speed, visible / not visible (one-hot), and the team belief's error on that human
 /// (dx, dy over the camera range, clamped) — the privileged information of training.
 pub const CRITIC_HUM_IN: usize = 9;
+
+/// Human-token width of the paper-only actor (blob format 1): ego-frame forward, left,
+/// distance, sin/cos relative heading, speed — the first six of today's [`HUM_IN`].
+pub const LEGACY_HUM_IN: usize = 6;
 
 /// How a tensor is initialised.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -196,8 +200,31 @@ impl ParamStore {
         self.data.is_empty()
     }
 
-    /// The actor as the runtime's float weights (a mapping by name).
+    /// The actor as the runtime's float weights (a mapping by name), reading the human tokens
+    /// of the shipped mode, [`Obs::Belief`] — except an actor of the paper-only format (human
+    /// MLP input of [`LEGACY_HUM_IN`] columns, every checkpoint before belief-conditioned
+    /// observation), which is what it was trained as: [`Obs::Paper`], see
+    /// [`Self::to_float_weights_as`]. A run trained in paper mode (`marl-paper`) exports with
+    /// `to_float_weights_as(norm, Obs::Paper)`.
     pub fn to_float_weights(&self, norm: Norm) -> FloatWeights<Vec<f32>> {
+        let obs = if self.is_legacy_paper() {
+            Obs::Paper
+        } else {
+            Obs::Belief
+        };
+        self.to_float_weights_as(norm, obs)
+    }
+
+    /// Whether the actor's human MLP reads the format-1 paper features only.
+    pub fn is_legacy_paper(&self) -> bool {
+        self.spec("human_mlp.0.w").shape == [D, LEGACY_HUM_IN]
+    }
+
+    /// The actor as float weights in observation mode `obs`. A paper-only actor's first human
+    /// layer (`D × LEGACY_HUM_IN`) is laid into the `D × HUM_IN` layout with zero weights on
+    /// the new features: features 0–5 are the old ones, unchanged, so in [`Obs::Paper`] the
+    /// network computes exactly what it did (every added term is an exact `+ 0`).
+    pub fn to_float_weights_as(&self, norm: Norm, obs: Obs) -> FloatWeights<Vec<f32>> {
         let lin = |n: &str, rows: usize, cols: usize| Linear {
             rows,
             cols,
@@ -217,10 +244,19 @@ impl ParamStore {
             b_ih: self.get(&format!("{n}.b_ih")).to_vec(),
             b_hh: self.get(&format!("{n}.b_hh")).to_vec(),
         };
+        let mut human0 = lin("human_mlp.0", D, HUM_IN);
+        if self.is_legacy_paper() {
+            human0.w = self
+                .get("human_mlp.0.w")
+                .chunks_exact(LEGACY_HUM_IN)
+                .flat_map(|row| row.iter().copied().chain([0.0; HUM_IN - LEGACY_HUM_IN]))
+                .collect();
+        }
         FloatWeights {
+            obs,
             norm,
             ego_mlp: [lin("ego_mlp.0", D, EGO_IN), lin("ego_mlp.1", D, D)],
-            human_mlp: [lin("human_mlp.0", D, HUM_IN), lin("human_mlp.1", D, D)],
+            human_mlp: [human0, lin("human_mlp.1", D, D)],
             dummy_token: self.get("dummy_token").to_vec(),
             cross_attn: mha("cross"),
             gru_ego: gru("gru_ego"),
@@ -323,4 +359,76 @@ pub fn clip_grad_norm(g: &mut [f32], max: f32) -> f32 {
         g.iter_mut().for_each(|x| *x *= s);
     }
     n
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use cisense_sim_host::scenario::rng::substream;
+
+    /// `actor` with its first human layer cut to the paper-only format's six columns (what a
+    /// checkpoint written before belief-conditioned observation holds).
+    fn legacy(actor: &ParamStore) -> ParamStore {
+        let mut out = ParamStore {
+            specs: vec![],
+            data: vec![],
+        };
+        for s in &actor.specs {
+            let v = actor.get(&s.name);
+            let (shape, data): (Vec<usize>, Vec<f32>) = if s.name == "human_mlp.0.w" {
+                let rows = v.chunks_exact(HUM_IN).flat_map(|r| r[..LEGACY_HUM_IN].to_vec());
+                (vec![D, LEGACY_HUM_IN], rows.collect())
+            } else {
+                (s.shape.clone(), v.to_vec())
+            };
+            out.specs.push(ParamSpec {
+                name: s.name.clone(),
+                shape,
+                offset: out.data.len(),
+            });
+            out.data.extend_from_slice(&data);
+        }
+        out
+    }
+
+    #[test]
+    fn a_paper_only_actor_exports_as_paper_mode_with_zero_new_columns() {
+        let actor = ParamStore::actor(&mut substream(3, "test.actor", 0));
+        assert!(!actor.is_legacy_paper());
+        assert_eq!(actor.to_float_weights(Norm::DEFAULT).obs, Obs::Belief);
+        assert_eq!(
+            actor.to_float_weights_as(Norm::DEFAULT, Obs::Paper).obs,
+            Obs::Paper
+        );
+        let old = legacy(&actor);
+        assert!(old.is_legacy_paper());
+        let fw = old.to_float_weights(Norm::DEFAULT);
+        assert_eq!(fw.obs, Obs::Paper);
+        fw.check().expect("shapes of today's architecture");
+        let new = actor.get("human_mlp.0.w");
+        for (row, orig) in fw.human_mlp[0]
+            .w
+            .chunks_exact(HUM_IN)
+            .zip(new.chunks_exact(HUM_IN))
+        {
+            assert_eq!(&row[..LEGACY_HUM_IN], &orig[..LEGACY_HUM_IN]);
+            assert!(row[LEGACY_HUM_IN..].iter().all(|w| *w == 0.0));
+        }
+        // Everything else is the same tensor.
+        let mut same = true;
+        let full = actor.to_float_weights(Norm::DEFAULT);
+        full.for_each_tensor(|name, a| {
+            if name != "human_mlp.0.w" {
+                let mut found = false;
+                fw.for_each_tensor(|n2, b| {
+                    if n2 == name {
+                        found = true;
+                        same &= a == b;
+                    }
+                });
+                same &= found;
+            }
+        });
+        assert!(same);
+    }
 }

@@ -16,9 +16,9 @@ use cisense_runtime::action::Action;
 use cisense_runtime::belief::Task;
 use cisense_runtime::config::MAX_HUMANS;
 use cisense_runtime::policy::arch::{D, EGO_IN, HUM_IN, N_SPEEDS, N_TURNS};
-use cisense_runtime::policy::features::{dequantised, ego_features, human_features, Norm};
+use cisense_runtime::policy::features::{dequantised, ego_features, human_tokens, Norm};
 use cisense_runtime::policy::float::FloatWeights;
-use cisense_runtime::TeamBelief;
+use cisense_runtime::{Frame, TeamBelief};
 use cisense_sim_host::episode::{Env, Sensing};
 use cisense_sim_host::planners::marl::float_team_step;
 use cisense_sim_host::planners::{Command, Planner};
@@ -78,7 +78,31 @@ pub fn norm_of(s: &Scenario) -> Norm {
         lidar_range: s.lidar.range as f32,
         camera_range: s.camera.range as f32,
         max_human_speed: Norm::DEFAULT.max_human_speed,
+        age_scale: Norm::DEFAULT.age_scale,
     }
+}
+
+/// One robot's actor inputs at one step, exactly as the runtime computes them (the weights'
+/// observation mode picks the human tokens from the frame and the team belief b(t−1), `prior`;
+/// quantised at the door): the ego features into `ego` (`EGO_IN`), the human tokens into `hum`
+/// (`MAX_HUMANS × HUM_IN`, in token order). Returns the token count.
+pub fn fill_inputs<T: AsRef<[f32]>>(
+    fw: &FloatWeights<T>,
+    f: &Frame,
+    prior: &TeamBelief,
+    ego: &mut [f32],
+    hum: &mut [f32],
+) -> usize {
+    ego.copy_from_slice(&dequantised(&ego_features(f, &fw.norm)));
+    let mut rows = hum.chunks_exact_mut(HUM_IN);
+    let mut k = 0usize;
+    human_tokens(f, prior, fw.obs, &fw.norm, |x| {
+        if let Some(row) = rows.next() {
+            row.copy_from_slice(&dequantised(&x));
+            k += 1;
+        }
+    });
+    k
 }
 
 /// The critic's view of the humans at one step (see [`CRITIC_HUM_IN`]).
@@ -338,18 +362,17 @@ pub fn rollout_env<T: AsRef<[f32]>>(
         }
         let out = env.env.output();
         // Features exactly as the runtime computes them (quantised at the door).
+        let prior = env.env.prior();
         for (i, f) in out.frames.iter().enumerate() {
             let row = t * n + i;
-            let xe = dequantised(&ego_features(f, &norm));
-            buf.ego[row * EGO_IN..(row + 1) * EGO_IN].copy_from_slice(&xe);
             let base = row * MAX_HUMANS * HUM_IN;
-            let mut k = 0usize;
-            for d in f.detections.iter().take(MAX_HUMANS) {
-                let xh = dequantised(&human_features(f, d, &norm));
-                buf.hum[base + k * HUM_IN..base + (k + 1) * HUM_IN].copy_from_slice(&xh);
-                k += 1;
-            }
-            buf.counts[row] = k as u8;
+            buf.counts[row] = fill_inputs(
+                cx.fw,
+                f,
+                prior,
+                &mut buf.ego[row * EGO_IN..(row + 1) * EGO_IN],
+                &mut buf.hum[base..base + MAX_HUMANS * HUM_IN],
+            ) as u8;
         }
         critic_humans(
             out,
@@ -357,7 +380,7 @@ pub fn rollout_env<T: AsRef<[f32]>>(
             &norm,
             &mut buf.chum[t * m * CRITIC_HUM_IN..(t + 1) * m * CRITIC_HUM_IN],
         );
-        let (state, logits) = float_team_step(cx.fw, &env.state, &out.frames);
+        let (state, logits) = float_team_step(cx.fw, &env.state, &out.frames, prior);
         let teach = cx.labels || cx.teacher_beta > 0.0;
         if teach {
             if let Some(p) = env.teacher.as_mut() {
@@ -416,7 +439,7 @@ pub fn rollout_env<T: AsRef<[f32]>>(
         &norm,
         &mut buf.chum[t * m * CRITIC_HUM_IN..(t + 1) * m * CRITIC_HUM_IN],
     );
-    let (state, _) = float_team_step(cx.fw, &env.state, &out.frames);
+    let (state, _) = float_team_step(cx.fw, &env.state, &out.frames, env.env.prior());
     for (i, s) in state.iter().enumerate() {
         let o = (t * n + i) * D;
         buf.h_int[o..o + D].copy_from_slice(&s.1);

@@ -431,8 +431,8 @@ fn temper_divides_the_logits_and_keeps_the_greedy_policy() {
         let fw = actor.to_float_weights(norm_of(&sc));
         let mut state = vec![([0.0f32; D], [0.0f32; D]); 2];
         let (mut all, mut greedy) = (vec![], vec![]);
-        for f in &frames {
-            let (next, ls) = float_team_step(&fw, &state, f);
+        for s in &frames {
+            let (next, ls) = float_team_step(&fw, &state, &s.frames, &s.prior);
             state = next;
             for l in ls {
                 all.extend_from_slice(&l.speed);
