@@ -4,9 +4,9 @@
 //! The network is the deterministic random initialisation, calibrated on two simulated
 //! episodes; agreement is measured on four others (different seeds), each robot keeping its
 //! own recurrent state, exactly as `cisense eval --methods marl` runs it.
+use cisense_runtime::policy::arch::Obs;
 use cisense_runtime::policy::check::{agreement, TeamStep};
 use cisense_runtime::policy::export::{calibrate, write_blob, RecordedFrames, RecordedStep};
-use cisense_runtime::policy::arch::Obs;
 use cisense_runtime::policy::synth::random_weights_obs;
 use cisense_runtime::policy::Weights;
 use cisense_sim_host::episode::{run_episode_with, Env, EpisodeOptions, Sensing};

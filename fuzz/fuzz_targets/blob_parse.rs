@@ -22,7 +22,8 @@ fn exercise(w: &Weights<'_>) {
     };
     let zones = ZoneMap::new(0, &[]).expect("no zones");
     let b: TeamBelief =
-        TeamBelief::new(BeliefConfig::default(), zones, &[[3.0, 4.0], [60.0, 30.0]]).expect("belief");
+        TeamBelief::new(BeliefConfig::default(), zones, &[[3.0, 4.0], [60.0, 30.0]])
+            .expect("belief");
     let m = p.observe(&f, &b);
     let other = Message { robot: 1, ..m };
     let _ = p.act(&[m, other]);

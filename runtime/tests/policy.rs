@@ -49,7 +49,11 @@ fn memory_budgets() {
     assert!(policy <= 16 * 1024, "policy is {policy} bytes");
     assert!(policy + view <= 16 * 1024);
     assert!(policy + view + belief <= 24 * 1024);
-    assert_eq!(blob().1.len(), paper_blob().1.len(), "modes differ in one byte's value only");
+    assert_eq!(
+        blob().1.len(),
+        paper_blob().1.len(),
+        "modes differ in one byte's value only"
+    );
     assert!(
         blob().1.len() <= 128 * 1024,
         "blob is {} bytes",
@@ -343,7 +347,8 @@ fn macs_for_the_default_case() {
         frames.iter().map(|f| f.detections.len()).sum::<usize>() as f64 / frames.len() as f64;
     let paper = |k: usize| arch::macs(k, 5) as f64;
     let paper_mean = paper(visible.floor() as usize)
-        + (visible - visible.floor()) * (paper(visible.floor() as usize + 1) - paper(visible.floor() as usize));
+        + (visible - visible.floor())
+            * (paper(visible.floor() as usize + 1) - paper(visible.floor() as usize));
     println!(
         "MACs per robot-step at 20 humans / 5 robots: belief mode {}, paper mode {:.0} \
          (mean {visible:.2} visible), paper worst case (all 20 visible) {}",

@@ -6,7 +6,7 @@
 //! flat buffers: the autodiff graph is rebuilt from the store for every minibatch (the copy is
 //! ~0.2 M floats, negligible next to the forward pass), so the training state is plain vectors
 //! that a checkpoint writes and reads back exactly.
-use cisense_runtime::policy::arch::{D, EGO_IN, GATES, GRU_IN, HUM_IN, N_SPEEDS, N_TURNS, Obs};
+use cisense_runtime::policy::arch::{Obs, D, EGO_IN, GATES, GRU_IN, HUM_IN, N_SPEEDS, N_TURNS};
 use cisense_runtime::policy::features::Norm;
 use cisense_runtime::policy::float::{FloatWeights, Gru, Linear, Mha};
 use rand_core::RngCore;
@@ -376,7 +376,9 @@ mod tests {
         for s in &actor.specs {
             let v = actor.get(&s.name);
             let (shape, data): (Vec<usize>, Vec<f32>) = if s.name == "human_mlp.0.w" {
-                let rows = v.chunks_exact(HUM_IN).flat_map(|r| r[..LEGACY_HUM_IN].to_vec());
+                let rows = v
+                    .chunks_exact(HUM_IN)
+                    .flat_map(|r| r[..LEGACY_HUM_IN].to_vec());
                 (vec![D, LEGACY_HUM_IN], rows.collect())
             } else {
                 (s.shape.clone(), v.to_vec())

@@ -4,8 +4,8 @@
 //! labels, the checkpoint tools (average, temper, priors), the critic-only updates and the two
 //! rewards. GAE, value normalisation and the warm start's schedule are unit tests in `src/`.
 use burn::tensor::Device;
-use cisense_runtime::policy::arch::{D, N_SPEEDS, N_TURNS};
 use cisense_runtime::policy::arch::Obs;
+use cisense_runtime::policy::arch::{D, N_SPEEDS, N_TURNS};
 use cisense_sim_host::planners::marl::float_team_step;
 use cisense_sim_host::planners::RandomPlanner;
 use cisense_sim_host::scenario::rng::substream;
@@ -172,7 +172,11 @@ fn export_matches_the_runtime_float_and_quantised_paths() {
         let a = ex.agreement;
         println!("{obs:?}: greedy agreement {:.4} ({a:?})", a.rate());
         assert!(a.frames > 500);
-        assert!(a.rate() >= 0.98, "{obs:?}: greedy agreement {:.4} ({a:?})", a.rate());
+        assert!(
+            a.rate() >= 0.98,
+            "{obs:?}: greedy agreement {:.4} ({a:?})",
+            a.rate()
+        );
         assert!(a.mean_logit_err < 0.005, "{obs:?}: {a:?}");
     }
 }

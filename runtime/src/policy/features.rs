@@ -310,7 +310,18 @@ mod tests {
         let t = tokens(&f, &b, Obs::Belief);
         assert_eq!(t.len(), 4, "one token per belief human; id 7 adds none");
         // Seen now: the detection's position and motion, age 0, flag 1.
-        let seen = [0.3, 0.4, 0.5, 1.0, 0.0, 0.5, 3.0 / DIAG, 4.0 / DIAG, 0.0, 1.0];
+        let seen = [
+            0.3,
+            0.4,
+            0.5,
+            1.0,
+            0.0,
+            0.5,
+            3.0 / DIAG,
+            4.0 / DIAG,
+            0.0,
+            1.0,
+        ];
         assert!(close(&t[0], &seen), "{:?}", t[0]);
         // Seen 40 steps ago: the estimate, no motion, age 40 / 200.
         let stale = [0.2, 0.0, 0.2, 0.0, 0.0, 0.0, 2.0 / DIAG, 0.0, 0.2, 0.0];
@@ -319,7 +330,18 @@ mod tests {
         let never = [1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 10.0 / DIAG, 0.0, 0.25, 0.0];
         assert!(close(&t[2], &never), "{:?}", t[2]);
         // Far (60 m ahead, 20 m left, seen at 40): near field clamped, far field not.
-        let far = [1.0, 1.0, 1.0, 0.0, 0.0, 0.0, 60.0 / DIAG, 20.0 / DIAG, 0.05, 0.0];
+        let far = [
+            1.0,
+            1.0,
+            1.0,
+            0.0,
+            0.0,
+            0.0,
+            60.0 / DIAG,
+            20.0 / DIAG,
+            0.05,
+            0.0,
+        ];
         assert!(close(&t[3], &far), "{:?}", t[3]);
         assert!(t[3][6] < 1.0 && t[3][7] < 1.0);
     }
@@ -341,7 +363,10 @@ mod tests {
         f.step = 1000;
         let t = tokens(&f, &b, Obs::Belief);
         assert!(close(&t[0][..3], &[0.4, -0.3, 0.5]), "{:?}", t[0]);
-        assert!(close(&t[0][3..5], &[0.0, 1.0]), "heading now along the robot's");
+        assert!(
+            close(&t[0][3..5], &[0.0, 1.0]),
+            "heading now along the robot's"
+        );
         assert_eq!(t[1][8], 1.0, "age 990 saturates");
         assert_eq!(t[2][8], 1.0, "never seen, step 1000 saturates");
     }

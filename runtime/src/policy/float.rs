@@ -14,8 +14,8 @@
 //!
 //! The MLPs apply ReLU after both layers (MAPPO's `MLPBase` habit); there is no LayerNorm (the
 //! paper names none, and an integer LayerNorm would cost a square root per token).
-use super::arch::{Tensor, D, EGO_IN, GATES, GRU_IN, HEADS, HEAD_DIM, HUM_IN, N_SPEEDS, N_TURNS};
 use super::arch::Obs;
+use super::arch::{Tensor, D, EGO_IN, GATES, GRU_IN, HEADS, HEAD_DIM, HUM_IN, N_SPEEDS, N_TURNS};
 use super::features::{dequantised, ego_features, human_tokens, Norm};
 use crate::belief::TeamBelief;
 use crate::config::{MAX_HUMANS, MAX_ROBOTS};

@@ -2,11 +2,11 @@
 use super::arch::{Tensor, D, EGO_IN, GATES, GRU_IN, N_SPEEDS, N_TURNS};
 use super::blob::Weights;
 use super::features::{ego_features, human_tokens, quantise_features};
-use crate::belief::TeamBelief;
 use super::kernels::{
     attention, gru_cell, linear, relu_i16, sat_i16, sat_i32, sat_i8, softmax_q15, Kv,
 };
 use crate::action::Action;
+use crate::belief::TeamBelief;
 use crate::config::{MAX_HUMANS, MAX_ROBOTS};
 use crate::frame::Frame;
 use crate::message::Message;

@@ -11,8 +11,8 @@
 //! motion — plausibility, not physics. The team belief beside every step is the robots' rule:
 //! an initial census, then each step's team detections fused in robot order, so step t carries
 //! b(t−1); its zones are the eight rooms.
-use super::arch::{D, GATES, GRU_IN};
 use super::arch::Obs;
+use super::arch::{D, GATES, GRU_IN};
 use super::export::{calibrate, write_blob, OwnedWeights, RecordedFrames, RecordedStep};
 use super::float::{FloatWeights, Gru, Linear, Mha};
 use crate::action::{DEFAULT_SPEEDS, DEFAULT_TURNS};
@@ -96,10 +96,7 @@ fn reflect(b: &mut Body) {
 /// The eight 20 × 20 m rooms as zones.
 fn rooms() -> Option<ZoneMap> {
     let mut rects = Vec::new();
-    for (k, (x, y)) in (0..4)
-        .flat_map(|i| (0..2).map(move |j| (i, j)))
-        .enumerate()
-    {
+    for (k, (x, y)) in (0..4).flat_map(|i| (0..2).map(move |j| (i, j))).enumerate() {
         rects.push(ZoneRect {
             x0: 20.0 * x as f32,
             y0: 20.0 * y as f32,

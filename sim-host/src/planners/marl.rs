@@ -427,7 +427,11 @@ mod tests {
             assert_eq!(model.weights.obs, obs);
             let eps = record(&model, 3, 120);
             let a = agreement(&fw, model.weights, team_steps(&eps));
-            println!("{obs:?}: greedy agreement {:.4} on {} robot-steps, {a:?}", a.rate(), a.frames);
+            println!(
+                "{obs:?}: greedy agreement {:.4} on {} robot-steps, {a:?}",
+                a.rate(),
+                a.frames
+            );
             assert!(a.frames >= 3 * 120);
             assert!(a.rate() >= 0.97, "{obs:?}: agreement {:.4}", a.rate());
             // The same frame with the episode's first and last belief.

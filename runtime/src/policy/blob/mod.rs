@@ -42,4 +42,6 @@
 //! The writer lives in [`crate::policy::export`] (feature `std`).
 pub mod format;
 
-pub use format::{BlobError, Weights, HEADER_LEN, MAGIC, SCHEME_INT8_Q15, VERSION, VERSION_PAPER_ONLY};
+pub use format::{
+    BlobError, Weights, HEADER_LEN, MAGIC, SCHEME_INT8_Q15, VERSION, VERSION_PAPER_ONLY,
+};
