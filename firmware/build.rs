@@ -135,8 +135,9 @@ fn main() {
     // golden episode 1, 12 humans.
     let mut reset = golden::GoldenEpisode::new(1).reset(TEAM);
     reset.initial.truncate(12);
-    let zones = ZoneMap::new(reset.zones, &reset.rects).expect("golden zones");
-    let prior = TeamBelief::new(reset.config, zones, &reset.initial).expect("golden belief");
+    let zones: ZoneMap = ZoneMap::new(reset.zones, &reset.rects).expect("golden zones");
+    let prior: TeamBelief =
+        TeamBelief::new(reset.config, zones, &reset.initial).expect("golden belief");
     let mut h = 0x811C_9DC5u32;
     let mut buf = [0u8; 512];
     for step in frames.chunks(GOLDEN_ROBOTS) {

@@ -22,7 +22,7 @@ fn main() {
     let st = checkpoint::load(&run.join(checkpoint::FILE)).expect("checkpoint");
     let (sc, _) = scenarios(&st.config, Path::new(".")).expect("scenario");
     let site = Site::generate(&sc).expect("site");
-    let fw = st.actor.to_float_weights(norm_of(&sc));
+    let fw = st.float_weights(norm_of(&sc));
     let w = Weights::from_bytes(&blob).expect("blob");
     let eps = record_episodes(&fw, &sc, &site, &[3, 4, 5], episodes, 70_000_000, None).unwrap();
     let a = agreement(&fw, &w, team_steps(&eps));

@@ -18,6 +18,22 @@ use std::path::Path;
 pub const FILE: &str = "checkpoint.bin";
 const MAGIC: &[u8; 8] = b"CISCKPT1";
 
+impl TrainState {
+    /// The actor as runtime float weights in the run's observation mode (`config.obs`; an
+    /// actor of the format-1 paper layout — the shipped `marl-n5` runs — is paper mode).
+    pub fn float_weights(
+        &self,
+        norm: cisense_runtime::policy::features::Norm,
+    ) -> cisense_runtime::policy::float::FloatWeights<Vec<f32>> {
+        let obs = if self.actor.is_legacy_paper() {
+            cisense_runtime::policy::arch::Obs::Paper
+        } else {
+            self.config.obs.into()
+        };
+        self.actor.to_float_weights_as(norm, obs)
+    }
+}
+
 /// Everything a run needs to continue exactly.
 #[derive(Clone, Debug, PartialEq)]
 pub struct TrainState {

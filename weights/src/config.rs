@@ -26,6 +26,26 @@ pub enum RewardKind {
     Error,
 }
 
+/// The observation mode of the trained policy (`cisense_runtime::policy::arch::Obs`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ObsConfig {
+    /// Human tokens from the team belief (`Obs::Belief`).
+    #[default]
+    Belief,
+    /// The paper's: tokens of this frame's detections only (`Obs::Paper`).
+    Paper,
+}
+
+impl From<ObsConfig> for cisense_runtime::policy::arch::Obs {
+    fn from(o: ObsConfig) -> Self {
+        match o {
+            ObsConfig::Belief => Self::Belief,
+            ObsConfig::Paper => Self::Paper,
+        }
+    }
+}
+
 /// Which detections feed the training belief (the reward's, and the critic's estimates).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -85,6 +105,11 @@ pub struct TrainConfig {
     /// worth against a metre of position correction. With `reward = "error"` the same weights
     /// combine minus the three errors (m, counts, counts).
     pub task_weights: [f32; 3],
+    /// The policy's human tokens: `belief` (one per human of the team belief b(t−1), this
+    /// frame's detections overriding — the shipped design of issue 19) or `paper` (this frame's
+    /// detections only: the paper's observation, the `marl-paper` ablation). Stored in the
+    /// exported blob; fixed on resume.
+    pub obs: ObsConfig,
     /// Episode length in steps during training (0 = the scenario's horizon). Must be a
     /// multiple of `chunk_len`, and a multiple of `rollout_steps`. Validation always runs the
     /// scenario's own horizon.
@@ -167,6 +192,7 @@ impl Default for TrainConfig {
             map_seeds: None,
             shield: false,
             task_weights: [1.0, 0.0, 0.0],
+            obs: ObsConfig::Belief,
             horizon: 0,
             reward: RewardKind::Improvement,
             reward_detections: RewardDetections::Truth,
@@ -347,7 +373,8 @@ impl TrainConfig {
             "robots out of range (1 ≤ lo ≤ hi ≤ MAX_ROBOTS)",
         )?;
         chk(
-            self.map_seeds.is_none_or(|m| m.lo <= m.hi && m.hi - m.lo < 64),
+            self.map_seeds
+                .is_none_or(|m| m.lo <= m.hi && m.hi - m.lo < 64),
             "map_seeds must be a range [lo, hi] of at most 64 buildings",
         )?;
         chk(
@@ -400,8 +427,7 @@ mod tests {
         let one: TrainConfig = toml::from_str("robots = 5").unwrap();
         assert_eq!(one.robots, Span::one(5));
         assert!(one.to_toml().contains("robots = 5\n"));
-        let two: TrainConfig =
-            toml::from_str("robots = [2, 8]\nmap_seeds = [100, 115]").unwrap();
+        let two: TrainConfig = toml::from_str("robots = [2, 8]\nmap_seeds = [100, 115]").unwrap();
         assert_eq!(two.robots, Span { lo: 2, hi: 8 });
         assert_eq!(two.map_seeds, Some(Span { lo: 100, hi: 115 }));
         let back: TrainConfig = toml::from_str(&two.to_toml()).unwrap();
@@ -410,12 +436,30 @@ mod tests {
         // An old checkpoint header (a number, no map_seeds) still loads.
         let v = serde_json::to_value(&one).unwrap();
         assert_eq!(TrainConfig::from_json(v).unwrap(), one);
-        for bad in ["robots = [3, 2]", "robots = [0, 4]", "task_weights = [0.0, 0.0, 0.0]"] {
+        for bad in [
+            "robots = [3, 2]",
+            "robots = [0, 4]",
+            "task_weights = [0.0, 0.0, 0.0]",
+        ] {
             let c: TrainConfig = toml::from_str(bad).unwrap();
             assert!(c.validate().is_err(), "{bad}");
         }
         let teach: TrainConfig = toml::from_str("robots = [2, 8]\nbc_updates = 5").unwrap();
         assert!(teach.validate().is_err(), "a teacher needs one team size");
+        // The observation mode: belief by default, the paper's on request, nothing else.
+        assert_eq!(TrainConfig::default().obs, ObsConfig::Belief);
+        let paper: TrainConfig = toml::from_str("obs = \"paper\"").unwrap();
+        assert_eq!(paper.obs, ObsConfig::Paper);
+        assert!(toml::from_str::<TrainConfig>("obs = \"frames\"").is_err());
+        // Every shipped recipe file parses and validates.
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs");
+        for e in std::fs::read_dir(&dir).unwrap() {
+            let path = e.unwrap().path();
+            let c: TrainConfig = toml::from_str(&std::fs::read_to_string(&path).unwrap())
+                .unwrap_or_else(|err| panic!("{}: {err}", path.display()));
+            c.validate()
+                .unwrap_or_else(|err| panic!("{}: {err}", path.display()));
+        }
     }
 
     #[test]

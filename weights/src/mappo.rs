@@ -174,7 +174,7 @@ impl Trainer {
 
     /// The actor as runtime float weights.
     pub fn float_weights(&self) -> FloatWeights<Vec<f32>> {
-        self.st.actor.to_float_weights(self.norm)
+        self.st.float_weights(self.norm)
     }
 
     /// Validation of the current actor (greedy, float; behind the shield when the run
@@ -233,9 +233,8 @@ impl Trainer {
                 finished.iter().map(|v| f64::from(*v)).sum::<f64>() / finished.len() as f64
             },
         );
-        let per_task = |k: usize| {
-            self.bufs.iter().map(|b| b.task_rewards[k]).sum::<f64>() / e_len as f64
-        };
+        let per_task =
+            |k: usize| self.bufs.iter().map(|b| b.task_rewards[k]).sum::<f64>() / e_len as f64;
         mx.set("charts/reward_tracking", per_task(0));
         mx.set("charts/reward_occupancy", per_task(1));
         mx.set("charts/reward_flow", per_task(2));
@@ -537,7 +536,8 @@ fn shard_grad(cx: &ShardCtx<'_>, sel: &[(usize, usize)]) -> ShardOut {
     let ratio = logratio.clone().exp();
     // The imitation term: NLL of the teacher's labels (a teacher needs one team size, so no
     // row is padding there).
-    let imitation = || -(warmstart::label_logp(&out, &lab_s, &lab_t, &dev) * w_t.clone()).sum() / rt;
+    let imitation =
+        || -(warmstart::label_logp(&out, &lab_s, &lab_t, &dev) * w_t.clone()).sum() / rt;
     // The loss: behaviour cloning (imitation + value) during the warm start, else the
     // clipped surrogate − entropy bonus + value, plus the decaying imitation term.
     let (loss, ploss, bcloss) = if cx.phase.cloning {
@@ -638,6 +638,7 @@ pub const FIXED_ON_RESUME: &[&str] = &[
     "scenario",
     "robots",
     "map_seeds",
+    "obs",
     "horizon",
     "num_envs",
     "rollout_steps",

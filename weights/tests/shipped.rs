@@ -20,7 +20,7 @@ fn shipped_blob_is_the_export_of_the_committed_run() {
     let st = checkpoint::load(&run.join(checkpoint::FILE)).expect("committed checkpoint");
     let (_, val) = scenarios(&st.config, &root).expect("scenario");
     let site = Site::generate(&val).expect("site");
-    let fw = st.actor.to_float_weights(norm_of(&val));
+    let fw = st.float_weights(norm_of(&val));
     let ex = export_blob(&fw, &val, &site, 6, None).expect("export");
     assert!(
         ex.blob == shipped,

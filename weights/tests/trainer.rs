@@ -196,8 +196,16 @@ fn padded_teams_match_the_runtime_float_path() {
         sc.robots.count = n;
         let site = Site::generate(&sc).unwrap();
         let fw = actor.to_float_weights(norm_of(&sc));
-        let mut env = Slot::new(e, &sc, &site, train_seed(1, e, 0, 2), 0, RewardDetections::Truth, None)
-            .unwrap();
+        let mut env = Slot::new(
+            e,
+            &sc,
+            &site,
+            train_seed(1, e, 0, 2),
+            0,
+            RewardDetections::Truth,
+            None,
+        )
+        .unwrap();
         let mut buf = EnvBuf::new(t, 3, sc.humans.count, l);
         let w = Worlds::one(&sc, &site, None, 1, 2);
         rollout_env(&one_world(&fw, &w, 1, t, l), &mut env, &mut buf).unwrap();
@@ -225,7 +233,10 @@ fn padded_teams_match_the_runtime_float_path() {
             }
         }
     }
-    assert!(max_err < 1e-4, "padded batch vs runtime f32 logits differ by {max_err}");
+    assert!(
+        max_err < 1e-4,
+        "padded batch vs runtime f32 logits differ by {max_err}"
+    );
 }
 
 #[test]
@@ -358,8 +369,14 @@ fn scratch_run_resumes_exactly_with_ranges_shield_and_shards() {
     train(cfg.clone(), &b, Path::new("."), false, &first).unwrap();
     let tb = train(cfg.clone(), &b, Path::new("."), true, &opts).unwrap();
     assert_eq!((ta.st.update, tb.st.update), (3, 3));
-    assert!(ta.st.actor.data == tb.st.actor.data, "actor parameters differ");
-    assert!(ta.st.critic.data == tb.st.critic.data, "critic parameters differ");
+    assert!(
+        ta.st.actor.data == tb.st.actor.data,
+        "actor parameters differ"
+    );
+    assert!(
+        ta.st.critic.data == tb.st.critic.data,
+        "critic parameters differ"
+    );
     assert_eq!(ta.st.adam_critic, tb.st.adam_critic);
     let log = |p: &Path| std::fs::read_to_string(p.join("log.csv")).unwrap();
     let col = |text: &str, name: &str| -> Vec<String> {
@@ -371,20 +388,31 @@ fn scratch_run_resumes_exactly_with_ranges_shield_and_shards() {
     };
     let num = |v: Vec<String>| -> Vec<f64> { v.iter().map(|x| x.parse().unwrap()).collect() };
     let (la, lb) = (log(&a), log(&b));
-    for c in LOG_COLUMNS.iter().filter(|c| !is_timing_column(c) && !c.starts_with("val/")) {
+    for c in LOG_COLUMNS
+        .iter()
+        .filter(|c| !is_timing_column(c) && !c.starts_with("val/"))
+    {
         assert_eq!(col(&la, c), col(&lb, c), "{c}");
     }
     // The draw really varies the team, and the shield really steps in.
     let sizes = num(col(&la, "charts/team_size"));
-    assert!(sizes.iter().any(|s| s.fract() != 0.0 || *s != sizes[0]), "{sizes:?}");
-    assert!(num(col(&la, "charts/shielded_frac")).iter().any(|f| *f > 0.0));
+    assert!(
+        sizes.iter().any(|s| s.fract() != 0.0 || *s != sizes[0]),
+        "{sizes:?}"
+    );
+    assert!(num(col(&la, "charts/shielded_frac"))
+        .iter()
+        .any(|f| *f > 0.0));
     // Same run on one thread: the same bits (the shards' sum does not depend on threads).
     let one = TrainConfig {
         rollout_threads: 1,
         ..cfg
     };
     let tc = train(one, &tmp.path().join("c"), Path::new("."), false, &opts).unwrap();
-    assert!(ta.st.actor.data == tc.st.actor.data, "thread count changed the run");
+    assert!(
+        ta.st.actor.data == tc.st.actor.data,
+        "thread count changed the run"
+    );
 }
 
 #[test]
@@ -799,7 +827,11 @@ fn team_detections_make_the_error_reward_the_evaluated_error() {
         "same actions, other belief"
     );
     assert!(
-        truth.reward.iter().zip(&team_imp.reward).any(|(a, b)| a != b),
+        truth
+            .reward
+            .iter()
+            .zip(&team_imp.reward)
+            .any(|(a, b)| a != b),
         "ground-truth and noisy detections gave the same reward belief"
     );
 }

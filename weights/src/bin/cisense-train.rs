@@ -373,7 +373,7 @@ fn load_policy(
     let (_, val) = scenarios(&st.config, root)?;
     let site = cisense_sim_host::world::Site::generate(&val).map_err(TrainError::sim)?;
     site.warm_routes();
-    let fw = st.actor.to_float_weights(rollout::norm_of(&val));
+    let fw = st.float_weights(rollout::norm_of(&val));
     Ok((st, val, site, fw))
 }
 
