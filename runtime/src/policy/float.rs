@@ -245,6 +245,33 @@ impl Probe for NoProbe {
     fn record(&mut self, _: Tensor, _: &[f32]) {}
 }
 
+/// Partial sums kept by [`dot_f32`].
+const LANES: usize = 8;
+
+/// `Σ wᵢ xᵢ` over the shorter of the two slices, in one fixed order on every target: lane `j`
+/// sums elements `j, j + 8, …`, the eight lanes are folded pairwise, then the tail is added in
+/// order. The independent lanes let the compiler keep the sums in SIMD registers (a serial fold
+/// is bound by the add latency: the trainer's rollout spent a quarter of its time there), and
+/// since Rust never reassociates or fuses float operations, the bits are the same everywhere.
+pub fn dot_f32(w: &[f32], x: &[f32]) -> f32 {
+    let n = w.len().min(x.len());
+    let (w, x) = (w.get(..n).unwrap_or(&[]), x.get(..n).unwrap_or(&[]));
+    let (wc, xc) = (w.chunks_exact(LANES), x.chunks_exact(LANES));
+    let (wt, xt) = (wc.remainder(), xc.remainder());
+    let mut acc = [0.0f32; LANES];
+    for (a, b) in wc.zip(xc) {
+        for ((s, p), q) in acc.iter_mut().zip(a).zip(b) {
+            *s += p * q;
+        }
+    }
+    let [a0, a1, a2, a3, a4, a5, a6, a7] = acc;
+    let mut s = ((a0 + a4) + (a2 + a6)) + ((a1 + a5) + (a3 + a7));
+    for (p, q) in wt.iter().zip(xt) {
+        s += p * q;
+    }
+    s
+}
+
 /// y = W x + b over slices (lengths from the weights; short inputs read as missing terms).
 pub fn linear_f32<T: AsRef<[f32]>>(l: &Linear<T>, x: &[f32], y: &mut [f32], relu: bool) {
     let cols = l.cols.max(1);
@@ -253,7 +280,7 @@ pub fn linear_f32<T: AsRef<[f32]>>(l: &Linear<T>, x: &[f32], y: &mut [f32], relu
         .zip(l.w.as_ref().chunks_exact(cols))
         .zip(l.b.as_ref())
     {
-        let s: f32 = row.iter().zip(x).fold(*b, |a, (w, v)| a + w * v);
+        let s = *b + dot_f32(row, x);
         *o = if relu { s.max(0.0) } else { s };
     }
 }
@@ -272,14 +299,14 @@ pub fn gru_f32<T: AsRef<[f32]>>(g: &Gru<T>, x: &[f32], h: &mut [f32; D]) {
         .zip(g.w_ih.as_ref().chunks_exact(cols))
         .zip(g.b_ih.as_ref())
     {
-        *o = row.iter().zip(x).fold(*b, |a, (w, v)| a + w * v);
+        *o = *b + dot_f32(row, x);
     }
     for ((o, row), b) in gh
         .iter_mut()
         .zip(g.w_hh.as_ref().chunks_exact(D))
         .zip(g.b_hh.as_ref())
     {
-        *o = row.iter().zip(h.iter()).fold(*b, |a, (w, v)| a + w * v);
+        *o = *b + dot_f32(row, h);
     }
     let (gi_r, rest) = gi.split_at(D);
     let (gi_z, gi_n) = rest.split_at(D);
@@ -308,7 +335,7 @@ pub fn attend_f32(q: &[f32; D], keys: &[[f32; D]], values: &[[f32; D]], out: &mu
         let mut max = f32::NEG_INFINITY;
         for (s, k) in scores.iter_mut().zip(keys) {
             let kh = k.get(lo..hi).unwrap_or(&[]);
-            *s = qh.iter().zip(kh).map(|(a, b)| a * b).sum::<f32>() * scale;
+            *s = dot_f32(qh, kh) * scale;
             max = max.max(*s);
         }
         let n = keys.len().min(scores.len());

@@ -409,7 +409,22 @@ fn apply_set(cfg: TrainConfig, set: &[String], resume: bool) -> Result<TrainConf
     Ok(c)
 }
 
+/// The update allocates and frees many short-lived tensor buffers of a few hundred KiB to a
+/// few MiB. glibc's defaults hand each back to the kernel (the mmap and trim thresholds) and
+/// pay page faults and zeroing on the next: ≈ 15–20 % of the update (docs/experiments.md).
+/// Keep them in the heap instead. Allocation never changes a result, only its speed.
+fn tune_allocator() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: `mallopt` only sets allocator parameters; called before any thread starts.
+    unsafe {
+        libc::mallopt(libc::M_MMAP_THRESHOLD, 32 << 20);
+        libc::mallopt(libc::M_TRIM_THRESHOLD, 512 << 20);
+        libc::mallopt(libc::M_TOP_PAD, 64 << 20);
+    }
+}
+
 fn main() -> ExitCode {
+    tune_allocator();
     let _ = Path::new(".");
     match run(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
