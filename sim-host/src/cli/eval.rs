@@ -14,7 +14,11 @@ use std::time::Instant;
 /// Arguments of `cisense eval`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Suite: `main` (the paper's main results: methods × team sizes × scenarios).
+    /// Suite: `main` (the paper's main results: methods × team sizes 3, 4, 5 × 250 scenarios)
+    /// or `scale` (scalability: team sizes 1…10 × 50 scenarios, E(n) and the marginal utility
+    /// Δ(n) = E(n−1) − E(n) with paired standard errors: `marginal.csv`, `scalability.png`)
+    /// or `ood` (robustness: the default scenario and the variants of `scenarios/ood-*.toml`,
+    /// n = 5 × 100 scenarios each, in OUT/<variant>/, combined in `ood.md`, `ood.png`).
     #[arg(long, default_value = "main")]
     suite: String,
     /// Methods, comma-separated (fc, ws, mcpp, pm, sf, marl, random, still; reference rows: wsd =
@@ -25,12 +29,15 @@ pub struct Args {
     /// Policy blob for the marl method.
     #[arg(long, default_value = DEFAULT_POLICY)]
     policy: PathBuf,
-    /// Team sizes, comma-separated (FC: number of fixed cameras).
-    #[arg(long, default_value = "3,4,5")]
-    robots: String,
-    /// Scenarios (episode seeds) per method and team size.
-    #[arg(long, default_value_t = 250)]
-    scenarios: usize,
+    /// Team sizes, comma-separated (FC: number of fixed cameras). Default: the suite's
+    /// (main 3,4,5; scale 1…10; ood 5).
+    #[arg(long)]
+    robots: Option<String>,
+    /// Scenarios (episode seeds) per method and team size. Default: the suite's (main 250;
+    /// scale 50, which keeps its 70 cells within the main suite's time on 2 cores; ood 100 per
+    /// variant).
+    #[arg(long)]
+    scenarios: Option<usize>,
     /// First evaluation seed (≥ 1 000 000 000; training seeds lie below).
     #[arg(long, default_value_t = EVAL_SEED_MIN)]
     seed_base: u64,
@@ -92,9 +99,25 @@ fn parse_sizes(s: &str) -> Result<Vec<usize>, String> {
 }
 
 pub fn run(a: Args) -> Result<(), String> {
-    if a.suite != "main" {
-        return Err(format!("unknown suite `{}` (known: main)", a.suite));
-    }
+    let (default_sizes, default_scenarios) = match a.suite.as_str() {
+        "main" => ("3,4,5".to_string(), 250),
+        "ood" => ("5".to_string(), 100),
+        "scale" => (
+            crate::eval::scale::SIZES
+                .iter()
+                .map(|n| n.to_string())
+                .collect::<Vec<_>>()
+                .join(","),
+            50,
+        ),
+        other => {
+            return Err(format!(
+                "unknown suite `{other}` (known: {})",
+                crate::eval::SUITES.join(", ")
+            ))
+        }
+    };
+    let scenarios = a.scenarios.unwrap_or(default_scenarios);
     let methods = match &a.methods {
         Some(m) => Method::parse_list(m).map_err(|e| e.to_string())?,
         None if a.policy.exists() => {
@@ -120,8 +143,8 @@ pub fn run(a: Args) -> Result<(), String> {
     } else {
         None
     };
-    let robots = parse_sizes(&a.robots)?;
-    if a.scenarios == 0 {
+    let robots = parse_sizes(a.robots.as_deref().unwrap_or(&default_sizes))?;
+    if scenarios == 0 {
         return Err("--scenarios must be at least 1".into());
     }
     if a.seed_base < EVAL_SEED_MIN {
@@ -130,8 +153,8 @@ pub fn run(a: Args) -> Result<(), String> {
             a.seed_base
         ));
     }
-    check::check_seeds(a.seed_base, a.scenarios).map_err(|e| format!("--seed-base: {e}"))?;
-    check::episodes(methods.len(), robots.len(), a.scenarios)
+    check::check_seeds(a.seed_base, scenarios).map_err(|e| format!("--seed-base: {e}"))?;
+    check::episodes(methods.len(), robots.len(), scenarios)
         .map_err(|e| format!("--scenarios: {e}"))?;
     if let Some(t) = a.steps {
         if t == 0 || t > check::MAX_HORIZON {
@@ -145,12 +168,71 @@ pub fn run(a: Args) -> Result<(), String> {
         Some(s) => Shard::parse(s).map_err(|e| e.to_string())?,
         None => Shard::ALL,
     };
-    let scenario = super::load_scenario(a.scenario.as_deref())?;
+    let methods: Vec<String> = methods.iter().map(|m| m.name().to_string()).collect();
+    if a.suite != "ood" {
+        let scenario = super::load_scenario(a.scenario.as_deref())?;
+        let cfg = suite_config(&a, &scenario, methods, robots, scenarios, policy)?;
+        return run_one(&a, &scenario, &cfg, shard, &a.out);
+    }
+    // The robustness suite: one ordinary suite per variant in OUT/<variant>/, then combined.
+    if a.scenario.is_some() {
+        return Err(
+            "--scenario: the ood suite runs its own variants (scenarios/ood-*.toml over the \
+             default scenario); edit those files to change them"
+                .into(),
+        );
+    }
+    let mut planned = Vec::new();
+    for v in crate::eval::ood::VARIANTS {
+        let scenario = v
+            .scenario()
+            .map_err(|e| format!("variant `{}`: {e}", v.name))?;
+        let cfg = suite_config(
+            &a,
+            &scenario,
+            methods.clone(),
+            robots.clone(),
+            scenarios,
+            policy.clone(),
+        )?;
+        planned.push((v, scenario, cfg));
+    }
+    prepare_dir(&a.out).map_err(|e| e.to_string())?;
+    let mut errors = Vec::new();
+    for (v, scenario, cfg) in &planned {
+        eprintln!("ood variant `{}`", v.name);
+        if let Err(e) = run_one(&a, scenario, cfg, shard, &a.out.join(v.name)) {
+            errors.push(format!("variant `{}`: {e}", v.name));
+        }
+    }
+    if !errors.is_empty() {
+        return Err(errors.join("\n"));
+    }
+    if shard == Shard::ALL {
+        crate::eval::ood::combine(&a.out).map_err(|e| e.to_string())?;
+        if !a.json {
+            if let Ok(md) = std::fs::read_to_string(a.out.join("ood.md")) {
+                println!("{md}");
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The checked configuration of one suite run on `scenario`.
+fn suite_config(
+    a: &Args,
+    scenario: &crate::scenario::Scenario,
+    methods: Vec<String>,
+    robots: Vec<usize>,
+    scenarios: usize,
+    policy: Option<PolicyRef>,
+) -> Result<SuiteConfig, String> {
     let cfg = SuiteConfig {
         suite: a.suite.clone(),
-        methods: methods.iter().map(|m| m.name().to_string()).collect(),
+        methods,
         robots,
-        scenarios: a.scenarios,
+        scenarios,
         seed_base: a.seed_base,
         horizon: a.steps.unwrap_or(scenario.episode.horizon),
         scenario_digest: scenario.digest(),
@@ -161,6 +243,17 @@ pub fn run(a: Args) -> Result<(), String> {
         return Err("--steps must be at least 1".into());
     }
     check::check_config(&cfg).map_err(|e| format!("eval: {e}"))?;
+    Ok(cfg)
+}
+
+/// Runs one suite (or its shard) into `out`, writing whatever finished.
+fn run_one(
+    a: &Args,
+    scenario: &crate::scenario::Scenario,
+    cfg: &SuiteConfig,
+    shard: Shard,
+    out_dir: &std::path::Path,
+) -> Result<(), String> {
     let total = cfg.episodes();
     let mine = (0..total).filter(|&i| shard.has(i)).count();
     if mine == 0 {
@@ -169,7 +262,7 @@ pub fn run(a: Args) -> Result<(), String> {
             shard.index, shard.count
         ));
     }
-    prepare_dir(&a.out).map_err(|e| e.to_string())?;
+    prepare_dir(out_dir).map_err(|e| e.to_string())?;
     let bar = ProgressBar::new(mine as u64);
     bar.set_style(
         ProgressStyle::with_template(
@@ -179,27 +272,38 @@ pub fn run(a: Args) -> Result<(), String> {
     );
     bar.set_prefix(format!("eval {}", cfg.suite));
     let t = Instant::now();
-    let out = run_suite_all(&scenario, &cfg, shard, a.threads, &|| bar.inc(1))
+    let out = run_suite_all(scenario, cfg, shard, a.threads, &|| bar.inc(1))
         .map_err(|e| e.to_string())?;
     bar.finish_and_clear();
     let wall = t.elapsed().as_secs_f64();
     // The finished episodes are written even when some (method, n) failed; the run then ends
     // with an error naming those cells (its manifest's row count marks it incomplete).
-    let manifest = write_outputs(&a.out, &cfg, shard, &out.rows, &out.timings, vec![])
+    let manifest = write_outputs(out_dir, cfg, shard, &out.rows, &out.timings, vec![])
         .map_err(|e| e.to_string())?;
-    report(&a.out, &manifest, a.json, Some(wall))?;
+    report(out_dir, &manifest, a.json, Some(wall))?;
     if out.failures.is_empty() {
         Ok(())
     } else {
         Err(format!(
             "eval: {} (the other episodes are in {})",
             failures_text(&out.failures),
-            a.out.display()
+            out_dir.display()
         ))
     }
 }
 
 pub fn run_merge(a: MergeArgs) -> Result<(), String> {
+    // Shards of the ood suite are folders of variant folders: merge each variant, then
+    // combine them as an unsharded run does.
+    let is_ood = |d: &PathBuf| !d.join("manifest.json").exists() && d.join("default").is_dir();
+    if a.dirs.iter().all(is_ood) {
+        for v in crate::eval::ood::VARIANTS {
+            let dirs: Vec<PathBuf> = a.dirs.iter().map(|d| d.join(v.name)).collect();
+            let manifest = merge(&dirs, &a.out.join(v.name)).map_err(|e| e.to_string())?;
+            report(&a.out.join(v.name), &manifest, a.json, None)?;
+        }
+        return crate::eval::ood::combine(&a.out).map_err(|e| e.to_string());
+    }
     let manifest = merge(&a.dirs, &a.out).map_err(|e| e.to_string())?;
     report(&a.out, &manifest, a.json, None)
 }

@@ -46,6 +46,8 @@ pub fn run(a: Args) -> Result<(), String> {
             * g.cell
     };
     let rooms_per_zone: Vec<usize> = (0..map.zones).map(|z| map.zone_rooms(z).count()).collect();
+    let isolation = crate::map::isolation::isolation(&map);
+    let isolated = crate::map::isolation::most_isolated(&map);
     if a.json {
         let v = serde_json::json!({
             "seed": scenario.map.seed,
@@ -58,6 +60,8 @@ pub fn run(a: Args) -> Result<(), String> {
             "corridors": map.corridors.len(),
             "free_area_m2": map.free_area(),
             "corridor_area_m2": corridor_free,
+            "zone_isolation_m": isolation,
+            "most_isolated_zone": isolated,
             "digest": map.digest(),
             "generation_ms": ms,
         });
@@ -77,6 +81,15 @@ pub fn run(a: Args) -> Result<(), String> {
             "free area {:.1} m² (corridors {:.1} m²)",
             map.free_area(),
             corridor_free
+        );
+        println!(
+            "zone isolation (mean grid-path distance to the other zones, m): {}; most isolated: zone {isolated}",
+            isolation
+                .iter()
+                .enumerate()
+                .map(|(z, d)| format!("{z}: {d:.1}"))
+                .collect::<Vec<_>>()
+                .join(", ")
         );
         println!("digest {}", map.digest());
         println!("generated in {ms:.1} ms");

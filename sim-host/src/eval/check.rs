@@ -51,8 +51,12 @@ pub fn episodes(methods: usize, robots: usize, scenarios: usize) -> Result<usize
 /// around into the training range, a bounded horizon.
 pub fn check_config(cfg: &SuiteConfig) -> Result<(), String> {
     let bad = |m: String| m;
-    if cfg.suite != "main" {
-        return Err(bad(format!("unknown suite `{}`", cfg.suite)));
+    if !super::SUITES.contains(&cfg.suite.as_str()) {
+        return Err(bad(format!(
+            "unknown suite `{}` (known: {})",
+            cfg.suite,
+            super::SUITES.join(", ")
+        )));
     }
     if cfg.methods.is_empty() {
         return Err(bad("no methods".into()));

@@ -24,9 +24,11 @@
 //! `main_results.png`, `main_results.svg`; `manifest.json` always.
 pub mod check;
 pub mod methods;
+pub mod ood;
 pub mod output;
 #[cfg(feature = "figures")]
 pub mod plot;
+pub mod scale;
 pub mod summary;
 
 use crate::episode::{run_episode, Env, EpisodeOptions, Sensing};
@@ -39,6 +41,10 @@ use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::sync::Arc;
 use std::time::Instant;
+
+/// The suites (`SuiteConfig::suite`): the main results, the scalability study ([`scale`]) and
+/// the robustness study over OOD variants ([`ood`]).
+pub const SUITES: &[&str] = &["main", "scale", "ood"];
 
 /// Smallest evaluation seed; training uses seeds below it.
 pub const EVAL_SEED_MIN: u64 = 1_000_000_000;

@@ -212,6 +212,20 @@ fn hash(s: &str) -> String {
     blake3::hash(s.as_bytes()).to_hex().to_string()
 }
 
+/// Draws `pic` to `dir/NAME.png` and `dir/NAME.svg` (each through a temporary name).
+#[cfg(feature = "figures")]
+pub(crate) fn save_figure(dir: &Path, name: &str, pic: &impl crate::render::Picture) -> Result<(), EvalError> {
+    for ext in ["png", "svg"] {
+        let file = format!("{name}.{ext}");
+        let tmp = dir.join(format!(".{name}.tmp-{}.{ext}", std::process::id()));
+        crate::render::save(&tmp, pic)
+            .map_err(|e| EvalError::Io(format!("cannot draw {file}: {e}")))?;
+        std::fs::rename(&tmp, dir.join(&file))
+            .map_err(|e| EvalError::Io(format!("cannot rename to {file}: {e}")))?;
+    }
+    Ok(())
+}
+
 /// Writes every output of a run, shard or merge to `dir` (manifest last).
 pub fn write_outputs(
     dir: &Path,
@@ -229,24 +243,33 @@ pub fn write_outputs(
     if shard == Shard::ALL {
         let stats = summarise(cfg, rows);
         let sc = summary_csv(&stats);
+        let mut md = summary_md(cfg, &stats);
         write_atomic(dir, "summary.csv", sc.as_bytes())?;
-        write_atomic(dir, "summary.md", summary_md(cfg, &stats).as_bytes())?;
         summary_blake3 = Some(hash(&sc));
         #[cfg(feature = "figures")]
-        for ext in ["png", "svg"] {
-            let name = format!("main_results.{ext}");
-            let tmp = dir.join(format!(".main_results.tmp-{}.{ext}", std::process::id()));
-            crate::render::save(
-                &tmp,
-                &super::plot::MainResults {
+        save_figure(
+            dir,
+            "main_results",
+            &super::plot::MainResults {
+                config: cfg,
+                stats: &stats,
+            },
+        )?;
+        if cfg.suite == "scale" {
+            let m = super::scale::marginals(cfg, rows);
+            write_atomic(dir, "marginal.csv", super::scale::marginals_csv(&m).as_bytes())?;
+            md.push_str(&super::scale::marginals_md(cfg, &m));
+            #[cfg(feature = "figures")]
+            save_figure(
+                dir,
+                "scalability",
+                &super::plot::Scalability {
                     config: cfg,
-                    stats: &stats,
+                    marginals: &m,
                 },
-            )
-            .map_err(|e| EvalError::Io(format!("cannot draw {name}: {e}")))?;
-            std::fs::rename(&tmp, dir.join(&name))
-                .map_err(|e| EvalError::Io(format!("cannot rename to {name}: {e}")))?;
+            )?;
         }
+        write_atomic(dir, "summary.md", md.as_bytes())?;
     }
     let manifest = Manifest {
         schema: MANIFEST_SCHEMA.into(),

@@ -1,13 +1,15 @@
-//! The main-results figure (the paper's Fig. "Cooperative informative sensing performance"):
-//! three panels — tracking, occupancy, flow — with team size on x and one bar per method,
-//! error bars at ± one standard deviation.
+//! The suites' figures. [`MainResults`] (the paper's Fig. "Cooperative informative sensing
+//! performance"): three panels — tracking, occupancy, flow — with team size on x and one bar
+//! per method, error bars at ± one standard deviation. [`Scalability`] (the paper's
+//! scalability figure): E(n) on top and the marginal utility Δ(n) below, per task.
+use super::scale::Marginal;
 use super::summary::{Stat, TASKS};
 use super::SuiteConfig;
 use crate::render::{de, zone_colour, Picture};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-/// The figure.
+/// The main-results figure: [`Bars`] with the team sizes as groups.
 pub struct MainResults<'a> {
     /// The suite.
     pub config: &'a SuiteConfig,
@@ -18,7 +20,85 @@ pub struct MainResults<'a> {
 const PANEL_W: u32 = 420;
 const H: u32 = 360;
 
+impl MainResults<'_> {
+    fn bars(&self) -> Bars {
+        let cfg = self.config;
+        let mut cells = Vec::new();
+        for s in self.stats {
+            let (Some(m), Some(g), Some(t)) = (
+                cfg.methods.iter().position(|m| *m == s.method),
+                cfg.robots.iter().position(|&n| n == s.robots),
+                TASKS.iter().position(|t| *t == s.task),
+            ) else {
+                continue;
+            };
+            cells.push(Cell {
+                method: m,
+                group: g,
+                task: t,
+                mean: s.mean,
+                std: s.std,
+            });
+        }
+        Bars {
+            methods: cfg.methods.clone(),
+            groups: cfg.robots.iter().map(|n| format!("n = {n}")).collect(),
+            highlight: vec![false; cfg.robots.len()],
+            x_desc: format!(
+                "team size: {}",
+                cfg.robots
+                    .iter()
+                    .map(|n| n.to_string())
+                    .collect::<Vec<_>>()
+                    .join("  |  ")
+            ),
+            cells,
+        }
+    }
+}
+
 impl Picture for MainResults<'_> {
+    fn size(&self) -> (u32, u32) {
+        (PANEL_W * 3, H)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> Result<(), String> {
+        self.bars().draw(area)
+    }
+}
+
+/// One bar: method × group × task, mean and standard deviation.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Cell {
+    /// Index into [`Bars::methods`].
+    pub method: usize,
+    /// Index into [`Bars::groups`].
+    pub group: usize,
+    /// Index into [`TASKS`].
+    pub task: usize,
+    /// Bar height.
+    pub mean: f64,
+    /// Error bar half-length.
+    pub std: f64,
+}
+
+/// Three panels (tracking, occupancy, flow) of grouped bars, one bar per method in each
+/// group, error bars at ± one standard deviation; highlighted groups get red labels (the
+/// paper's OOD figure marks its OOD variants so).
+pub struct Bars {
+    /// Method names (legend, colours in this order).
+    pub methods: Vec<String>,
+    /// Group labels on x.
+    pub groups: Vec<String>,
+    /// Which groups' labels are red.
+    pub highlight: Vec<bool>,
+    /// The x axis' description.
+    pub x_desc: String,
+    /// The bars.
+    pub cells: Vec<Cell>,
+}
+
+impl Picture for Bars {
     fn size(&self) -> (u32, u32) {
         (PANEL_W * 3, H)
     }
@@ -26,12 +106,11 @@ impl Picture for MainResults<'_> {
     fn draw<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> Result<(), String> {
         area.fill(&WHITE).map_err(de)?;
         let panels = area.split_evenly((1, 3));
-        let cfg = self.config;
-        let nm = cfg.methods.len().max(1);
-        let nr = cfg.robots.len().max(1);
+        let nm = self.methods.len().max(1);
+        let ng = self.groups.len().max(1);
         let titles = ["Human tracking (m)", "Zone occupancy", "Human flow"];
-        for (p, (task, title)) in panels.iter().zip(TASKS.iter().zip(titles)) {
-            let sel: Vec<&Stat> = self.stats.iter().filter(|s| s.task == *task).collect();
+        for (ti, (p, title)) in panels.iter().zip(titles).enumerate() {
+            let sel: Vec<&Cell> = self.cells.iter().filter(|c| c.task == ti).collect();
             let ymax = sel
                 .iter()
                 .map(|s| s.mean + s.std)
@@ -43,43 +122,40 @@ impl Picture for MainResults<'_> {
                 .margin(8)
                 .x_label_area_size(40)
                 .y_label_area_size(44)
-                .build_cartesian_2d(0f64..nr as f64, 0f64..ymax)
+                .build_cartesian_2d(0f64..ng as f64, 0f64..ymax)
                 .map_err(de)?;
-            let robots = cfg.robots.clone();
             chart
                 .configure_mesh()
                 .disable_x_mesh()
-                .x_labels(nr)
-                .x_label_formatter(&|x| {
-                    let i = x.floor() as usize;
-                    if (x - i as f64 - 0.5).abs() < 0.26 && i < robots.len() {
-                        format!("n = {}", robots[i])
-                    } else {
-                        String::new()
-                    }
-                })
-                .x_desc(format!(
-                    "team size: {}",
-                    cfg.robots
-                        .iter()
-                        .map(|n| n.to_string())
-                        .collect::<Vec<_>>()
-                        .join("  |  ")
-                ))
+                .x_labels(0)
+                .x_desc(self.x_desc.as_str())
                 .axis_desc_style(("sans-serif", 13))
                 .y_label_style(("sans-serif", 12))
-                .x_label_style(("sans-serif", 13))
                 .draw()
                 .map_err(de)?;
+            for (gi, g) in self.groups.iter().enumerate() {
+                let colour = if self.highlight.get(gi).copied().unwrap_or(false) {
+                    RED
+                } else {
+                    BLACK
+                };
+                // Backend pixels are the whole picture's; the panel draws relative to its corner.
+                let (px, py) = chart.backend_coord(&(gi as f64 + 0.5, 0.0));
+                let (bx, by) = p.get_base_pixel();
+                let w = 7 * g.chars().count() as i32 / 2;
+                p.draw(&Text::new(
+                    g.clone(),
+                    (px - bx - w, py - by + 4),
+                    ("sans-serif", 13).into_font().color(&colour),
+                ))
+                .map_err(de)?;
+            }
             let group = 0.8;
             let w = group / nm as f64;
-            for (mi, m) in cfg.methods.iter().enumerate() {
+            for (mi, m) in self.methods.iter().enumerate() {
                 let colour = zone_colour(mi);
-                for (ri, &n) in cfg.robots.iter().enumerate() {
-                    let Some(s) = sel.iter().find(|s| &s.method == m && s.robots == n) else {
-                        continue;
-                    };
-                    let x0 = ri as f64 + 0.1 + mi as f64 * w;
+                for s in sel.iter().filter(|c| c.method == mi) {
+                    let x0 = s.group as f64 + 0.1 + mi as f64 * w;
                     let x1 = x0 + w * 0.9;
                     chart
                         .draw_series(std::iter::once(Rectangle::new(
@@ -123,6 +199,120 @@ impl Picture for MainResults<'_> {
                 .label_font(("sans-serif", 12))
                 .draw()
                 .map_err(de)?;
+        }
+        Ok(())
+    }
+}
+
+/// The scalability figure: for each task, E(n) (top) and Δ(n) ± one paired standard error
+/// (bottom), one line per method, team size on x.
+pub struct Scalability<'a> {
+    /// The suite.
+    pub config: &'a SuiteConfig,
+    /// Its E(n) and Δ(n).
+    pub marginals: &'a [Marginal],
+}
+
+impl Picture for Scalability<'_> {
+    fn size(&self) -> (u32, u32) {
+        (PANEL_W * 3, H * 2)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> Result<(), String> {
+        area.fill(&WHITE).map_err(de)?;
+        let panels = area.split_evenly((2, 3));
+        let cfg = self.config;
+        let nmax = cfg.robots.iter().copied().max().unwrap_or(1) as f64;
+        let titles = ["Human tracking (m)", "Zone occupancy", "Human flow"];
+        for (row, what) in ["E(n)", "Δ(n) = E(n−1) − E(n)"].iter().enumerate() {
+            for (col, (task, title)) in TASKS.iter().zip(titles).enumerate() {
+                let Some(p) = panels.get(row * 3 + col) else {
+                    continue;
+                };
+                let sel: Vec<&Marginal> =
+                    self.marginals.iter().filter(|m| m.task == *task).collect();
+                let val = |m: &Marginal| if row == 0 { Some(m.mean) } else { m.delta };
+                let se = |m: &Marginal| if row == 0 { 0.0 } else { m.delta_se.unwrap_or(0.0) };
+                let hi = sel
+                    .iter()
+                    .filter_map(|m| val(m).map(|v| v + se(m)))
+                    .fold(0.0f64, f64::max)
+                    .max(1e-3)
+                    * 1.1;
+                let lo = sel
+                    .iter()
+                    .filter_map(|m| val(m).map(|v| v - se(m)))
+                    .fold(0.0f64, f64::min)
+                    * 1.1;
+                let mut chart = ChartBuilder::on(p)
+                    .caption(format!("{title}: {what}"), ("sans-serif", 16))
+                    .margin(8)
+                    .x_label_area_size(36)
+                    .y_label_area_size(44)
+                    .build_cartesian_2d(0.5f64..nmax + 0.5, lo..hi)
+                    .map_err(de)?;
+                chart
+                    .configure_mesh()
+                    .x_labels(cfg.robots.len().max(1))
+                    .x_label_formatter(&|x| format!("{x:.0}"))
+                    .x_desc("team size n")
+                    .axis_desc_style(("sans-serif", 13))
+                    .label_style(("sans-serif", 12))
+                    .draw()
+                    .map_err(de)?;
+                if row == 1 {
+                    chart
+                        .draw_series(std::iter::once(PathElement::new(
+                            vec![(0.5, 0.0), (nmax + 0.5, 0.0)],
+                            BLACK.mix(0.4).stroke_width(1),
+                        )))
+                        .map_err(de)?;
+                }
+                for (mi, method) in cfg.methods.iter().enumerate() {
+                    let colour = zone_colour(mi);
+                    let pts: Vec<(f64, f64, f64)> = sel
+                        .iter()
+                        .filter(|m| &m.method == method)
+                        .filter_map(|m| val(m).map(|v| (m.robots as f64, v, se(m))))
+                        .collect();
+                    let label = super::methods::Method::parse(method)
+                        .map_or(method.clone(), |x| x.label().to_string());
+                    chart
+                        .draw_series(LineSeries::new(
+                            pts.iter().map(|p| (p.0, p.1)),
+                            colour.stroke_width(2),
+                        ))
+                        .map_err(de)?
+                        .label(label)
+                        .legend(move |(x, y)| {
+                            PathElement::new(vec![(x, y), (x + 14, y)], colour.stroke_width(2))
+                        });
+                    chart
+                        .draw_series(
+                            pts.iter()
+                                .map(|p| Circle::new((p.0, p.1), 3, colour.filled())),
+                        )
+                        .map_err(de)?;
+                    for &(x, y, e) in pts.iter().filter(|p| p.2 > 0.0) {
+                        chart
+                            .draw_series(std::iter::once(PathElement::new(
+                                vec![(x, y - e), (x, y + e)],
+                                colour.stroke_width(1),
+                            )))
+                            .map_err(de)?;
+                    }
+                }
+                if row == 0 && col == 0 {
+                    chart
+                        .configure_series_labels()
+                        .position(SeriesLabelPosition::UpperRight)
+                        .background_style(WHITE.mix(0.85))
+                        .border_style(BLACK.mix(0.3))
+                        .label_font(("sans-serif", 12))
+                        .draw()
+                        .map_err(de)?;
+                }
+            }
         }
         Ok(())
     }

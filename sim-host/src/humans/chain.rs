@@ -48,6 +48,7 @@ impl RoomChain {
         let n = map.rooms.len();
         let mut rng = stream(map_seed, "humans.transitions");
         let shape = cfg.transition_concentration;
+        let skew_zone = cfg.skew_zone.map(|z| z.resolve(map));
         let mut p = vec![vec![0.0; n]; n];
         for (i, row) in p.iter_mut().enumerate() {
             if n == 1 {
@@ -66,7 +67,7 @@ impl RoomChain {
                         1.0
                     }
                     .max(1e-12);
-                    let skew = match cfg.skew_zone {
+                    let skew = match skew_zone {
                         Some(z) if map.rooms[j].zone == z => cfg.skew_factor,
                         _ => 1.0,
                     };

@@ -3,7 +3,7 @@
 use super::*;
 use crate::math;
 use crate::scenario::rng::stream;
-use crate::scenario::Scenario;
+use crate::scenario::{Scenario, SkewZone};
 use crate::world::tests::default_site;
 
 /// Standard normal CDF (Abramowitz & Stegun 7.1.26, |error| < 1.5e-7).
@@ -179,7 +179,7 @@ fn chain_rows_stay_and_skew() {
     // Skew: weights into the skewed zone's rooms are multiplied by the factor.
     let z = map.rooms[0].zone;
     let mut cfg = s.humans.clone();
-    cfg.skew_zone = Some(z);
+    cfg.skew_zone = Some(SkewZone::Index(z));
     cfg.skew_factor = 2.0;
     let skewed = RoomChain::new(map, s.map.seed, &cfg);
     for i in 0..plain.rooms() {

@@ -2,11 +2,13 @@
 //!
 //! * [`generate`] — carves rooms and corridors from a [`MapConfig`] and a seed;
 //! * [`grid`] — the occupancy grid, its wall-distance field, segment and ray queries;
-//! * [`path`] — A* on the grid with a wall clearance.
+//! * [`path`] — A* on the grid with a wall clearance;
+//! * [`isolation`] — grid-path distances between zones and the most isolated zone.
 //!
 //! A [`Map`] is immutable once built; worlds share it behind an `Arc`.
 pub mod generate;
 pub mod grid;
+pub mod isolation;
 pub mod path;
 
 pub use generate::{generate, MapError};

@@ -66,7 +66,7 @@ impl Picture for EpisodePicture<'_> {
         let v = self.view();
         let px = |pts: &[(f64, f64)]| pts.iter().map(|p| v.px(p.0, p.1)).collect::<Vec<_>>();
         draw_floor(area, self.map, v)?;
-        draw_zone_labels(area, self.map, v)?;
+        draw_zone_labels(area, self.map, v, None)?;
         let grid = &self.map.grid;
         // FoV polygons: fixed cameras, robots, extras.
         let fov = |pose: &Pose| self.camera.fov_polygon(grid, pose, 31);

@@ -59,11 +59,13 @@ pub fn draw_floor<DB: DrawingBackend>(
     Ok(())
 }
 
-/// Labels each zone at its first room's centre.
+/// Labels each zone at its first room's centre; `isolated` adds "(isolated)" to that zone's
+/// label (the OOD Skewed variant's zone, [`crate::map::isolation`]).
 pub fn draw_zone_labels<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     map: &Map,
     view: View,
+    isolated: Option<usize>,
 ) -> Result<(), String> {
     for z in 0..map.zones {
         if let Some((_, r)) = map.zone_rooms(z).next() {
@@ -72,7 +74,12 @@ pub fn draw_zone_labels<DB: DrawingBackend>(
             let style = ("sans-serif", 16)
                 .into_font()
                 .color(&zone_colour(z).mix(1.0));
-            area.draw(&Text::new(format!("zone {z}"), (p.0 - 24, p.1 - 8), style))
+            let label = if isolated == Some(z) {
+                format!("zone {z} (isolated)")
+            } else {
+                format!("zone {z}")
+            };
+            area.draw(&Text::new(label, (p.0 - 24, p.1 - 8), style))
                 .map_err(de)?;
         }
     }
@@ -105,6 +112,7 @@ impl Picture for MapPicture<'_> {
 
     fn draw<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> Result<(), String> {
         draw_floor(area, self.map, self.view())?;
-        draw_zone_labels(area, self.map, self.view())
+        let isolated = crate::map::isolation::most_isolated(self.map);
+        draw_zone_labels(area, self.map, self.view(), Some(isolated))
     }
 }

@@ -56,6 +56,34 @@ pub struct MapConfig {
     pub max_attempts: u32,
 }
 
+/// `humans.skew_zone`: a zone by index, or by a rule on the building's geometry.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum SkewZone {
+    /// Zone `k`.
+    Index(usize),
+    /// A zone chosen from the building.
+    Rule(ZoneRule),
+}
+
+/// Rules that pick a zone from the building.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ZoneRule {
+    /// The zone with the largest mean grid-path distance to the others.
+    Isolated,
+}
+
+impl SkewZone {
+    /// The zone index on `map`.
+    pub fn resolve(self, map: &crate::map::Map) -> usize {
+        match self {
+            SkewZone::Index(k) => k,
+            SkewZone::Rule(ZoneRule::Isolated) => crate::map::isolation::most_isolated(map),
+        }
+    }
+}
+
 /// Human behaviour: Markov chain over rooms, log-normal dwell, A* + pure pursuit.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -75,8 +103,10 @@ pub struct HumanConfig {
     pub stay_probability: f64,
     /// Dirichlet-like concentration of the seeded room transition matrix (higher = more uniform).
     pub transition_concentration: f64,
-    /// Zone whose rooms get their incoming transition weight multiplied (OOD "Skewed").
-    pub skew_zone: Option<usize>,
+    /// Zone whose rooms get their incoming transition weight multiplied (OOD "Skewed"): a zone
+    /// index, or `"isolated"` for the building's most isolated zone
+    /// ([`crate::map::isolation`]).
+    pub skew_zone: Option<SkewZone>,
     /// The multiplier for `skew_zone` (1 = no skew; the paper's Skewed is 2).
     pub skew_factor: f64,
     /// Clearance from walls kept by human paths, metres.
@@ -474,7 +504,7 @@ impl Scenario {
             h.transition_concentration,
             "humans.transition_concentration",
         )?;
-        if let Some(z) = h.skew_zone {
+        if let Some(SkewZone::Index(z)) = h.skew_zone {
             check(z < m.zones, "humans.skew_zone", || {
                 format!("zone {z} does not exist ({} zones)", m.zones)
             })?;

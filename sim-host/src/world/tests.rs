@@ -79,7 +79,7 @@ fn zero_robots_fixed_cameras_only() {
 #[test]
 fn site_mismatch_is_named() {
     let mut s = Scenario::default();
-    s.humans.skew_zone = Some(1);
+    s.humans.skew_zone = Some(crate::scenario::SkewZone::Index(1));
     s.humans.skew_factor = 2.0;
     let e = World::new(&s, default_site(), 0, vec![]).unwrap_err();
     assert_eq!(e, WorldError::SiteMismatch("humans.skew_zone"));
