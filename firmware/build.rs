@@ -131,20 +131,20 @@ fn main() {
     }
     assert_eq!(frames.len() % GOLDEN_ROBOTS, 0);
     let mut policies: Vec<Policy> = (0..GOLDEN_ROBOTS).map(|_| Policy::new(&w)).collect();
-    // The self-test's node observes with its reset's belief (no Belief request is sent):
-    // golden episode 1, 12 humans.
+    // The self-test's node observes with the team belief b(t−1): its reset's prior (golden
+    // episode 1, 12 humans), then every step's messages fused as the node fuses each `Act`'s.
     let mut reset = golden::GoldenEpisode::new(1).reset(TEAM);
     reset.initial.truncate(12);
     let zones: ZoneMap = ZoneMap::new(reset.zones, &reset.rects).expect("golden zones");
-    let prior: TeamBelief =
+    let mut belief: TeamBelief =
         TeamBelief::new(reset.config, zones, &reset.initial).expect("golden belief");
     let mut h = 0x811C_9DC5u32;
-    let mut buf = [0u8; 512];
+    let mut buf = [0u8; cisense_runtime::message::MESSAGE_MAX_BYTES];
     for step in frames.chunks(GOLDEN_ROBOTS) {
         let msgs: Vec<_> = policies
             .iter_mut()
             .zip(step)
-            .map(|(p, f)| p.observe(f, &prior))
+            .map(|(p, f)| p.observe(f, &belief))
             .collect();
         for m in &msgs {
             fnv(&mut h, postcard::to_slice(m, &mut buf).expect("message"));
@@ -153,6 +153,9 @@ fn main() {
             let a = p.act(&msgs).expect("act");
             fnv(&mut h, postcard::to_slice(&a, &mut buf).expect("action"));
         }
+        belief
+            .fuse(step[0].step, GOLDEN_ROBOTS as u8, &msgs)
+            .expect("golden messages fuse");
     }
     let mut blob_fnv = 0x811C_9DC5u32;
     fnv(&mut blob_fnv, &blob);

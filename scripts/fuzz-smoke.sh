@@ -16,7 +16,7 @@ set -euo pipefail
 cd "$(dirname "$0")/../fuzz"
 SECONDS_PER="${FUZZ_SECONDS:-30}"
 SANITIZER="${FUZZ_SANITIZER:-none}"
-TARGETS=(frame_decode message_decode wire_decode belief_update scenario_parse blob_parse policy_step scenario_world merge_manifest)
+TARGETS=(frame_decode message_decode message_fuse wire_decode belief_update scenario_parse blob_parse policy_step scenario_world merge_manifest)
 if [ "$#" -gt 0 ]; then TARGETS=("$@"); fi
 unset CARGO_TARGET_DIR # cargo-fuzz builds into fuzz/target
 

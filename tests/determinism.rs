@@ -29,39 +29,45 @@ fn episode(site: &Arc<Site>, planner: &str, seed: u64) -> EpisodeResult {
 /// simulation's transcendentals go through `cisense_sim_host::math` (the `libm` crate), not the
 /// host's C library. Re-pinned when that change landed (the old x86_64-only value was
 /// `de992bc1…c9b3`, then `215f51aa…9cd6` with libm), and again for the exact disc contact of
-/// the robots (`Grid::disc_contact`, issue 16); CI checks the same values under `qemu-aarch64`
+/// the robots (`Grid::disc_contact`, issue 16), and again when the simulated cameras began to
+/// emit their detections on the wire grid (`on_wire_grid`: mm, mm/s, u16 heading; issue 19, so
+/// the host's belief and the robots' belief fused from messages are the same bits; it was
+/// `5bee5195…9bdf`); CI checks the same values under `qemu-aarch64`
 /// (`scripts/aarch64-digests.sh`).
-const PINNED: &str = "5bee5195ed3d43ab03775ffe9fa23263e8f2fca83f214800606fc19713969bdf";
+const PINNED: &str = "bdae3f609ef709d89913b773143c03b5449803d767783a48a0681669a6e50e40";
 
 /// One episode per planner family (default scenario, 5 robots, 500 steps), pinned on every
 /// target like [`PINNED`]: the baselines' geometry (atan2, sin/cos, tan), the coverage LP and the
 /// quantised policy behind the wall shield (`marl` re-pinned when the shipped blob was
-/// re-exported on the disc-contact simulator: its calibration episodes changed).
+/// re-exported on the disc-contact simulator: its calibration episodes changed). All five
+/// re-pinned when the detections went onto the wire grid (issue 19: every planner reads the
+/// belief those detections make). `marl` once more when the blob was re-exported after the
+/// float reference's dot product became lane-parallel (its calibration scales moved).
 const PINNED_PLANNERS: [(&str, u64, &str); 5] = [
     (
         "ws",
         3,
-        "1ec6d6eba38ea6b852863e47e75241ff0ae2891422efedc9978ac8eac2ef767f",
+        "4186cbb5021911250ce1b945f4b1d2ae581e5bd77c5e6c8315e5763336667234",
     ),
     (
         "mcpp",
         5,
-        "5d20b907a0e4ce3f30f2d4707b40c5d10fb36f4c19c60ccfef4869c6beabe208",
+        "a1c4b3dccb3d83a79b22de12182cfdabac6a00c301681a7a2ee88b5fa88e11cc",
     ),
     (
         "pm",
         11,
-        "58bfa23e2af4840c2c40a39c99a41b588de3d630511d52d281c11780e573bd23",
+        "535d2a7b3fc6f5b9c9ce202877707d6c460de4715b2a18d5fe167edc42b4de71",
     ),
     (
         "fc",
         17,
-        "0a4c6a48b431a8a38419bd3c1c5bae557f94b8a27d6674d3f33ec84394140214",
+        "ceda9182e082f3ece181d81b458c7aa4492399887034325d26217a56eb4e1f88",
     ),
     (
         "marl",
         13,
-        "9cd33f3c8a7f8780faabe4671d48d0e30b5af4b732c8caf48fb1ad10ae4be525",
+        "34a9171dc321f4e7a91cdd1fcf54bc79237cd152f2916c305f74c73c489ae65e",
     ),
 ];
 

@@ -85,6 +85,11 @@ fn assert_identical_steps(r: &HilReport, steps: u32) {
     );
     assert!(r.identical, "diverged at {:?}", r.first_divergence);
     assert!(r.digest_equal, "episode digests differ");
+    assert!(
+        r.belief_equal,
+        "the robots' belief differs from Env::belief() at {:?}",
+        r.belief_divergence
+    );
     assert_eq!(r.steps, steps);
 }
 
@@ -144,6 +149,89 @@ fn process_per_robot_is_bit_identical_over_a_full_episode() {
     let sh = shield(&s, &site);
     let r = run_hil(&s, site, 2, model, t, sh, &opts(500)).unwrap();
     assert_identical(&r);
+}
+
+/// The robots' shared belief, fused on the robot from the team's messages, is the host's
+/// `Env::belief()` bit for bit at every step — in process and in a robot process (the node
+/// checks that the host's detections of a step are those the messages fused: unit tests in
+/// `runtime/src/wire/node.rs`). Prints the messages' mean size (docs/wire.md's figures).
+#[test]
+fn robots_belief_is_env_belief_at_every_step() {
+    use cisense_sim_host::hil::{run_transported, InProcess};
+    let (s, site, model) = setup(5);
+    let sh = shield(&s, &site);
+    let o = opts(200);
+    let transports: Vec<Box<dyn Transport>> = vec![
+        Box::new(InProcess::new(model.weights)),
+        process(&[], Routing::Team, Duration::from_secs(10)),
+    ];
+    for t in transports {
+        let name = t.name().to_string();
+        let mut env = Env::new(&s, site.clone(), 4, vec![], Sensing::Team).unwrap();
+        let run = run_transported(&mut env, t, sh.clone(), &o).unwrap();
+        assert_eq!(run.belief_divergence, None, "{name}");
+        assert_eq!(run.records.len(), 201);
+        let seen: usize = run
+            .records
+            .iter()
+            .flat_map(|r| &r.messages)
+            .map(|m| m.detections.len())
+            .sum();
+        assert!(
+            seen > 0,
+            "{name}: the messages carry the robots' detections"
+        );
+        let msgs: Vec<_> = run.records.iter().flat_map(|r| &r.messages).collect();
+        let bytes: usize = msgs.iter().map(|m| m.encoded_len()).sum();
+        let mean_with = |k: usize| {
+            let v: Vec<usize> = msgs
+                .iter()
+                .filter(|m| m.detections.len() == k)
+                .map(|m| m.encoded_len())
+                .collect();
+            (
+                v.iter().sum::<usize>() as f64 / v.len().max(1) as f64,
+                v.len(),
+            )
+        };
+        // One team step on the host link: the framed Act (COBS, kind, CRC) of step 100.
+        let mut req = cisense_runtime::wire::Act {
+            step: 100,
+            messages: Default::default(),
+        };
+        for m in &run.records[100].messages {
+            req.messages.push(m.clone()).unwrap();
+        }
+        let mut buf = vec![0u8; cisense_runtime::wire::MAX_FRAME];
+        let framed = cisense_runtime::wire::Request::Act(req)
+            .encode(&mut buf)
+            .unwrap()
+            .len();
+        eprintln!(
+            "{name}: 200 steps, {seen} detections in {} messages ({:.2} per robot-step), \
+             mean message {:.1} B postcard; with 0 detections {:.1} B ({} msgs), with 1 {:.1} B \
+             ({} msgs), with 2 {:.1} B ({} msgs); bound {} B; step 100's framed Act {framed} B",
+            msgs.len(),
+            seen as f64 / msgs.len() as f64,
+            bytes as f64 / msgs.len() as f64,
+            mean_with(0).0,
+            mean_with(0).1,
+            mean_with(1).0,
+            mean_with(1).1,
+            mean_with(2).0,
+            mean_with(2).1,
+            cisense_runtime::message::MESSAGE_MAX_BYTES,
+        );
+    }
+    // Fixed cameras send no messages: refused up front.
+    let fixed = vec![cisense_sim_host::sensors::camera::Pose {
+        x: 5.0,
+        y: 5.0,
+        theta: 0.0,
+    }];
+    let mut env = Env::new(&s, site.clone(), 4, fixed, Sensing::Team).unwrap();
+    let r = run_transported(&mut env, Box::new(InProcess::new(model.weights)), None, &o);
+    assert!(matches!(r, Err(RunError::Transport(HilError::Setup(_)))));
 }
 
 /// Runs a 40-step episode against a faulty robot; returns the error and how long it took.

@@ -122,22 +122,12 @@ fn main() -> ! {
     logger::init();
     let mode = mode();
     report_blob();
-    let Ok(weights) = policy_slot::weights() else {
-        heprintln!("cisense-fw: policy blob rejected");
-        exit(false)
-    };
-    let Some(team) = policy_slot::team(weights) else {
-        exit(false)
-    };
-    let node = singleton!(TeamNode = Node::new(team));
-    let reader = singleton!(FrameReader = FrameReader::new());
-    let out = singleton!([u8; MAX_FRAME] = [0; MAX_FRAME]);
-    let (Some(node), Some(reader), Some(out)) = (node, reader, out) else {
+    let Some((node, reader, out)) = init() else {
         exit(false)
     };
     match mode {
         Mode::SelfTest => {
-            let r = selftest::run(node);
+            let r = selftest::run(node, reader, out);
             match r {
                 Ok(()) => heprintln!("cisense-fw: selftest passed"),
                 Err(what) => heprintln!("cisense-fw: selftest FAILED: {}", what),
@@ -152,6 +142,28 @@ fn main() -> ! {
         }
         Mode::Serve => serve(node, reader, out),
     }
+}
+
+/// The weights view, the team's policies, the node and the serial buffers, built in their
+/// statics. Own frame: the values are built on the stack before they are moved into their
+/// statics (the team ≈ 12 KiB, the node ≈ 10 KiB), and those temporaries must not stay under
+/// every later frame (inlined into `main` they did: a 21 KiB frame under the whole run).
+#[inline(never)]
+fn init() -> Option<(
+    &'static mut TeamNode,
+    &'static mut FrameReader,
+    &'static mut [u8; MAX_FRAME],
+)> {
+    let Ok(weights) = policy_slot::weights() else {
+        heprintln!("cisense-fw: policy blob rejected");
+        return None;
+    };
+    let team = policy_slot::team(weights)?;
+    Some((
+        singleton!(TeamNode = Node::new(team))?,
+        singleton!(FrameReader = FrameReader::new())?,
+        singleton!([u8; MAX_FRAME] = [0; MAX_FRAME])?,
+    ))
 }
 
 /// Robot `r`'s frame at step `t` of the bench: a valid pose inside the demo world and
@@ -225,12 +237,17 @@ fn bench_shield(node: &mut TeamNode) {
 /// The golden demo episode with markers around each belief step, and the team's policy
 /// steps (`BENCH_ROBOTS` robots, `BENCH_HUMANS` humans each) with markers around each
 /// `Observe` and `Act` (behind the wall shield, [`bench_shield`]).
+// Own frame: the bench's and the server's requests (an `Act` is ≈ 6.6 KiB) stay apart.
+#[inline(never)]
 fn bench(node: &mut TeamNode) {
     bench_shield(node);
     let mut ep = golden::GoldenEpisode::new(golden::GOLDEN_SEED);
+    // The host-fed belief steps first (the golden episode), then a fresh episode of policy
+    // steps: each `Act` fuses the team's messages (the bench frames' detections) into the
+    // shared belief, so the two must not share steps.
     let _ = node.handle(&Request::Reset(ep.reset(TEAM)));
     let mut detections = 0usize;
-    for t in 0..golden::GOLDEN_STEPS {
+    for _ in 0..golden::GOLDEN_STEPS {
         let req = Request::Belief(ep.next_step());
         if let Request::Belief(s) = &req {
             detections += s.detections.len();
@@ -242,6 +259,9 @@ fn bench(node: &mut TeamNode) {
             heprintln!("cisense-fw: bench step rejected");
             exit(false);
         }
+    }
+    let _ = node.handle(&Request::Reset(ep.reset(TEAM)));
+    for t in 0..golden::GOLDEN_STEPS {
         let mut act = Act {
             step: t,
             messages: heapless::Vec::new(),
@@ -283,6 +303,8 @@ fn bench(node: &mut TeamNode) {
     );
 }
 
+// Own frame: the bench's and the server's requests (an `Act` is ≈ 6.6 KiB) stay apart.
+#[inline(never)]
 fn serve(node: &mut TeamNode, reader: &mut FrameReader, out: &mut [u8; MAX_FRAME]) -> ! {
     // SAFETY: UART0 is used by nothing else.
     let mut uart = unsafe { hw::Uart::new(hw::board::UART0) };

@@ -25,12 +25,24 @@ fn ensure(ok: bool, what: &'static str) -> Check {
     }
 }
 
+/// The round trips' frame buffers: the server's statics (`main.rs`), lent to the self-test (a
+/// second pair of its own cost 16 KiB of the 128 KiB RAM; on the stack they overflowed it).
+pub struct Io<'a> {
+    pub out: &'a mut [u8; MAX_FRAME],
+    pub reader: &'a mut FrameReader,
+}
+
 /// Sends a request through the full wire path (encode → stream reader → decode), handles it,
 /// and sends the response back the same way.
-fn round_trip<P: PolicyPort>(node: &mut Node<P>, req: &Request) -> Result<Response, &'static str> {
-    let mut out = [0u8; MAX_FRAME];
-    let mut reader: FrameReader = FrameReader::new();
-    let bytes = req.encode(&mut out).map_err(|_| "encode request")?;
+// Own frame: every check's requests (an `Act` is ≈ 6.6 KiB) must not add up in one.
+#[inline(never)]
+fn round_trip<P: PolicyPort>(
+    io: &mut Io<'_>,
+    node: &mut Node<P>,
+    req: &Request,
+) -> Result<Response, &'static str> {
+    let Io { out, reader } = io;
+    let bytes = req.encode(&mut out[..]).map_err(|_| "encode request")?;
     let mut resp = None;
     for &b in bytes {
         if let Some(body) = reader.push(b) {
@@ -38,7 +50,7 @@ fn round_trip<P: PolicyPort>(node: &mut Node<P>, req: &Request) -> Result<Respon
         }
     }
     let resp = resp.ok_or("no frame")?;
-    let bytes = resp.encode(&mut out).map_err(|_| "encode response")?;
+    let bytes = resp.encode(&mut out[..]).map_err(|_| "encode response")?;
     let mut back = None;
     for &b in bytes {
         if let Some(body) = reader.push(b) {
@@ -47,7 +59,9 @@ fn round_trip<P: PolicyPort>(node: &mut Node<P>, req: &Request) -> Result<Respon
     }
     match back {
         Some(Ok(r)) if r == resp => Ok(r),
-        _ => Err("response round trip"),
+        Some(Ok(_)) => Err("response round trip: decoded differently"),
+        Some(Err(_)) => Err("response round trip: does not decode"),
+        None => Err("response round trip: no frame"),
     }
 }
 
@@ -62,8 +76,11 @@ fn det(id: u16, x: f32, y: f32) -> Detection {
 }
 
 /// The runtime's belief unit test, hand-worked, through the wire: zones 0 = [0,10]² ∪
-/// [8,14]×[5,12], 1 = [20,30]×[0,10], corridor bin 2.
-fn check_hand_worked() -> Check {
+/// [8,14]×[5,12], 1 = [20,30]×[0,10], corridor bin 2. On the team node (a `Reset` for robot 0:
+/// the host-fed belief path needs no policy; a node of its own cost 10 KiB of RAM).
+// Own frame: every check's requests (an `Act` is ≈ 6.6 KiB) must not add up in one.
+#[inline(never)]
+fn check_hand_worked(io: &mut Io<'_>, node: &mut TeamNode) -> Check {
     let rect = |x0, y0, x1, y1, zone| ZoneRect {
         x0,
         y0,
@@ -95,8 +112,7 @@ fn check_hand_worked() -> Check {
         rects,
         initial,
     };
-    let mut node = Node::default();
-    match round_trip(&mut node, &Request::Reset(reset))? {
+    match round_trip(io, node, &Request::Reset(reset))? {
         Response::Ready(r) => ensure(r.humans == 3 && r.bins == 3, "ready")?,
         _ => return Err("reset"),
     }
@@ -107,7 +123,7 @@ fn check_hand_worked() -> Check {
     for d in [det(0, 4.0, 5.0), det(2, 21.0, 5.0), det(2, 23.0, 5.0)] {
         s.detections.push(d).map_err(|_| "dets")?;
     }
-    let Response::BeliefEstimates(e) = round_trip(&mut node, &Request::Belief(s))? else {
+    let Response::BeliefEstimates(e) = round_trip(io, node, &Request::Belief(s))? else {
         return Err("step 1");
     };
     ensure(
@@ -130,7 +146,7 @@ fn check_hand_worked() -> Check {
     bad.detections
         .push(det(1, f32::NAN, 5.0))
         .map_err(|_| "d")?;
-    let r = round_trip(&mut node, &Request::Belief(bad.clone()))?;
+    let r = round_trip(io, node, &Request::Belief(bad.clone()))?;
     ensure(
         r == Response::Error(ErrorReply {
             class: ErrorClass::Frame,
@@ -140,7 +156,7 @@ fn check_hand_worked() -> Check {
     )?;
     bad.detections.clear();
     bad.detections.push(det(3, 5.0, 5.0)).map_err(|_| "d")?;
-    let r = round_trip(&mut node, &Request::Belief(bad))?;
+    let r = round_trip(io, node, &Request::Belief(bad))?;
     ensure(
         r == Response::Error(ErrorReply {
             class: ErrorClass::Frame,
@@ -158,7 +174,7 @@ fn check_hand_worked() -> Check {
         detections: Vec::new(),
     };
     s.detections.push(det(1, 5.0, 5.0)).map_err(|_| "d")?;
-    let Response::BeliefEstimates(e) = round_trip(&mut node, &Request::Belief(s))? else {
+    let Response::BeliefEstimates(e) = round_trip(io, node, &Request::Belief(s))? else {
         return Err("step 2");
     };
     ensure(
@@ -170,6 +186,7 @@ fn check_hand_worked() -> Check {
 }
 
 /// The golden demo episode, bit for bit as on the host.
+#[inline(never)]
 fn check_golden() -> Check {
     let d = golden::episode_digest(golden::GOLDEN_SEED, golden::GOLDEN_STEPS);
     ensure(
@@ -211,44 +228,49 @@ fn team_states(node: &TeamNode) -> [RecurrentState; GOLDEN_ROBOTS] {
 /// `build.rs` computed on the host with three independent `Policy`s over the same blob.
 /// Then bad requests are rejected with every robot's state unchanged, and a single-robot
 /// reset serves only its robot.
-fn check_policy(node: &mut TeamNode) -> Check {
+// Own frame: every check's requests (an `Act` is ≈ 6.6 KiB) must not add up in one.
+#[inline(never)]
+fn check_policy(io: &mut Io<'_>, node: &mut TeamNode) -> Check {
     ensure(node.policy().loaded(), "policy loaded")?;
     let ep = golden::GoldenEpisode::new(1);
     let mut reset = ep.reset(TEAM);
     reset.limits.robots = GOLDEN_ROBOTS as u8;
     reset.limits.humans = 12;
     reset.initial.truncate(12);
-    match round_trip(node, &Request::Reset(reset.clone()))? {
+    match round_trip(io, node, &Request::Reset(reset.clone()))? {
         Response::Ready(r) => ensure(r.policy, "ready with policy")?,
         _ => return Err("team reset"),
     }
     let mut bytes: &[u8] = GOLDEN_FRAMES;
     let mut h = 0x811C_9DC5u32;
-    let mut buf = [0u8; 256];
+    let mut buf = [0u8; cisense_runtime::message::MESSAGE_MAX_BYTES];
     let mut steps = 0usize;
-    let mut last = Act {
+    // One Act, reused step after step (each is ≈ 6.6 KiB; no copies of it on this frame): each
+    // robot's Act puts its own message first, by a swap undone after the answer.
+    let mut req = Request::Act(Act {
         step: 0,
         messages: Vec::new(),
-    };
+    });
     while !bytes.is_empty() {
-        let mut act = Act {
-            step: 0,
-            messages: Vec::new(),
+        let Request::Act(act) = &mut req else {
+            return Err("act scratch");
         };
+        act.messages.clear();
         for _ in 0..GOLDEN_ROBOTS {
             let body = next_frame(&mut bytes).ok_or("golden frames truncated")?;
             let f: Frame = postcard::from_bytes(body).map_err(|_| "golden frame")?;
             act.step = f.step;
-            let Response::Message(m) = round_trip(node, &Request::Observe(f))? else {
+            let Response::Message(m) = round_trip(io, node, &Request::Observe(f))? else {
                 return Err("golden observe");
             };
             fnv(&mut h, postcard::to_slice(&m, &mut buf).map_err(|_| "msg")?);
             act.messages.push(m).map_err(|_| "messages")?;
         }
         for r in 0..GOLDEN_ROBOTS {
-            let mut a = act.clone();
-            a.messages.swap(0, r);
-            let Response::Action(reply) = round_trip(node, &Request::Act(a))? else {
+            swap_first(&mut req, r);
+            let reply = round_trip(io, node, &req);
+            swap_first(&mut req, r);
+            let Response::Action(reply) = reply? else {
                 return Err("golden act");
             };
             ensure(usize::from(reply.robot) == r, "act answered for robot")?;
@@ -257,7 +279,6 @@ fn check_policy(node: &mut TeamNode) -> Check {
                 postcard::to_slice(&reply.action, &mut buf).map_err(|_| "act")?,
             );
         }
-        last = act;
         steps += 1;
     }
     ensure(steps == GOLDEN_POLICY_STEPS, "golden step count")?;
@@ -268,9 +289,10 @@ fn check_policy(node: &mut TeamNode) -> Check {
 
     // Rejected requests leave every robot's policy state as it was.
     let before = team_states(node);
-    let mut short = last.clone();
-    short.messages.truncate(2);
-    let r = round_trip(node, &Request::Act(short))?;
+    if let Request::Act(last) = &mut req {
+        last.messages.truncate(2);
+    }
+    let r = round_trip(io, node, &req)?;
     ensure(
         matches!(
             r,
@@ -286,7 +308,7 @@ fn check_policy(node: &mut TeamNode) -> Check {
         x: f32::NAN,
         ..Frame::default()
     };
-    let r = round_trip(node, &Request::Observe(nan.clone()))?;
+    let r = round_trip(io, node, &Request::Observe(nan.clone()))?;
     ensure(
         matches!(
             r,
@@ -300,7 +322,7 @@ fn check_policy(node: &mut TeamNode) -> Check {
     nan.robot = 7;
     nan.x = 5.0;
     nan.y = 5.0;
-    let r = round_trip(node, &Request::Observe(nan))?;
+    let r = round_trip(io, node, &Request::Observe(nan))?;
     ensure(
         matches!(
             r,
@@ -318,14 +340,14 @@ fn check_policy(node: &mut TeamNode) -> Check {
 
     // One robot's computer: only robot 1's frames.
     reset.robot = 1;
-    round_trip(node, &Request::Reset(reset))?;
+    round_trip(io, node, &Request::Reset(reset))?;
     let f = Frame {
         robot: 0,
         x: 5.0,
         y: 5.0,
         ..Frame::default()
     };
-    let r = round_trip(node, &Request::Observe(f))?;
+    let r = round_trip(io, node, &Request::Observe(f))?;
     ensure(
         r == Response::Error(ErrorReply {
             class: ErrorClass::Team,
@@ -335,10 +357,19 @@ fn check_policy(node: &mut TeamNode) -> Check {
     )
 }
 
-/// Runs every check; `Err` names the first failure.
+/// Swaps an `Act` request's first message with its `r`-th (no-op for other requests).
+fn swap_first(req: &mut Request, r: usize) {
+    if let Request::Act(a) = req {
+        if r < a.messages.len() {
+            a.messages.swap(0, r);
+        }
+    }
+}
+
 /// The dispatching dense kernel (SMLAD on DSP cores) against the portable one, on random
 /// shapes (1–24 rows × 1–200 columns), weight alignments (offset 0–3), weights, int16 and int8
 /// inputs (x shorter than a row too), biases and requantisers: every output equal.
+#[inline(never)]
 fn check_kernels() -> Check {
     use cisense_runtime::policy::kernels::linear::{linear, linear_portable, QLinear};
     let mut seed = 0x2545_F491_4F6C_DD1Du64;
@@ -394,10 +425,15 @@ fn check_kernels() -> Check {
     Ok(())
 }
 
-pub fn run(node: &mut TeamNode) -> Check {
+/// Runs every check; `Err` names the first failure. `out` and `reader` are the server's
+/// buffers, idle in this mode.
+// Own frame: every check's requests (an `Act` is ≈ 6.6 KiB) must not add up in one.
+#[inline(never)]
+pub fn run(node: &mut TeamNode, reader: &mut FrameReader, out: &mut [u8; MAX_FRAME]) -> Check {
+    let mut io = Io { out, reader };
     check_kernels()?;
-    check_hand_worked()?;
+    check_hand_worked(&mut io, node)?;
     check_golden()?;
-    check_policy(node)?;
+    check_policy(&mut io, node)?;
     Ok(())
 }

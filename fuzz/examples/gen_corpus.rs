@@ -4,6 +4,7 @@
 //!     cd fuzz && cargo +nightly run --example gen_corpus
 use cisense_runtime::action::{DEFAULT_SPEEDS, DEFAULT_TURNS};
 use cisense_runtime::config::{HIDDEN, LIDAR_RAYS};
+use cisense_runtime::message::wire_detections;
 use cisense_runtime::shield::{Kinematics, Shield, WallMap};
 use cisense_runtime::wire::node::Node;
 use cisense_runtime::wire::{golden, Act, Request, Response, ShieldChunk, MAX_FRAME};
@@ -67,6 +68,7 @@ fn main() {
         robot: 3,
         step: 77,
         h_ego: [0; HIDDEN],
+        ..Message::default()
     };
     write(
         "message_decode",
@@ -79,6 +81,12 @@ fn main() {
     write(
         "message_decode",
         "message-ramp",
+        postcard::to_slice(&m, &mut buf).unwrap(),
+    );
+    m.detections = wire_detections(&frame(5).detections);
+    write(
+        "message_decode",
+        "message-detections",
         postcard::to_slice(&m, &mut buf).unwrap(),
     );
     let a = Action::new(2, 0).unwrap();
@@ -112,6 +120,7 @@ fn main() {
             robot: r,
             step: 5,
             h_ego: [7; HIDDEN],
+            detections: wire_detections(&frame(u16::from(r)).detections),
         });
     }
     let act = Request::Act(act);
@@ -163,6 +172,36 @@ fn main() {
     let mut nan = raw[..18].to_vec();
     nan[2..6].copy_from_slice(&f32::NAN.to_le_bytes());
     write("belief_update", "nan", &nan);
+
+    // message_fuse: team size, step, then the team's messages (the golden episode's
+    // detections split over three robots, arriving out of order), and a hostile variant.
+    let mut ep = golden::GoldenEpisode::new(6);
+    let dets = ep.next_step().detections;
+    let mut good = std::vec![3u8, 1];
+    let mut hostile = std::vec![3u8, 1];
+    for r in [2u8, 0, 1] {
+        let mine: Vec<Detection> = dets
+            .iter()
+            .skip(usize::from(r))
+            .step_by(3)
+            .copied()
+            .collect();
+        let mut m = Message {
+            robot: r,
+            step: 1,
+            detections: wire_detections(&mine),
+            ..Message::default()
+        };
+        good.extend_from_slice(postcard::to_slice(&m, &mut buf).unwrap());
+        if let Some(d) = m.detections.first_mut() {
+            d.id = 999;
+            d.x_mm = i32::MIN;
+        }
+        m.robot = r % 2;
+        hostile.extend_from_slice(postcard::to_slice(&m, &mut buf).unwrap());
+    }
+    write("message_fuse", "team-of-three", &good);
+    write("message_fuse", "hostile", &hostile);
 
     // scenario_parse: the shipped scenario and a small variant.
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");

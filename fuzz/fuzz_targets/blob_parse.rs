@@ -25,7 +25,10 @@ fn exercise(w: &Weights<'_>) {
         TeamBelief::new(BeliefConfig::default(), zones, &[[3.0, 4.0], [60.0, 30.0]])
             .expect("belief");
     let m = p.observe(&f, &b);
-    let other = Message { robot: 1, ..m };
+    let other = Message {
+        robot: 1,
+        ..m.clone()
+    };
     let _ = p.act(&[m, other]);
 }
 

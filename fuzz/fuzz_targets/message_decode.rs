@@ -9,7 +9,7 @@ use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {
     if let Ok(m) = postcard::from_bytes::<Message>(data) {
-        let mut a = [0u8; 512];
+        let mut a = [0u8; cisense_runtime::message::MESSAGE_MAX_BYTES];
         let e = postcard::to_slice(&m, &mut a).expect("re-encode");
         let back: Message = postcard::from_bytes(e).expect("decode");
         assert_eq!(back, m);

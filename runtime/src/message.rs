@@ -1,14 +1,123 @@
-//! The message a robot broadcasts to its team each step: its ego GRU state, fixed-point.
+//! The message a robot broadcasts to its team each step: its ego GRU state and its detections.
 //!
 //! Inter-robot attention needs every robot's `h_ego`, so a step has two phases: `observe`
 //! produces this message, the radio carries it, and `act` attends over the team's messages.
 //! `h_ego` is the int16 hidden state exactly as the quantised policy holds it (Q0.15: value =
 //! raw / 32768), so a robot attends over bit-identical states whatever sent them.
-use crate::config::HIDDEN;
+//!
+//! The message also carries the sender's detections of the step, so that every robot can fuse
+//! the team's detections into its own [`crate::TeamBelief`] ([`crate::TeamBelief::fuse`], in
+//! robot-id order) and all robots hold the same belief bit for bit. Detections travel
+//! quantised ([`WireDetection`]): millimetres, mm/s and a 16-bit heading circle. A detection
+//! that went through the wire is on that grid, and the grid is a fixed point of the round trip
+//! ([`on_wire_grid`] is idempotent), so a simulator that emits its detections already on the
+//! grid gives the host's belief and the robots' belief the same bits.
+//!
+//! # Sizes (postcard)
+//!
+//! `robot` 1 byte, `step` a varint (≤ 5), `h_ego` 64 zigzag varints (≤ 3 each), the
+//! detection count 1 byte, and per detection: id varint (1 for ids < 128, ≤ 3), x and y zigzag
+//! varints of millimetres (3 bytes each inside ±1 048 m, ≤ 5), heading varint (≤ 3), speed
+//! varint of mm/s (2 bytes below 16.4 m/s, ≤ 3). [`MESSAGE_MAX_BYTES`] is the bound from the
+//! types; the measured sizes are in `docs/wire.md`.
+use crate::config::{HIDDEN, MAX_HUMANS};
+use crate::frame::Detection;
+use heapless::Vec;
 use serde::{Deserialize, Serialize};
 
+/// Millimetres per metre: the wire's position grid is 1 mm, its speed grid 1 mm/s.
+pub const WIRE_MM_PER_M: f64 = 1000.0;
+
+/// Steps of the wire's heading circle: heading = `heading` × 2π / 65 536 rad (≈ 0.0055°).
+pub const WIRE_HEADING_STEPS: f64 = 65_536.0;
+
+/// One detection as it travels in a [`Message`]: quantised, integers only.
+///
+/// Why these types: ids are scenario indices (`u16`, like [`Detection::id`]); millimetres in
+/// `i32` cover ±2 147 km, far beyond any building and beyond the belief's
+/// [`crate::belief::MAX_COORD`], so every in-building position is exact to the millimetre; a
+/// heading on a `u16` circle needs no range check; a speed in mm/s in `u16` covers 65 m/s. The
+/// detection noise (σ ≈ 0.1 m, 0.1 rad) is two orders of magnitude above the grid.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct WireDetection {
+    /// Re-identification id.
+    pub id: u16,
+    /// Position x, millimetres.
+    pub x_mm: i32,
+    /// Position y, millimetres.
+    pub y_mm: i32,
+    /// Heading, 2π / 65 536 rad per step, in `[0, 2π)`.
+    pub heading: u16,
+    /// Speed, mm/s.
+    pub speed_mm_s: u16,
+}
+
+/// Nearest grid step (ties away from zero), saturating at the integer type's range; NaN reads
+/// as 0 (as the policy reads a NaN feature), so the conversion is total.
+fn to_grid(v: f64) -> f64 {
+    if v.is_nan() {
+        0.0
+    } else {
+        libm::round(v)
+    }
+}
+
+impl From<&Detection> for WireDetection {
+    /// Quantises: positions and speed to the nearest mm (mm/s; a negative speed reads 0,
+    /// beyond 65.535 m/s saturates), the heading wrapped into `[0, 2π)` to the nearest step.
+    fn from(d: &Detection) -> Self {
+        let mm = |v: f32| to_grid(f64::from(v) * WIRE_MM_PER_M) as i32;
+        let turns = f64::from(d.heading) / core::f64::consts::TAU;
+        let frac = turns - libm::floor(turns);
+        let h = to_grid(frac * WIRE_HEADING_STEPS) as u32;
+        WireDetection {
+            id: d.id,
+            x_mm: mm(d.x),
+            y_mm: mm(d.y),
+            // 65 536 (a heading just below 2π rounded up) is the circle's 0.
+            heading: (h % 65_536) as u16,
+            speed_mm_s: to_grid(f64::from(d.speed) * WIRE_MM_PER_M) as u16,
+        }
+    }
+}
+
+impl From<&WireDetection> for Detection {
+    /// Back to metres and radians: each value is the `f32` nearest the grid point (computed in
+    /// `f64`), so `WireDetection → Detection → WireDetection` gives the same integers wherever
+    /// `f32` resolves a millimetre, and [`on_wire_grid`] is idempotent everywhere.
+    fn from(w: &WireDetection) -> Self {
+        let m = |v: i32| (f64::from(v) / WIRE_MM_PER_M) as f32;
+        Detection {
+            id: w.id,
+            x: m(w.x_mm),
+            y: m(w.y_mm),
+            heading: (f64::from(w.heading) * core::f64::consts::TAU / WIRE_HEADING_STEPS) as f32,
+            speed: (f64::from(w.speed_mm_s) / WIRE_MM_PER_M) as f32,
+        }
+    }
+}
+
+/// The detection as the team receives it: `d` through the wire and back. The simulator emits
+/// every detection through this, so the belief the host scores and the belief the robots fuse
+/// from messages are built from the same bits. Idempotent.
+pub fn on_wire_grid(d: &Detection) -> Detection {
+    Detection::from(&WireDetection::from(d))
+}
+
+/// The wire form of a frame's detections; beyond [`MAX_HUMANS`] (a frame type of larger
+/// capacity) the rest is not broadcast.
+pub fn wire_detections(dets: &[Detection]) -> Vec<WireDetection, MAX_HUMANS> {
+    let mut out = Vec::new();
+    for d in dets {
+        if out.push(WireDetection::from(d)).is_err() {
+            break;
+        }
+    }
+    out
+}
+
 /// One robot's broadcast for one step.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Message {
     /// Sender's index in the team, `0..MAX_ROBOTS`.
     pub robot: u8,
@@ -17,6 +126,10 @@ pub struct Message {
     /// Ego GRU hidden state, Q0.15.
     #[serde(with = "crate::serde_array")]
     pub h_ego: [i16; HIDDEN],
+    /// The sender's detections of this step, in its frame's order. A message claiming more
+    /// than [`MAX_HUMANS`] does not decode (postcard's `SerdeDeCustom`, on the wire
+    /// `DecodeError::Refused`).
+    pub detections: Vec<WireDetection, MAX_HUMANS>,
 }
 
 impl Default for Message {
@@ -25,16 +138,47 @@ impl Default for Message {
             robot: 0,
             step: 0,
             h_ego: [0; HIDDEN],
+            detections: Vec::new(),
         }
     }
 }
 
+impl Message {
+    /// Bytes of the message's postcard encoding (what the radio carries, before framing).
+    pub fn encoded_len(&self) -> usize {
+        let mut buf = [0u8; MESSAGE_MAX_BYTES];
+        postcard::to_slice(self, &mut buf).map_or(MESSAGE_MAX_BYTES, |b| b.len())
+    }
+}
+
+/// Largest postcard varint of an unsigned integer of `bits` bits (7 bits a byte).
+pub const fn varint_max(bits: usize) -> usize {
+    bits.div_ceil(7)
+}
+
+/// Bits needed to write `n`.
+pub const fn bits_of(n: usize) -> usize {
+    (usize::BITS - n.leading_zeros()) as usize
+}
+
+/// Largest postcard encoding of a [`WireDetection`], from its field types.
+pub const WIRE_DETECTION_MAX_BYTES: usize =
+    varint_max(16) + 2 * varint_max(32) + varint_max(16) + varint_max(16);
+
+/// Largest postcard encoding of a [`Message`], from its field types: robot, step, `h_ego`,
+/// the detection count, the detections at capacity.
+pub const MESSAGE_MAX_BYTES: usize = 1
+    + varint_max(32)
+    + HIDDEN * varint_max(16)
+    + varint_max(bits_of(MAX_HUMANS))
+    + MAX_HUMANS * WIRE_DETECTION_MAX_BYTES;
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
 
-    #[test]
-    fn postcard_round_trip() {
+    fn full() -> Message {
         let mut m = Message {
             robot: 3,
             step: 77,
@@ -43,11 +187,145 @@ mod tests {
         for (i, h) in m.h_ego.iter_mut().enumerate() {
             *h = (i as i16 - 32) * 1000;
         }
-        let mut buf = [0u8; 512];
+        for i in 0..MAX_HUMANS as u16 {
+            m.detections
+                .push(WireDetection {
+                    id: i,
+                    x_mm: 12_345 + i32::from(i),
+                    y_mm: -2_000,
+                    heading: 40_000,
+                    speed_mm_s: 1_300,
+                })
+                .unwrap();
+        }
+        m
+    }
+
+    #[test]
+    fn postcard_round_trip() {
+        let m = full();
+        let mut buf = [0u8; MESSAGE_MAX_BYTES];
         let bytes = postcard::to_slice(&m, &mut buf).unwrap();
         let back: Message = postcard::from_bytes(bytes).unwrap();
         assert_eq!(back, m);
         // Truncated input is an error, not a panic.
-        assert!(postcard::from_bytes::<Message>(&bytes[..bytes.len() - 1]).is_err());
+        for n in 0..bytes.len() {
+            assert!(postcard::from_bytes::<Message>(&bytes[..n]).is_err());
+        }
+    }
+
+    /// The bound from the types holds for the worst values of every field.
+    #[test]
+    fn largest_message_fits_the_bound() {
+        let mut m = full();
+        m.step = u32::MAX;
+        m.h_ego = [i16::MIN; HIDDEN];
+        for d in m.detections.iter_mut() {
+            *d = WireDetection {
+                id: u16::MAX,
+                x_mm: i32::MIN,
+                y_mm: i32::MIN,
+                heading: u16::MAX,
+                speed_mm_s: u16::MAX,
+            };
+        }
+        let mut buf = [0u8; MESSAGE_MAX_BYTES];
+        let n = postcard::to_slice(&m, &mut buf).unwrap().len();
+        assert_eq!(n, MESSAGE_MAX_BYTES);
+    }
+
+    /// A message claiming one detection more than capacity does not decode: the bytes of a
+    /// message type of capacity `MAX_HUMANS + 1`, full, are refused by [`Message`].
+    #[test]
+    fn more_detections_than_capacity_do_not_decode() {
+        #[derive(Serialize)]
+        struct Bigger {
+            robot: u8,
+            step: u32,
+            #[serde(with = "crate::serde_array")]
+            h_ego: [i16; HIDDEN],
+            detections: Vec<WireDetection, { MAX_HUMANS + 1 }>,
+        }
+        let m = full();
+        let mut big = Bigger {
+            robot: m.robot,
+            step: m.step,
+            h_ego: m.h_ego,
+            detections: m.detections.iter().copied().collect(),
+        };
+        let mut buf = [0u8; 2 * MESSAGE_MAX_BYTES];
+        let fits = postcard::to_slice(&big, &mut buf).unwrap().to_vec();
+        assert_eq!(postcard::from_bytes::<Message>(&fits).unwrap(), m);
+        big.detections.push(m.detections[0]).unwrap();
+        let over = postcard::to_slice(&big, &mut buf).unwrap();
+        assert_eq!(
+            postcard::from_bytes::<Message>(over),
+            Err(postcard::Error::SerdeDeCustom)
+        );
+    }
+
+    #[test]
+    fn hand_worked_quantisation() {
+        let d = Detection {
+            id: 7,
+            x: 12.3456,
+            y: -0.0004,
+            heading: -core::f32::consts::FRAC_PI_2,
+            speed: 1.2344,
+        };
+        let w = WireDetection::from(&d);
+        assert_eq!(
+            w,
+            WireDetection {
+                id: 7,
+                x_mm: 12_346,
+                y_mm: 0,
+                heading: 49_152, // −π/2 ≡ 3π/2 = ¾ of the circle
+                speed_mm_s: 1_234,
+            }
+        );
+        let back = Detection::from(&w);
+        assert_eq!(back.x, 12.346);
+        assert_eq!(back.speed, 1.234);
+        // NaN reads as 0, negative speed as 0, a huge one saturates.
+        let w = WireDetection::from(&Detection {
+            x: f32::NAN,
+            speed: -1.0,
+            y: 1.0e12,
+            ..d
+        });
+        assert_eq!((w.x_mm, w.speed_mm_s, w.y_mm), (0, 0, i32::MAX));
+    }
+
+    proptest! {
+        /// The round trip is idempotent: a detection on the grid stays where it is, whatever
+        /// its values (finite or not, in range or not).
+        #[test]
+        fn on_wire_grid_is_idempotent(
+            id in any::<u16>(),
+            x in any::<f32>(), y in -3.0e6f32..3.0e6, h in -64.0f32..64.0, s in any::<f32>(),
+        ) {
+            let d = Detection { id, x, y, heading: h, speed: s };
+            let g = on_wire_grid(&d);
+            let g2 = on_wire_grid(&g);
+            prop_assert_eq!(g.x.to_bits(), g2.x.to_bits());
+            prop_assert_eq!(g.y.to_bits(), g2.y.to_bits());
+            prop_assert_eq!(g.heading.to_bits(), g2.heading.to_bits());
+            prop_assert_eq!(g.speed.to_bits(), g2.speed.to_bits());
+            prop_assert_eq!(g.id, id);
+        }
+
+        /// Inside a building the grid is exact: the integers survive the trip to `f32` and
+        /// back, and the position moves by at most half a millimetre.
+        #[test]
+        fn wire_detection_round_trip_is_exact_in_range(
+            x_mm in -1_000_000i32..1_000_000, y_mm in -1_000_000i32..1_000_000,
+            heading in any::<u16>(), speed_mm_s in any::<u16>(), id in any::<u16>(),
+        ) {
+            let w = WireDetection { id, x_mm, y_mm, heading, speed_mm_s };
+            let d = Detection::from(&w);
+            prop_assert_eq!(WireDetection::from(&d), w);
+            prop_assert!((0.0..core::f32::consts::TAU).contains(&d.heading));
+        }
     }
 }

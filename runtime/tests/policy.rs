@@ -190,7 +190,8 @@ fn detections_in_any_order_in(obs: Obs) {
             g.detections.swap(i, j);
         }
         let mut p = Policy::<32, 10>::new(&w);
-        assert_eq!(p.observe(&g, &b), m0);
+        // The state is order-free; the message's detections are the frame's, in its order.
+        assert_eq!(p.observe(&g, &b).h_ego, m0.h_ego);
     }
 }
 
@@ -217,7 +218,7 @@ fn messages_in_any_order_and_own_included_or_not() {
     let reference = pols[0].act_logits(&msgs).unwrap();
     let mut rev = msgs.clone();
     rev.reverse();
-    let without_own: Vec<Message> = msgs.iter().filter(|m| m.robot != 0).copied().collect();
+    let without_own: Vec<Message> = msgs.iter().filter(|m| m.robot != 0).cloned().collect();
     let mut dup = msgs.clone();
     dup.extend_from_slice(&msgs);
     for variant in [rev, without_own, dup] {
@@ -239,10 +240,10 @@ fn team_sizes_one_to_capacity_and_overflow_is_an_error() {
     let own = p.observe(&f, &b);
     assert!(p.act(&[]).is_ok(), "team of one");
     for n in 1..=10u8 {
-        let msgs: Vec<Message> = (0..n).map(|r| with_robot(own, r)).collect();
+        let msgs: Vec<Message> = (0..n).map(|r| with_robot(own.clone(), r)).collect();
         assert!(p.clone().act(&msgs).is_ok(), "team of {n}");
     }
-    let msgs: Vec<Message> = (0..11u8).map(|r| with_robot(own, r)).collect();
+    let msgs: Vec<Message> = (0..11u8).map(|r| with_robot(own.clone(), r)).collect();
     let before = p.state().clone();
     assert_eq!(
         p.act(&msgs),

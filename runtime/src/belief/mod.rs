@@ -10,12 +10,20 @@
 //!   no zone.
 //! * **flow** — per human the latest zone transition, see [`flow`].
 //!
+//! The robots build it from the team's messages ([`TeamBelief::fuse`]: every message's
+//! detections in robot-id order, whatever order they arrived in), the host from the same
+//! detections in the same order ([`TeamBelief::update`]); both go through one rule, so every
+//! robot and the host hold the same belief bit for bit.
+//!
 //! The reward per task is the active improvement `r_t = clip(‖m_t − m_{t−1}‖₁, 0, r_max)`.
 //! Training, evaluation and the robot all call this one implementation.
 pub mod flow;
+#[cfg(test)]
+mod fuse_tests;
 
 use crate::config::{MAX_HUMANS, MAX_ZONES, MAX_ZONE_RECTS};
 use crate::frame::Detection;
+use crate::message::Message;
 use crate::zone::ZoneMap;
 use core::fmt;
 use flow::FlowTracker;
@@ -91,6 +99,17 @@ pub enum BeliefError {
     OutOfRange(usize),
     /// The zone map has more bins than the belief's capacity `Z`.
     TooManyZones,
+    /// A message's sender is not below the team size.
+    RobotIndex(u8),
+    /// Two messages of one fusion come from the same robot.
+    DuplicateRobot(u8),
+    /// A message belongs to another step than the one being fused.
+    WrongStep {
+        /// Its sender.
+        robot: u8,
+        /// Its step.
+        step: u32,
+    },
 }
 
 impl fmt::Display for BeliefError {
@@ -105,6 +124,11 @@ impl fmt::Display for BeliefError {
                 "position {i} lies more than {MAX_COORD} m from the origin"
             ),
             Self::TooManyZones => write!(f, "zone map has more bins than the belief holds"),
+            Self::RobotIndex(r) => write!(f, "message from robot {r}, not below the team size"),
+            Self::DuplicateRobot(r) => write!(f, "two messages from robot {r}"),
+            Self::WrongStep { robot, step } => {
+                write!(f, "message of robot {robot} belongs to step {step}")
+            }
         }
     }
 }
@@ -184,17 +208,79 @@ impl<const M: usize, const Z: usize> TeamBelief<M, Z> {
         step: u32,
         detections: &[Detection],
     ) -> Result<StepReward, BeliefError> {
-        for (i, d) in detections.iter().enumerate() {
+        self.fold(step, detections.iter().copied())
+    }
+
+    /// Fuses the team's messages of `step` — what every robot receives over the radio — into
+    /// the belief: the detections of robot 0's message, then robot 1's, … (robot-id order,
+    /// whatever order the messages arrived in), through the one rule of [`Self::update`]. So
+    /// every robot that receives the same messages holds the same belief bit for bit, and it
+    /// equals the host's belief fed the same detections in robot order.
+    ///
+    /// The set is validated whole first ([`Self::check_messages`]); on error the belief is
+    /// unchanged. Messages may be missing (a lost radio message): the others are fused.
+    pub fn fuse(
+        &mut self,
+        step: u32,
+        team_size: u8,
+        messages: &[Message],
+    ) -> Result<StepReward, BeliefError> {
+        self.check_messages(step, team_size, messages)?;
+        self.fold(step, team_detections(team_size, messages))
+    }
+
+    /// The checks of [`Self::fuse`] without fusing: every sender `< team_size`, no sender
+    /// twice, every message of `step`, every detection of a known human at a decoded position
+    /// within [`MAX_COORD`] (the wire's millimetres always decode finite, so `NonFinite`
+    /// cannot occur here). Detection indices count over the team's detections in robot order.
+    pub fn check_messages(
+        &self,
+        step: u32,
+        team_size: u8,
+        messages: &[Message],
+    ) -> Result<(), BeliefError> {
+        for (i, m) in messages.iter().enumerate() {
+            if m.robot >= team_size {
+                return Err(BeliefError::RobotIndex(m.robot));
+            }
+            if messages.iter().take(i).any(|o| o.robot == m.robot) {
+                return Err(BeliefError::DuplicateRobot(m.robot));
+            }
+            if m.step != step {
+                return Err(BeliefError::WrongStep {
+                    robot: m.robot,
+                    step: m.step,
+                });
+            }
+        }
+        self.check_detections(team_detections(team_size, messages))
+    }
+
+    fn check_detections(
+        &self,
+        detections: impl Iterator<Item = Detection>,
+    ) -> Result<(), BeliefError> {
+        for (i, d) in detections.enumerate() {
             check_position([d.x, d.y], i)?;
             if d.id as usize >= self.humans {
                 return Err(BeliefError::UnknownId(d.id));
             }
         }
+        Ok(())
+    }
+
+    /// The one update rule over any (re-iterable) sequence of detections.
+    fn fold(
+        &mut self,
+        step: u32,
+        detections: impl Iterator<Item = Detection> + Clone,
+    ) -> Result<StepReward, BeliefError> {
+        self.check_detections(detections.clone())?;
         // Mean of this step's detections per human.
         let mut sum = [[0.0f32; 2]; M];
         let mut n = [0u16; M];
         for d in detections {
-            let j = d.id as usize;
+            let j = usize::from(d.id);
             if let (Some(s), Some(c)) = (sum.get_mut(j), n.get_mut(j)) {
                 s[0] += d.x;
                 s[1] += d.y;
@@ -294,6 +380,18 @@ pub fn l1_counts(a: &[u16], b: &[u16]) -> u32 {
 
 fn clip(r: f32, r_max: f32) -> f32 {
     r.max(0.0).min(r_max)
+}
+
+/// The team's detections in robot-id order (robot 0's message first, each in its own order),
+/// decoded from the wire; senders not below `team_size` are skipped. No allocation: the
+/// iterator is walked twice (checks, then the fold), at most `team_size` × messages.
+pub fn team_detections(
+    team_size: u8,
+    messages: &[Message],
+) -> impl Iterator<Item = Detection> + Clone + '_ {
+    (0..team_size)
+        .filter_map(move |r| messages.iter().find(|m| m.robot == r))
+        .flat_map(|m| m.detections.iter().map(Detection::from))
 }
 
 #[cfg(test)]

@@ -307,6 +307,7 @@ impl<'w, const H: usize, const R: usize> Policy<'w, H, R> {
             robot: f.robot,
             step: f.step,
             h_ego: *h,
+            detections: crate::message::wire_detections(&f.detections),
         }
     }
 
@@ -345,6 +346,8 @@ impl<'w, const H: usize, const R: usize> Policy<'w, H, R> {
             robot: self.state.robot,
             step: self.state.step,
             h_ego: self.state.h_ego,
+            // Attention reads only the state; the own detections are not needed here.
+            detections: heapless::Vec::new(),
         };
         let mut n = 0usize;
         // Count first, so the state is unchanged on error.

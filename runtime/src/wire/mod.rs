@@ -23,7 +23,7 @@
 //!
 //! Sizes are fixed by the runtime's default capacities ([`crate::config`]): a body never
 //! exceeds [`MAX_BODY`] bytes and a frame on the wire never exceeds [`MAX_FRAME`] bytes, so a
-//! receiver needs one [`FrameReader`] (≈ 6 KiB) and a sender one `[u8; MAX_FRAME]`.
+//! receiver needs one [`FrameReader`] (≈ 8 KiB) and a sender one `[u8; MAX_FRAME]`.
 //!
 //! # Conversation
 //!
@@ -34,6 +34,38 @@
 //! `Shutdown` → `Stats` (after which the robot stops). A request the robot rejects gets
 //! [`Response::Error`] and leaves its policy and belief state unchanged. [`node::Node`] is
 //! the robot side of this conversation, shared by the firmware and host-side robots.
+//!
+//! # The shared belief
+//!
+//! A [`Message`] carries its sender's detections of the step (quantised: 1 mm, 1 mm/s, a
+//! 16-bit heading circle; [`crate::message::WireDetection`]), an `Act` carries the team's
+//! messages, and the robot fuses them into its [`TeamBelief`] in robot-id order — once per
+//! step; a `Belief` of that step answers the fused belief (see [`node`], "The shared belief").
+//!
+//! # Bytes (postcard, before framing)
+//!
+//! Bounds from the types ([`crate::message::MESSAGE_MAX_BYTES`], [`ACT_MAX_BYTES`]): a
+//! message is at most 807 bytes (199 without detections + 19 per detection at capacity 32).
+//! Measured (`tests/hil.rs` `robots_belief_is_env_belief_at_every_step`: the shipped `marl`
+//! behind the shield, default scenario, n = 5, seed 4, 200 steps, 1 000 messages):
+//!
+//! | message | bytes |
+//! |---|---:|
+//! | 0 detections | 182.3 (mean of 368) |
+//! | 1 detection | 195.4 (mean of 326) |
+//! | 2 detections | 207.4 (mean of 178) |
+//! | typical (mean 1.14 detections per robot-step) | 196.6 |
+//! | capacity (32 detections, worst values) | 807 |
+//!
+//! A measured detection costs ≈ 12.6 bytes ((207.4 − 182.3) / 2: ids < 128, positions inside
+//! ±1 048 m, speeds below 16.4 m/s), so a message at capacity with in-building values is
+//! ≈ 585 bytes.
+//!
+//! Per team step at n = 5 the radio carries five messages: ≈ 983 bytes on average
+//! (5 × 199 + 5 × 32 × 19 = 4 035 at most); on the host link one `Act` frame of a step is
+//! 966 bytes (step 100 of that run, COBS + kind + CRC included), and a team node
+//! receives it once per robot. [`MAX_BODY`] (8 081 bytes) is the largest `Act` from the types
+//! (10 messages at capacity), so a [`FrameReader`] and a send buffer are ≈ 8.2 KiB each.
 //!
 //! # Promises
 //!
@@ -51,7 +83,7 @@ use crate::action::{Action, ActionError};
 use crate::belief::{BeliefConfig, StepReward, TeamBelief};
 use crate::config::{MAX_HUMANS, MAX_ROBOTS, MAX_ZONES, MAX_ZONE_RECTS};
 use crate::frame::{Detection, Frame, FrameLimits};
-use crate::message::Message;
+use crate::message::{bits_of, varint_max, Message, MESSAGE_MAX_BYTES};
 use crate::zone::ZoneRect;
 use core::fmt;
 use crc::{Crc, CRC_32_ISO_HDLC};
@@ -59,20 +91,41 @@ use heapless::Vec;
 use serde::{Deserialize, Serialize};
 
 /// Protocol version, carried by [`Reset`] and [`Ready`]; a robot rejects other versions.
-pub const PROTOCOL_VERSION: u8 = 2;
+/// Version 3: a [`Message`] carries its sender's detections, the node fuses the team's.
+pub const PROTOCOL_VERSION: u8 = 3;
 
 /// Detections one [`BeliefStep`] can carry: every robot seeing every human.
 pub const MAX_TEAM_DETECTIONS: usize = MAX_ROBOTS * MAX_HUMANS;
 
-/// Largest body (`kind ‖ payload ‖ crc`). The largest request is a [`BeliefStep`] with
-/// [`MAX_TEAM_DETECTIONS`] detections: ≤ 5 (step) + 2 (length) + 320 × 19 bytes; the unit test
-/// `largest_messages_fit` checks every kind at capacity.
-pub const MAX_BODY: usize = 6144;
+/// Largest postcard [`Detection`]: the id's varint and four `f32`.
+pub const DETECTION_MAX_BYTES: usize = varint_max(16) + 4 * 4;
+
+/// Largest postcard [`Act`]: step, message count, [`MAX_ROBOTS`] messages at capacity.
+pub const ACT_MAX_BYTES: usize =
+    varint_max(32) + varint_max(bits_of(MAX_ROBOTS)) + MAX_ROBOTS * MESSAGE_MAX_BYTES;
+
+/// Largest postcard [`BeliefStep`]: step, count, [`MAX_TEAM_DETECTIONS`] detections.
+pub const BELIEF_STEP_MAX_BYTES: usize = varint_max(32)
+    + varint_max(bits_of(MAX_TEAM_DETECTIONS))
+    + MAX_TEAM_DETECTIONS * DETECTION_MAX_BYTES;
+
+/// Largest body (`kind ‖ payload ‖ crc`), from the types: the larger of an [`Act`] and a
+/// [`BeliefStep`] at capacity (every other kind is smaller; the unit test
+/// `largest_messages_fit` encodes every kind at capacity against it).
+pub const MAX_BODY: usize = 1 + max(ACT_MAX_BYTES, BELIEF_STEP_MAX_BYTES) + 4;
+
+const fn max(a: usize, b: usize) -> usize {
+    if a > b {
+        a
+    } else {
+        b
+    }
+}
 
 /// Largest frame on the wire: COBS of [`MAX_BODY`] plus the delimiter.
 pub const MAX_FRAME: usize = cobs::max_encoded_len(MAX_BODY) + 1;
 
-const CRC: Crc<u32> = Crc::<u32>::new(&CRC_32_ISO_HDLC);
+pub(crate) const CRC: Crc<u32> = Crc::<u32>::new(&CRC_32_ISO_HDLC);
 
 /// The `kind` byte of each body type.
 pub mod kind {
@@ -129,6 +182,11 @@ pub enum DecodeError {
     Overflow,
     /// A decoded value is out of its type's domain (e.g. an action index).
     Invalid,
+    /// The payload's type refused a decoded value: a collection longer than its fixed
+    /// capacity (a [`Message`] with more than `MAX_HUMANS` detections, a [`BeliefStep`]
+    /// beyond [`MAX_TEAM_DETECTIONS`]) or an enum index that names no variant (postcard's
+    /// `SerdeDeCustom`: the only custom errors our types' deserialisers raise).
+    Refused,
 }
 
 impl fmt::Display for DecodeError {
@@ -142,6 +200,7 @@ impl fmt::Display for DecodeError {
             Self::TrailingBytes => write!(f, "trailing bytes after the payload"),
             Self::Overflow => write!(f, "frame longer than the receive buffer"),
             Self::Invalid => write!(f, "value out of range"),
+            Self::Refused => write!(f, "value refused (over capacity, or no such variant)"),
         }
     }
 }
@@ -542,6 +601,7 @@ fn payload_of<'de, T: Deserialize<'de>>(payload: &'de [u8]) -> Result<T, DecodeE
         Ok((v, [])) => Ok(v),
         Ok(_) => Err(DecodeError::TrailingBytes),
         Err(postcard::Error::DeserializeUnexpectedEnd) => Err(DecodeError::Truncated),
+        Err(postcard::Error::SerdeDeCustom) => Err(DecodeError::Refused),
         Err(_) => Err(DecodeError::Postcard),
     }
 }

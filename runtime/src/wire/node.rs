@@ -23,6 +23,25 @@
 //! robot it answered for, so a host can check the addressing. The team belief is one either way
 //! (every robot folds the same team detections, so one copy serves them all).
 //!
+//! # The shared belief
+//!
+//! The episode's [`TeamBelief`] is the robots' shared belief. At step t a robot observes with
+//! `b(t−1)` (the node hands it to [`PolicyPort::observe`]), broadcasts its message — `h_ego`
+//! and its detections of t —, and the `Act` of step t carries the team's messages: the node
+//! fuses their detections in robot-id order ([`TeamBelief::fuse`]) after the policy has acted,
+//! giving `b(t)` for the next `Observe`. A team node answers one `Act` per robot with the same
+//! messages; only the first fuses, and the others must carry the same detections
+//! ([`Fused::crc`]), else `Team` error 6. A step older than the latest fused is refused
+//! (`Team` 7). A rejected `Act` (its messages fail [`TeamBelief::check_messages`] or the frame
+//! checks on their detections) changes neither the belief nor the policy.
+//!
+//! `Belief` (the host-fed step, [`BeliefStep`]) is the host's view of the same belief: for the
+//! step the messages already fused it fuses nothing and answers the belief's estimates (with
+//! that fusion's rewards), provided its detections are the ones fused, in the same order —
+//! which is how the host checks that the robots' belief equals its own; a step not yet fused
+//! (a node without a policy, or the episode's last step, which has no `Act`) it fuses. No
+//! step is ever fused twice.
+//!
 //! # The wall shield
 //!
 //! A [`Request::Shield`] chunk at a time, the node assembles the building's wall map
@@ -41,7 +60,7 @@
 //! | `Reset` | 1 version, 2 limits not finite/positive, 3 team size 0 or > `MAX_ROBOTS` (arg robots), 4 humans > `MAX_HUMANS`, 5 ego robot ≥ team and ≠ [`TEAM`], 6 initial positions ≠ humans (arg count), 7 reward clip not finite/negative, 8 [`TEAM`] reset but the port holds fewer policies than the team (arg its capacity), `0x10 +` [`crate::ZoneMapError`] variant, `0x20 +` [`crate::BeliefError`] variant |
 //! | `Frame` | [`crate::FrameError`] in declaration order; argument = index or id |
 //! | `Belief` | [`crate::BeliefError`] in declaration order |
-//! | `Team` | 1 frame of another robot (arg robot), 2 message count ≠ team (arg count), 3 unknown robot (arg robot), 4 duplicate robot (arg robot), 5 message of another step (arg robot) |
+//! | `Team` | 1 frame of another robot (arg robot), 2 message count ≠ team (arg count), 3 unknown robot (arg robot), 4 duplicate robot (arg robot), 5 message of another step (arg robot), 6 detections differ from those already fused for this step (arg step), 7 step older than the latest fused (arg step) |
 //! | `Shield` | [`chunk_detail`]: 1–5 the header's [`ShieldError`], 6 chunk out of order (arg offset), 7 header differs from the map being assembled |
 //! | `Policy` | the policy's own code; the quantised policy's: 1 [`PolicyError::TooManyRobots`] (arg capacity), 2 no policy for that robot index in a team port (arg robot) |
 use super::shield::{ChunkError, ShieldAssembly, ShieldChunk};
@@ -50,9 +69,9 @@ use super::{
     Request, Reset, Response, Stats, PROTOCOL_VERSION,
 };
 use crate::action::Action;
-use crate::belief::{BeliefError, TeamBelief};
+use crate::belief::{team_detections, BeliefError, StepReward, TeamBelief};
 use crate::config::{MAX_HUMANS, MAX_ROBOTS};
-use crate::frame::{Frame, FrameError, FrameLimits};
+use crate::frame::{Detection, Frame, FrameError, FrameLimits};
 use crate::message::Message;
 use crate::policy::{Policy, PolicyError, QLogits, RecurrentState, Weights};
 use crate::shield::{self, ShieldError};
@@ -82,8 +101,8 @@ pub trait PolicyPort {
     }
     /// A new episode for robot `robot` in a team of `robots`: clear its recurrent state.
     fn reset(&mut self, robot: u8, robots: u8);
-    /// Phase one: robot `frame.robot`'s frame and the episode's team belief b(t−1) → its
-    /// message.
+    /// Phase one: robot `frame.robot`'s frame and the team belief it holds (`b(t−1)`: every
+    /// step fused through the previous one) → its message.
     fn observe(&mut self, frame: &Frame, belief: &TeamBelief) -> Result<Message, u32>;
     /// Phase two: the team's messages → robot `robot`'s action. A single-robot port may
     /// ignore `robot` (the node only passes the robot it serves).
@@ -318,8 +337,46 @@ pub struct Episode {
     pub robot: u8,
     /// Validation limits.
     pub limits: FrameLimits,
-    /// The team belief.
+    /// The team belief: every step fused through [`Self::fused`].
     pub belief: TeamBelief,
+    /// The latest step fused into the belief (by an `Act`'s messages or a `Belief` request).
+    pub fused: Option<Fused>,
+}
+
+/// What the node remembers of the latest fused step, so that no step is fused twice and a
+/// second request of that step must carry the same detections.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Fused {
+    /// The step.
+    pub step: u32,
+    /// CRC-32 of its detections in fusion order ([`detections_crc`]).
+    pub crc: u32,
+    /// The rewards of its fusion.
+    pub rewards: StepReward,
+}
+
+/// CRC-32 (the wire's) over detections in order: id, then the bits of x, y, heading, speed,
+/// little-endian. Equal lists of equal bits, equal CRC.
+pub fn detections_crc(dets: impl Iterator<Item = Detection>) -> u32 {
+    let mut c = super::CRC.digest();
+    for d in dets {
+        c.update(&d.id.to_le_bytes());
+        for v in [d.x, d.y, d.heading, d.speed] {
+            c.update(&v.to_bits().to_le_bytes());
+        }
+    }
+    c.finalize()
+}
+
+/// Whether a request of `step` fuses, answers the step already fused, or is refused.
+fn fusion_of(ep: &Episode, step: u32, crc: u32) -> Result<bool, ErrorReply> {
+    match ep.fused {
+        None => Ok(true),
+        Some(f) if step > f.step => Ok(true),
+        Some(f) if step == f.step && crc == f.crc => Ok(false),
+        Some(f) if step == f.step => Err(err(ErrorClass::Team, code(6, step))),
+        Some(_) => Err(err(ErrorClass::Team, code(7, step))),
+    }
 }
 
 /// The robot side of the conversation.
@@ -353,6 +410,7 @@ pub fn decode_detail(e: DecodeError) -> u32 {
         DecodeError::TrailingBytes => code(6, 0),
         DecodeError::Overflow => code(7, 0),
         DecodeError::Invalid => code(8, 0),
+        DecodeError::Refused => code(9, 0),
     }
 }
 
@@ -381,6 +439,9 @@ pub fn belief_detail(e: BeliefError) -> u32 {
         BeliefError::UnknownId(id) => code(4, u32::from(id)),
         BeliefError::TooManyZones => code(5, 0),
         BeliefError::OutOfRange(i) => code(6, i as u32),
+        BeliefError::RobotIndex(r) => code(7, u32::from(r)),
+        BeliefError::DuplicateRobot(r) => code(8, u32::from(r)),
+        BeliefError::WrongStep { robot, .. } => code(9, u32::from(robot)),
     }
 }
 
@@ -442,6 +503,7 @@ fn check_reset(r: &Reset) -> Result<Episode, ErrorReply> {
         robot: r.robot,
         limits: r.limits,
         belief,
+        fused: None,
     })
 }
 
@@ -610,7 +672,7 @@ impl<P: PolicyPort> Node<P> {
     }
 
     fn act(&mut self, a: &Act) -> Result<Response, ErrorReply> {
-        let ep = self.episode.as_ref().ok_or(err(ErrorClass::NotReset, 0))?;
+        let ep = self.episode.as_mut().ok_or(err(ErrorClass::NotReset, 0))?;
         check_team(ep, a)?;
         // A team node answers for the robot of the first message (check_team: it exists).
         let robot = match (ep.robot, a.messages.first()) {
@@ -619,6 +681,17 @@ impl<P: PolicyPort> Node<P> {
         };
         if !self.policy.loaded() {
             return Err(err(ErrorClass::NoPolicy, 0));
+        }
+        // The messages' detections become the belief's step `a.step` — once: a team node
+        // answers one Act per robot with the same messages, and only the first fuses.
+        let robots = ep.limits.robots;
+        let crc = detections_crc(team_detections(robots, &a.messages));
+        let fuse = fusion_of(ep, a.step, crc)?;
+        if fuse {
+            check_detections(&ep.limits, team_detections(robots, &a.messages))?;
+            ep.belief
+                .check_messages(a.step, robots, &a.messages)
+                .map_err(|e| err(ErrorClass::Belief, belief_detail(e)))?;
         }
         // Behind the wall shield once its map is whole and this robot has a frame this
         // episode; otherwise the policy's greedy action as is.
@@ -630,6 +703,18 @@ impl<P: PolicyPort> Node<P> {
             _ => self.policy.act(robot, &a.messages),
         }
         .map_err(|c| err(ErrorClass::Policy, c))?;
+        if fuse {
+            // Checked above, so this cannot fail; were it to, the belief is unchanged.
+            let rewards = ep
+                .belief
+                .fuse(a.step, robots, &a.messages)
+                .map_err(|e| err(ErrorClass::Belief, belief_detail(e)))?;
+            ep.fused = Some(Fused {
+                step: a.step,
+                crc,
+                rewards,
+            });
+        }
         Ok(Response::Action(ActionReply {
             robot,
             step: a.step,
@@ -637,22 +722,47 @@ impl<P: PolicyPort> Node<P> {
         }))
     }
 
+    /// The host-fed belief step. A step not yet fused (a node without a policy, or the
+    /// episode's last step, which has no `Act`) is fused from the request's detections; the
+    /// step the team's messages already fused is answered with the belief's estimates as they
+    /// are (the host's scoring path reads the robots' belief), provided the request carries
+    /// the same detections in the same order; an older step is refused. So nothing fuses a
+    /// step twice.
     fn belief(&mut self, b: &BeliefStep) -> Result<Response, ErrorReply> {
         let ep = self.episode.as_mut().ok_or(err(ErrorClass::NotReset, 0))?;
-        for (i, d) in b.detections.iter().enumerate() {
-            // Team detections may repeat an id (two robots see one human); the rest of the
-            // frame checks apply. The index argument saturates at 255.
-            d.validate(&ep.limits, i.min(255) as u8)
-                .map_err(|e| err(ErrorClass::Frame, frame_detail(e)))?;
-        }
-        let rewards = ep
-            .belief
-            .update(b.step, &b.detections)
-            .map_err(|e| err(ErrorClass::Belief, belief_detail(e)))?;
+        check_detections(&ep.limits, b.detections.iter().copied())?;
+        let crc = detections_crc(b.detections.iter().copied());
+        let rewards = if fusion_of(ep, b.step, crc)? {
+            let rewards = ep
+                .belief
+                .update(b.step, &b.detections)
+                .map_err(|e| err(ErrorClass::Belief, belief_detail(e)))?;
+            ep.fused = Some(Fused {
+                step: b.step,
+                crc,
+                rewards,
+            });
+            rewards
+        } else {
+            ep.fused.map(|f| f.rewards).unwrap_or_default()
+        };
         Ok(Response::BeliefEstimates(BeliefEstimates::of(
             &ep.belief, b.step, rewards,
         )))
     }
+}
+
+/// The frame checks on team detections (an id may repeat: two robots see one human). The
+/// index argument saturates at 255.
+fn check_detections(
+    limits: &FrameLimits,
+    dets: impl Iterator<Item = Detection>,
+) -> Result<(), ErrorReply> {
+    for (i, d) in dets.enumerate() {
+        d.validate(limits, i.min(255) as u8)
+            .map_err(|e| err(ErrorClass::Frame, frame_detail(e)))?;
+    }
+    Ok(())
 }
 
 #[cfg(all(test, feature = "std"))]
@@ -700,21 +810,25 @@ mod tests {
             handle(&team_reset(robots as u8, TEAM)),
             Response::Ready(_)
         ));
-        // No Belief request is sent: the node's belief stays its reset prior.
-        let prior = reset_prior(&team_reset(robots as u8, TEAM));
+        // The independent robots' belief b(t−1): the reset's prior, then each step's
+        // messages fused, as the node fuses each step's first Act (no Belief request is sent).
+        let mut direct = reset_prior(&team_reset(robots as u8, TEAM));
         for step in ep.iter().map(|s| &s.frames) {
             let msgs: Vec<Message> = solo
                 .iter_mut()
                 .zip(step)
-                .map(|(p, f)| p.observe(f, &prior))
+                .map(|(p, f)| p.observe(f, &direct))
                 .collect();
             let mut act = Act {
                 step: step[0].step,
                 messages: heapless::Vec::new(),
             };
             for (f, m) in step.iter().zip(&msgs) {
-                assert_eq!(handle(&Request::Observe(f.clone())), Response::Message(*m));
-                act.messages.push(*m).expect("fits");
+                assert_eq!(
+                    handle(&Request::Observe(f.clone())),
+                    Response::Message(m.clone())
+                );
+                act.messages.push(m.clone()).expect("fits");
             }
             for (r, p) in solo.iter_mut().enumerate() {
                 let want = p.act(&msgs).expect("act");
@@ -729,7 +843,14 @@ mod tests {
                     })
                 );
             }
+            direct
+                .fuse(step[0].step, robots as u8, &msgs)
+                .expect("fuse");
         }
+        // The node's belief is the team's messages fused step by step, once per step although
+        // every robot's Act carried them.
+        assert_eq!(shared.episode().expect("reset").belief, direct);
+        assert_eq!(array.episode().expect("reset").belief, direct);
         // A rejected Act leaves every robot's state as it was.
         let before: Vec<RecurrentState> = (0..robots as u8)
             .map(|r| *shared.policy().state(r).expect("robot"))
@@ -750,6 +871,132 @@ mod tests {
             .map(|r| *shared.policy().state(r).expect("robot"))
             .collect();
         assert_eq!(before, after);
+    }
+
+    /// The shared belief over the wire: an Act fuses its messages once (the host's Belief of
+    /// that step answers the same estimates, fusing nothing), a conflicting or older step is
+    /// refused, and an Act whose messages fail the belief's checks changes nothing.
+    #[test]
+    fn act_fuses_once_and_belief_answers_the_fused_step() {
+        let (_, blob) = synth::random_blob(7);
+        let w = Weights::from_bytes(&blob).expect("blob");
+        let robots = 3usize;
+        let ep = synth::episode(5, robots, 12, 6);
+        let mut node = Node::new(Team::<10>::new(&w));
+        let Request::Reset(reset) = team_reset(robots as u8, TEAM) else {
+            panic!("a reset");
+        };
+        let mut direct = check_reset(&reset).expect("reset").belief;
+        assert!(matches!(
+            node.handle(&Request::Reset(reset)),
+            Response::Ready(_)
+        ));
+        let mut seen = 0;
+        for (t, step) in ep.iter().map(|s| &s.frames).enumerate() {
+            let mut act = Act {
+                step: step[0].step,
+                messages: heapless::Vec::new(),
+            };
+            for f in step {
+                let Response::Message(m) = node.handle(&Request::Observe(f.clone())) else {
+                    panic!("observe");
+                };
+                act.messages.push(m).expect("fits");
+            }
+            seen += act
+                .messages
+                .iter()
+                .map(|m| m.detections.len())
+                .sum::<usize>();
+            let want = direct
+                .fuse(act.step, robots as u8, &act.messages)
+                .expect("fuse");
+            for r in 0..robots {
+                let mut a = act.clone();
+                a.messages.swap(0, r);
+                assert!(matches!(node.handle(&Request::Act(a)), Response::Action(_)));
+                assert_eq!(
+                    node.episode().expect("ep").belief,
+                    direct,
+                    "step {t}, robot {r}"
+                );
+            }
+            // The host's Belief of the fused step: the same detections in robot order.
+            let mut bs = BeliefStep {
+                step: act.step,
+                detections: heapless::Vec::new(),
+            };
+            for d in team_detections(robots as u8, &act.messages) {
+                bs.detections.push(d).expect("fits");
+            }
+            assert_eq!(
+                node.handle(&Request::Belief(bs.clone())),
+                Response::BeliefEstimates(BeliefEstimates::of(&direct, act.step, want))
+            );
+            assert_eq!(node.episode().expect("ep").belief, direct);
+            if let Some(d) = bs.detections.first_mut() {
+                d.x += 0.5;
+                assert_eq!(
+                    node.handle(&Request::Belief(bs)),
+                    Response::Error(err(ErrorClass::Team, code(6, act.step)))
+                );
+            }
+        }
+        assert!(seen > 0, "the synthetic robots should see someone");
+        // An older step is refused, whatever it carries.
+        let old = BeliefStep {
+            step: 0,
+            detections: heapless::Vec::new(),
+        };
+        assert_eq!(
+            node.handle(&Request::Belief(old)),
+            Response::Error(err(ErrorClass::Team, code(7, 0)))
+        );
+        // Bad messages of the next step: the belief and every robot's state unchanged.
+        let next = ep.len() as u32;
+        let good = |r: u8| Message {
+            robot: r,
+            step: next,
+            ..Message::default()
+        };
+        let with = |m: Message, d: crate::message::WireDetection| {
+            let mut m = m;
+            m.detections.push(d).expect("fits");
+            m
+        };
+        let wd = |id: u16, x_mm: i32| crate::message::WireDetection {
+            id,
+            x_mm,
+            y_mm: 1_000,
+            heading: 0,
+            speed_mm_s: 0,
+        };
+        let before_b = node.episode().cloned();
+        let before_s: Vec<RecurrentState> = (0..robots as u8)
+            .map(|r| *node.policy().state(r).expect("robot"))
+            .collect();
+        let cases = [
+            (with(good(1), wd(12, 1_000)), ErrorClass::Frame, code(9, 12)),
+            (with(good(1), wd(3, 900_000)), ErrorClass::Frame, code(7, 0)),
+        ];
+        for (bad, class, detail) in cases {
+            let mut a = Act {
+                step: next,
+                messages: heapless::Vec::new(),
+            };
+            for m in [good(0), bad, good(2)] {
+                a.messages.push(m).expect("fits");
+            }
+            assert_eq!(
+                node.handle(&Request::Act(a)),
+                Response::Error(err(class, detail))
+            );
+            assert_eq!(node.episode().cloned(), before_b);
+            let after: Vec<RecurrentState> = (0..robots as u8)
+                .map(|r| *node.policy().state(r).expect("robot"))
+                .collect();
+            assert_eq!(after, before_s);
+        }
     }
 
     /// A default-size map (320 × 160 cells of 0.25 m) with a wall every 5 m along x, and the
@@ -814,12 +1061,13 @@ mod tests {
         let ep = synth::episode(11, robots, 12, 40);
         let mut solo: Vec<Policy> = (0..robots).map(|_| Policy::new(&w)).collect();
         let mut replaced = 0;
-        let prior = reset_prior(&team_reset(robots as u8, TEAM));
+        // b(t−1): the reset's prior, then each step's messages fused (as the node's first Act).
+        let mut belief = reset_prior(&team_reset(robots as u8, TEAM));
         for step in ep.iter().map(|s| &s.frames) {
             let msgs: Vec<Message> = solo
                 .iter_mut()
                 .zip(step)
-                .map(|(p, f)| p.observe(f, &prior))
+                .map(|(p, f)| p.observe(f, &belief))
                 .collect();
             let mut act = Act {
                 step: step[0].step,
@@ -828,9 +1076,9 @@ mod tests {
             for (f, m) in step.iter().zip(&msgs) {
                 assert_eq!(
                     node.handle(&Request::Observe(f.clone())),
-                    Response::Message(*m)
+                    Response::Message(m.clone())
                 );
-                act.messages.push(*m).expect("fits");
+                act.messages.push(m.clone()).expect("fits");
             }
             for (r, p) in solo.iter_mut().enumerate() {
                 let l = p.act_logits(&msgs).expect("act");
@@ -847,6 +1095,9 @@ mod tests {
                     })
                 );
             }
+            belief
+                .fuse(step[0].step, robots as u8, &msgs)
+                .expect("fuse");
         }
         assert!(
             replaced > 0,

@@ -37,10 +37,21 @@ fn samples() -> StdVec<Request> {
         let mut m = Message {
             robot: r,
             step: 3,
-            h_ego: [0; HIDDEN],
+            ..Message::default()
         };
         for (i, h) in m.h_ego.iter_mut().enumerate() {
             *h = (i as i16 - 32) * 997 + i16::from(r);
+        }
+        for id in 0..r {
+            m.detections
+                .push(crate::message::WireDetection {
+                    id: u16::from(id),
+                    x_mm: 12_000 + i32::from(r),
+                    y_mm: -1_500,
+                    heading: 60_000,
+                    speed_mm_s: 900,
+                })
+                .unwrap();
         }
         act.messages.push(m).unwrap();
     }
@@ -81,6 +92,14 @@ fn responses() -> StdVec<Response> {
             robot: 4,
             step: 9,
             h_ego: [-32768; HIDDEN],
+            detections: Vec::from_slice(&[crate::message::WireDetection {
+                id: 2,
+                x_mm: -7,
+                y_mm: 40_000,
+                heading: 1,
+                speed_mm_s: 0,
+            }])
+            .unwrap(),
         }),
         Response::Action(ActionReply {
             robot: 1,
@@ -250,7 +269,7 @@ fn typed_errors_above_the_crc() {
     // An action index out of range is rejected (by `Action`'s checked deserialisation).
     assert!(matches!(
         Response::decode(&body_with_crc(kind::ACTION, &[0, 0, 7, 1])),
-        Err(DecodeError::Postcard | DecodeError::Invalid)
+        Err(DecodeError::Refused | DecodeError::Invalid)
     ));
     assert!(Response::decode(&body_with_crc(kind::ACTION, &[0, 0, 2, 1])).is_ok());
     // More detections than capacity: a length prefix beyond MAX_TEAM_DETECTIONS.
@@ -259,8 +278,30 @@ fn typed_errors_above_the_crc() {
     p.extend(std::iter::repeat_n(0u8, 321 * 17)); // 321 zero detections
     assert_eq!(
         Request::decode(&body_with_crc(kind::BELIEF, &p)),
-        Err(DecodeError::Postcard)
+        Err(DecodeError::Refused)
     );
+    // A message with more detections than capacity inside an Act: step 1, one message
+    // (robot 0, step 1, h_ego zeros), then a count of MAX_HUMANS + 1 zero detections.
+    let mut p = std::vec![1u8, 1, 0, 1];
+    p.extend(std::iter::repeat_n(0u8, HIDDEN));
+    p.push(crate::config::MAX_HUMANS as u8 + 1);
+    p.extend(std::iter::repeat_n(
+        0u8,
+        5 * (crate::config::MAX_HUMANS + 1),
+    ));
+    assert_eq!(
+        Request::decode(&body_with_crc(kind::ACT, &p)),
+        Err(DecodeError::Refused)
+    );
+    // One fewer is a valid Act (the count is the only difference).
+    let mut ok = std::vec![1u8, 1, 0, 1];
+    ok.extend(std::iter::repeat_n(0u8, HIDDEN));
+    ok.push(crate::config::MAX_HUMANS as u8);
+    ok.extend(std::iter::repeat_n(0u8, 5 * crate::config::MAX_HUMANS));
+    assert!(matches!(
+        Request::decode(&body_with_crc(kind::ACT, &ok)),
+        Ok(Request::Act(a)) if a.messages[0].detections.len() == crate::config::MAX_HUMANS
+    ));
 }
 
 #[test]
@@ -284,15 +325,30 @@ fn largest_messages_fit() {
         step: u32::MAX,
         messages: Vec::new(),
     };
-    while act
-        .messages
-        .push(Message {
-            robot: u8::MAX,
-            step: u32::MAX,
-            h_ego: [i16::MIN; HIDDEN],
+    let mut worst = Message {
+        robot: u8::MAX,
+        step: u32::MAX,
+        h_ego: [i16::MIN; HIDDEN],
+        detections: Vec::new(),
+    };
+    while worst
+        .detections
+        .push(crate::message::WireDetection {
+            id: u16::MAX,
+            x_mm: i32::MIN,
+            y_mm: i32::MIN,
+            heading: u16::MAX,
+            speed_mm_s: u16::MAX,
         })
         .is_ok()
     {}
+    while act.messages.push(worst.clone()).is_ok() {}
+    // The bound from the types is the worst Act's body exactly.
+    let mut tmp = [0u8; MAX_BODY];
+    assert_eq!(
+        1 + postcard::to_slice(&act, &mut tmp).unwrap().len() + 4,
+        MAX_BODY
+    );
     let mut chunk = match samples().pop() {
         Some(Request::Shield(c)) => c,
         _ => unreachable!("the last sample is a shield chunk"),

@@ -185,6 +185,12 @@ pub fn run(a: Args) -> Result<(), String> {
             Some(d) => println!("first divergence: {d}"),
             None => println!("first divergence: none"),
         }
+        match &report.belief_divergence {
+            Some(d) => println!("robots' belief = host's Env::belief(): NO, first at {d}"),
+            None => {
+                println!("robots' belief = host's Env::belief(): yes, bit for bit at every step")
+            }
+        }
         println!(
             "rtt_us_median: {} ({} requests); wall {:.2} s ({:.2} ms/step), in-process reference {:.2} s",
             report.rtt_us_median,
@@ -201,6 +207,9 @@ pub fn run(a: Args) -> Result<(), String> {
         if !by_op.is_empty() {
             println!("rtt_us_median by request: {}", by_op.join(", "));
         }
+    }
+    if let Some(d) = &report.belief_divergence {
+        return Err(format!("the robots' belief differs from the host's at {d}"));
     }
     if report.identical {
         Ok(())

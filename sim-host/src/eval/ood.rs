@@ -93,7 +93,13 @@ fn error_of(r: &Row, task: &str) -> f64 {
 
 /// Paired change from the default: mean and standard error of `variant − default` over the
 /// scenario seeds both ran, for one method × size × task.
-fn paired_change(base: &[Row], var: &[Row], method: &str, n: usize, task: &str) -> Option<(f64, f64)> {
+fn paired_change(
+    base: &[Row],
+    var: &[Row],
+    method: &str,
+    n: usize,
+    task: &str,
+) -> Option<(f64, f64)> {
     let d: Vec<f64> = var
         .iter()
         .filter(|r| r.method == method && r.robots == n)
@@ -170,9 +176,8 @@ pub fn combine(out: &Path) -> Result<(), EvalError> {
 
 fn csv(done: &[Done]) -> String {
     let base = &done[0].rows;
-    let mut s = String::from(
-        "variant,method,robots,task,episodes,mean,std,change_vs_default,change_se\n",
-    );
+    let mut s =
+        String::from("variant,method,robots,task,episodes,mean,std,change_vs_default,change_se\n");
     for d in done {
         for x in &d.stats {
             let (c, se) = paired_change(base, &d.rows, &x.method, x.robots, x.task)
@@ -313,7 +318,9 @@ mod tests {
         let sk = get("skewed");
         assert_eq!(
             sk.humans.skew_zone,
-            Some(crate::scenario::SkewZone::Rule(crate::scenario::ZoneRule::Isolated))
+            Some(crate::scenario::SkewZone::Rule(
+                crate::scenario::ZoneRule::Isolated
+            ))
         );
         assert_eq!(sk.humans.skew_factor, 2.0);
         // The canonical building's most isolated zone is its right-side dead end (zone 6,

@@ -214,7 +214,11 @@ fn hash(s: &str) -> String {
 
 /// Draws `pic` to `dir/NAME.png` and `dir/NAME.svg` (each through a temporary name).
 #[cfg(feature = "figures")]
-pub(crate) fn save_figure(dir: &Path, name: &str, pic: &impl crate::render::Picture) -> Result<(), EvalError> {
+pub(crate) fn save_figure(
+    dir: &Path,
+    name: &str,
+    pic: &impl crate::render::Picture,
+) -> Result<(), EvalError> {
     for ext in ["png", "svg"] {
         let file = format!("{name}.{ext}");
         let tmp = dir.join(format!(".{name}.tmp-{}.{ext}", std::process::id()));
@@ -257,7 +261,11 @@ pub fn write_outputs(
         )?;
         if cfg.suite == "scale" {
             let m = super::scale::marginals(cfg, rows);
-            write_atomic(dir, "marginal.csv", super::scale::marginals_csv(&m).as_bytes())?;
+            write_atomic(
+                dir,
+                "marginal.csv",
+                super::scale::marginals_csv(&m).as_bytes(),
+            )?;
             md.push_str(&super::scale::marginals_md(cfg, &m));
             #[cfg(feature = "figures")]
             save_figure(

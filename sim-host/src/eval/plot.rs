@@ -232,7 +232,13 @@ impl Picture for Scalability<'_> {
                 let sel: Vec<&Marginal> =
                     self.marginals.iter().filter(|m| m.task == *task).collect();
                 let val = |m: &Marginal| if row == 0 { Some(m.mean) } else { m.delta };
-                let se = |m: &Marginal| if row == 0 { 0.0 } else { m.delta_se.unwrap_or(0.0) };
+                let se = |m: &Marginal| {
+                    if row == 0 {
+                        0.0
+                    } else {
+                        m.delta_se.unwrap_or(0.0)
+                    }
+                };
                 let hi = sel
                     .iter()
                     .filter_map(|m| val(m).map(|v| v + se(m)))

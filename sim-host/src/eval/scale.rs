@@ -72,8 +72,8 @@ pub fn marginals(cfg: &SuiteConfig, rows: &[Row]) -> Vec<Marginal> {
                         let mu = d.iter().sum::<f64>() / k as f64;
                         delta = Some(mu);
                         if k > 1 {
-                            let var = d.iter().map(|x| (x - mu).powi(2)).sum::<f64>()
-                                / (k - 1) as f64;
+                            let var =
+                                d.iter().map(|x| (x - mu).powi(2)).sum::<f64>() / (k - 1) as f64;
                             delta_se = Some((var / k as f64).sqrt());
                         }
                     }

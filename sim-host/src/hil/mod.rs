@@ -21,8 +21,13 @@
 //!   [`HilError::Dead`] and a garbled or truncated frame [`HilError::Wire`].
 //! * **The planner** ([`HilPlanner`]): the MARL two-phase step (every robot `observe`s → the
 //!   team's messages; every robot `act`s on them) through a transport, recording each step's
-//!   messages and actions. The episode runner's observer sends each step's team detections
-//!   through the same transport's `belief` ([`run_transported`]).
+//!   messages and actions. The `Act`s carry the team's messages, detections included, so the
+//!   robots fuse their shared belief themselves; the episode runner's observer then sends each
+//!   step's team detections through the transport's `belief`, which answers the robots' belief
+//!   of that step (the robot checks the detections are those it fused; the last step, with no
+//!   `Act`, is fused from them) and is compared with the host's `Env::belief()` bit for bit
+//!   ([`TransportedRun::belief_divergence`]). Fixed cameras send no messages, so a scenario
+//!   with them is refused ([`run_transported`]).
 //! * **The reference** ([`run_reference`]): the policy exactly as `cisense eval` runs it — the
 //!   one `MarlPlanner` and the environment's own team belief — with each step recorded.
 //! * **The comparison** ([`compare`], [`run_hil`]): the in-process reference and the
@@ -350,6 +355,8 @@ pub struct Session {
     pub records: Vec<StepRecord>,
     /// The first transport error; once set, the transport is not called again.
     pub error: Option<HilError>,
+    /// The first step where the robots' belief differs from the host's `Env::belief()`.
+    pub belief_divergence: Option<Divergence>,
     reset: Option<Reset>,
     shield: Option<Arc<Shield>>,
 }
@@ -361,6 +368,7 @@ impl Session {
             transport,
             records: Vec::new(),
             error: None,
+            belief_divergence: None,
             reset: None,
             shield: None,
         }
@@ -464,6 +472,9 @@ pub struct TransportedRun {
     pub rtts_us: Vec<u32>,
     /// The request kind of each entry of `rtts_us`.
     pub rtt_ops: Vec<Op>,
+    /// The first step where the robots' belief (what the transport answered) differs from
+    /// the host's `Env::belief()`, bit for bit; `None` when it never does.
+    pub belief_divergence: Option<Divergence>,
     /// Wall time of the episode.
     pub wall: Duration,
 }
@@ -502,6 +513,13 @@ pub fn run_transported(
     shield: Option<Arc<Shield>>,
     opts: &EpisodeOptions,
 ) -> Result<TransportedRun, RunError> {
+    if !env.world().fixed_cameras().is_empty() {
+        // The robots' belief is fused from the robots' messages; a fixed camera sends none.
+        return Err(RunError::Transport(HilError::Setup(
+            "fixed cameras send no messages, so the robots' belief cannot hold their detections"
+                .into(),
+        )));
+    }
     let mut session = Session::new(transport);
     session.reset = Some(reset_for(env.world())?);
     session.shield = shield;
@@ -516,7 +534,20 @@ pub fn run_transported(
         }
         let step = v.output.step;
         match s.transport().belief(step, &v.output.team) {
-            Ok(b) => s.record(step).belief = Some(b),
+            Ok(b) => {
+                // The robots' belief (fused from their messages) against the host's own.
+                let host = BeliefEstimates::of(v.belief, step, v.reward);
+                if s.belief_divergence.is_none() {
+                    if let Some(what) = belief_diff(&host, &b) {
+                        s.belief_divergence = Some(Divergence {
+                            step,
+                            robot: None,
+                            what: what.to_string(),
+                        });
+                    }
+                }
+                s.record(step).belief = Some(b);
+            }
             Err(e) => s.fail(e),
         }
     };
@@ -534,6 +565,7 @@ pub fn run_transported(
         records: std::mem::take(&mut s.records),
         rtts_us: s.transport().rtts_us().to_vec(),
         rtt_ops: s.transport().rtt_ops().to_vec(),
+        belief_divergence: s.belief_divergence.take(),
         wall,
     })
 }
@@ -584,6 +616,7 @@ pub fn run_reference(
         records,
         rtts_us: Vec::new(),
         rtt_ops: Vec::new(),
+        belief_divergence: None,
         wall: t0.elapsed(),
     })
 }
@@ -751,6 +784,11 @@ pub struct HilReport {
     pub requests: usize,
     /// Episode digests equal (same world trajectory and belief).
     pub digest_equal: bool,
+    /// Whether the robots' belief — fused on the robot from the team's messages — equalled
+    /// the host's `Env::belief()` bit for bit at every step of the transported episode.
+    pub belief_equal: bool,
+    /// The first step where it did not.
+    pub belief_divergence: Option<Divergence>,
     /// The reference episode's digest.
     pub reference_digest: String,
     /// Wall time of the transported episode, seconds.
@@ -803,6 +841,8 @@ pub fn run_hil(
             .collect(),
         requests: got.rtts_us.len(),
         digest_equal: reference.result.digest == got.result.digest,
+        belief_equal: got.belief_divergence.is_none(),
+        belief_divergence: got.belief_divergence.clone(),
         reference_digest: reference.result.digest,
         wall_s: got.wall.as_secs_f64(),
         reference_wall_s: reference.wall.as_secs_f64(),

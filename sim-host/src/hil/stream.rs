@@ -777,7 +777,7 @@ fn act_request(robot: u8, step: u32, messages: &[Message]) -> Result<Request, Hi
     let own = messages.iter().filter(|x| x.robot == robot);
     let rest = messages.iter().filter(|x| x.robot != robot);
     for x in own.chain(rest) {
-        m.push(*x).map_err(|_| HilError::Send {
+        m.push(x.clone()).map_err(|_| HilError::Send {
             robot,
             step,
             op: Op::Act,
@@ -792,7 +792,7 @@ fn check_message(robot: u8, step: u32, r: Option<&Response>) -> Result<Message, 
         return Err(no_response(robot, step, Op::Observe));
     };
     match r {
-        Response::Message(m) if m.robot == robot && m.step == step => Ok(*m),
+        Response::Message(m) if m.robot == robot && m.step == step => Ok(m.clone()),
         Response::Message(m) => Err(HilError::Unexpected {
             robot,
             step,

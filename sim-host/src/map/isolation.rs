@@ -21,10 +21,10 @@ fn distances_from(map: &Map, z: usize) -> Vec<Option<u64>> {
     let g = &map.grid;
     let mut dist = vec![None; g.nx * g.ny];
     let mut heap = BinaryHeap::new();
-    for i in 0..g.nx * g.ny {
+    for (i, d) in dist.iter_mut().enumerate() {
         let (x, y) = g.centre(i);
         if g.free_at(i) && map.room_of(x, y).is_some_and(|r| map.rooms[r].zone == z) {
-            dist[i] = Some(0);
+            *d = Some(0);
             heap.push(Reverse((0u64, i)));
         }
     }

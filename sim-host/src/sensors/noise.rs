@@ -14,11 +14,16 @@
 //! never binds; it exists so that no draw, however far in the tail, can produce a frame that
 //! [`cisense_runtime::Frame::validate`] rejects.
 //!
+//! Last, each detection is put on the wire's grid (1 mm, 1 mm/s, 2π/65 536 rad; [`Noise::on_grid`]):
+//! a robot broadcasts its detections quantised so, and every robot fuses the team's into its
+//! belief, so the belief the host scores is built from the very bits the robots exchange.
+//!
 //! The draws come from the episode's `"noise"` stream in a fixed order (robots in index order,
 //! then fixed cameras; within a sensor, humans in id order; per detection n₁…n₄).
 use crate::humans::chain::normal;
 use crate::scenario::rng::Rng;
 use crate::scenario::NoiseConfig;
+use cisense_runtime::message::{on_wire_grid, WireDetection};
 use cisense_runtime::{Detection, FrameLimits};
 use std::f64::consts::TAU;
 
@@ -61,13 +66,44 @@ impl Noise {
         let ny = y + self.position * normal(rng);
         let nh = (heading + self.heading * normal(rng)).rem_euclid(TAU);
         let nv = (v + self.speed * normal(rng)).max(0.0);
-        self.clamp(Detection {
+        self.on_grid(self.clamp(Detection {
             id,
             x: nx as f32,
             y: ny as f32,
             heading: nh as f32,
             speed: nv as f32,
-        })
+        }))
+    }
+
+    /// The clamped detection on the wire's grid (mm, mm/s, 2π/65 536 rad:
+    /// [`cisense_runtime::message::on_wire_grid`]), so what a robot broadcasts in its message
+    /// is exactly this detection and the host's belief and the robots' are one. Where rounding
+    /// to the grid would step over a limit that is not itself on the grid, the value moves one
+    /// grid step back inside (still on the grid, still valid).
+    #[inline]
+    pub fn on_grid(&self, d: Detection) -> Detection {
+        let l = &self.limits;
+        let mut w = WireDetection::from(&d);
+        let inside = |v: f32, lo: f32, hi: f32| v >= lo && v <= hi;
+        let back = |v: f32, hi: f32| if v > hi { -1 } else { 1 };
+        for _ in 0..2 {
+            let g = Detection::from(&w);
+            if !inside(g.x, -l.margin, l.width + l.margin) {
+                w.x_mm += back(g.x, l.width + l.margin);
+            }
+            if !inside(g.y, -l.margin, l.height + l.margin) {
+                w.y_mm += back(g.y, l.height + l.margin);
+            }
+            if g.heading > l.max_abs_heading {
+                w.heading -= 1;
+            }
+            if g.speed > l.max_human_speed {
+                w.speed_mm_s -= 1;
+            }
+        }
+        let g = Detection::from(&w);
+        debug_assert_eq!(g, on_wire_grid(&g), "on the grid");
+        g
     }
 
     /// Clamps a detection into the limits (NaN becomes the lower bound).
