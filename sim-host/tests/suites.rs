@@ -1,0 +1,142 @@
+//! The paper's experiments as `cisense eval` suites (issue 17), run tiny through the program
+//! itself: each suite's configuration is what the docs say, its files are the same bytes on 1
+//! and 2 threads and after shard + merge, and bad arguments are refused before any episode.
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+const CISENSE: &str = env!("CARGO_BIN_EXE_cisense");
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+fn cisense(args: &[&str]) -> std::process::Output {
+    Command::new(CISENSE)
+        .args(args)
+        .current_dir(repo())
+        .output()
+        .expect("run cisense")
+}
+
+fn ok(args: &[&str]) {
+    let out = cisense(args);
+    assert!(
+        out.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+fn read(p: &Path) -> Vec<u8> {
+    std::fs::read(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+fn manifest_config(dir: &Path) -> serde_json::Value {
+    let m: serde_json::Value = serde_json::from_slice(&read(&dir.join("manifest.json"))).unwrap();
+    m["config"].clone()
+}
+
+#[test]
+fn scale_is_every_size_one_to_ten_and_reproducible() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = |s: &str| tmp.path().join(s).display().to_string();
+    let small = ["--methods", "ws,fc", "--scenarios", "2", "--steps", "30"];
+    let run = |out: &str, extra: &[&str]| {
+        let mut a = vec!["eval", "--suite", "scale", "--out", out];
+        a.extend_from_slice(&small);
+        a.extend_from_slice(extra);
+        ok(&a);
+    };
+    run(&d("one"), &["--threads", "1"]);
+    run(&d("two"), &["--threads", "2"]);
+    run(&d("s1"), &["--shard", "1/2"]);
+    run(&d("s2"), &["--shard", "2/2"]);
+    ok(&["merge", &d("s1"), &d("s2"), "--out", &d("merged")]);
+    let cfg = manifest_config(&tmp.path().join("one"));
+    assert_eq!(cfg["suite"], "scale");
+    assert_eq!(
+        cfg["robots"],
+        serde_json::json!([1, 2, 3, 4, 5, 6, 7, 8, 9, 10])
+    );
+    for f in ["episodes.csv", "summary.csv", "summary.md", "marginal.csv"] {
+        let a = read(&tmp.path().join("one").join(f));
+        assert_eq!(a, read(&tmp.path().join("two").join(f)), "{f}: threads");
+        assert_eq!(a, read(&tmp.path().join("merged").join(f)), "{f}: merge");
+    }
+    let md = String::from_utf8(read(&tmp.path().join("one/summary.md"))).unwrap();
+    assert!(md.contains("Marginal utility"), "{md}");
+    assert!(tmp.path().join("merged/scalability.png").exists());
+}
+
+#[test]
+fn ood_runs_the_default_and_four_variants_and_merges_per_variant() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = |s: &str| tmp.path().join(s).display().to_string();
+    let small = ["--methods", "ws", "--scenarios", "2", "--steps", "30"];
+    let run = |out: &str, extra: &[&str]| {
+        let mut a = vec!["eval", "--suite", "ood", "--out", out];
+        a.extend_from_slice(&small);
+        a.extend_from_slice(extra);
+        ok(&a);
+    };
+    run(&d("one"), &["--threads", "1"]);
+    run(&d("two"), &["--threads", "2"]);
+    run(&d("s1"), &["--shard", "1/2"]);
+    run(&d("s2"), &["--shard", "2/2"]);
+    ok(&["merge", &d("s1"), &d("s2"), "--out", &d("merged")]);
+    let variants = ["default", "sparse", "crowded", "long-dwell", "skewed"];
+    let mut digests = Vec::new();
+    for v in variants {
+        let cfg = manifest_config(&tmp.path().join("one").join(v));
+        assert_eq!(cfg["suite"], "ood");
+        assert_eq!(cfg["robots"], serde_json::json!([5]));
+        digests.push(cfg["scenario_digest"].as_str().unwrap().to_string());
+        let f = format!("{v}/episodes.csv");
+        let a = read(&tmp.path().join("one").join(&f));
+        assert_eq!(a, read(&tmp.path().join("two").join(&f)), "{f}: threads");
+        assert_eq!(a, read(&tmp.path().join("merged").join(&f)), "{f}: merge");
+    }
+    digests.sort();
+    digests.dedup();
+    assert_eq!(digests.len(), 5, "each variant is its own scenario");
+    for f in ["ood.csv", "ood.md"] {
+        let a = read(&tmp.path().join("one").join(f));
+        assert_eq!(a, read(&tmp.path().join("merged").join(f)), "{f}: merge");
+    }
+    let md = String::from_utf8(read(&tmp.path().join("one/ood.md"))).unwrap();
+    assert!(
+        md.contains("Skewed (OOD)") && md.contains("Long Dwell (OOD)"),
+        "{md}"
+    );
+}
+
+#[test]
+fn bad_suite_arguments_are_refused_before_any_episode() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("x").display().to_string();
+    let err = |args: &[&str]| {
+        let o = cisense(args);
+        assert!(!o.status.success(), "{args:?} succeeded");
+        String::from_utf8_lossy(&o.stderr).to_string()
+    };
+    let e = err(&["eval", "--suite", "hybrid-x", "--out", &out]);
+    assert!(
+        e.contains("unknown suite") && e.contains("scale") && e.contains("ood"),
+        "{e}"
+    );
+    let e = err(&[
+        "eval", "--suite", "scale", "--robots", "0,11", "--out", &out,
+    ]);
+    assert!(e.contains("--robots"), "{e}");
+    let e = err(&[
+        "eval",
+        "--suite",
+        "ood",
+        "--scenario",
+        "scenarios/default.toml",
+        "--out",
+        &out,
+    ]);
+    assert!(e.contains("--scenario") && e.contains("ood"), "{e}");
+    assert!(!tmp.path().join("x").join("manifest.json").exists());
+}
