@@ -69,6 +69,7 @@ fn scenario_regressions_are_refused_naming_the_key() {
                 let opts = cisense_sim_host::episode::EpisodeOptions {
                     steps: Some(5),
                     skip_validation: false,
+                    planner_seed: None,
                 };
                 cisense_sim_host::episode::run_episode(&mut w, &mut planner, &opts)
                     .unwrap_or_else(|e| panic!("{}: {e}", p.display()));

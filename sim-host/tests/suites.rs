@@ -111,6 +111,43 @@ fn ood_runs_the_default_and_four_variants_and_merges_per_variant() {
 }
 
 #[test]
+fn reward_keeps_one_episode_seed_and_varies_the_planner_seed() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = |s: &str| tmp.path().join(s).display().to_string();
+    let small = ["--methods", "ws,mcpp", "--scenarios", "3", "--steps", "30"];
+    let run = |out: &str, extra: &[&str]| {
+        let mut a = vec!["eval", "--suite", "reward", "--out", out];
+        a.extend_from_slice(&small);
+        a.extend_from_slice(extra);
+        ok(&a);
+    };
+    run(&d("one"), &["--threads", "1"]);
+    run(&d("s1"), &["--shard", "1/2", "--threads", "2"]);
+    run(&d("s2"), &["--shard", "2/2", "--threads", "2"]);
+    ok(&["merge", &d("s1"), &d("s2"), "--out", &d("merged")]);
+    for f in ["episodes.csv", "reward.csv", "summary.md"] {
+        let a = read(&tmp.path().join("one").join(f));
+        assert_eq!(a, read(&tmp.path().join("merged").join(f)), "{f}: merge");
+    }
+    let ep = String::from_utf8(read(&tmp.path().join("one/episodes.csv"))).unwrap();
+    let rows: Vec<Vec<&str>> = ep.lines().skip(1).map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 6);
+    // One episode seed for every row; WS's behaviour varies with its planner seed, MCPP's
+    // (deterministic) does not, and the reward table counts it once.
+    assert!(rows.iter().all(|r| r[6] == "1000000000"), "{ep}");
+    let digest = |m: &str| {
+        let mut v: Vec<&str> = rows.iter().filter(|r| r[1] == m).map(|r| r[13]).collect();
+        v.sort();
+        v.dedup();
+        v.len()
+    };
+    assert_eq!(digest("ws"), 3, "{ep}");
+    assert_eq!(digest("mcpp"), 1, "{ep}");
+    let pts = String::from_utf8(read(&tmp.path().join("one/reward.csv"))).unwrap();
+    assert_eq!(pts.lines().count(), 1 + 4 * 3, "{pts}");
+}
+
+#[test]
 fn bad_suite_arguments_are_refused_before_any_episode() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("x").display().to_string();

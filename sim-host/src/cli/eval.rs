@@ -18,7 +18,9 @@ pub struct Args {
     /// or `scale` (scalability: team sizes 1…10 × 50 scenarios, E(n) and the marginal utility
     /// Δ(n) = E(n−1) − E(n) with paired standard errors: `marginal.csv`, `scalability.png`)
     /// or `ood` (robustness: the default scenario and the variants of `scenarios/ood-*.toml`,
-    /// n = 5 × 100 scenarios each, in OUT/<variant>/, combined in `ood.md`, `ood.png`).
+    /// n = 5 × 100 scenarios each, in OUT/<variant>/, combined in `ood.md`, `ood.png`) or
+    /// `reward` (reward vs error: one episode seed, 50 planner seeds, n = 5; ws, marl-sampled
+    /// and the deterministic fc, mcpp, pm; `reward.csv`, `reward.png`, Pearson R per task).
     #[arg(long, default_value = "main")]
     suite: String,
     /// Methods, comma-separated (fc, ws, mcpp, pm, sf, marl, random, still; reference rows: wsd =
@@ -30,12 +32,12 @@ pub struct Args {
     #[arg(long, default_value = DEFAULT_POLICY)]
     policy: PathBuf,
     /// Team sizes, comma-separated (FC: number of fixed cameras). Default: the suite's
-    /// (main 3,4,5; scale 1…10; ood 5).
+    /// (main 3,4,5; scale 1…10; ood 5; reward 5).
     #[arg(long)]
     robots: Option<String>,
     /// Scenarios (episode seeds) per method and team size. Default: the suite's (main 250;
     /// scale 50, which keeps its 70 cells within the main suite's time on 2 cores; ood 100 per
-    /// variant).
+    /// variant; reward 50 planner seeds on the one episode seed `--seed-base`).
     #[arg(long)]
     scenarios: Option<usize>,
     /// First evaluation seed (≥ 1 000 000 000; training seeds lie below).
@@ -102,6 +104,7 @@ pub fn run(a: Args) -> Result<(), String> {
     let (default_sizes, default_scenarios) = match a.suite.as_str() {
         "main" => ("3,4,5".to_string(), 250),
         "ood" => ("5".to_string(), 100),
+        "reward" => ("5".to_string(), 50),
         "scale" => (
             crate::eval::scale::SIZES
                 .iter()
@@ -120,6 +123,15 @@ pub fn run(a: Args) -> Result<(), String> {
     let scenarios = a.scenarios.unwrap_or(default_scenarios);
     let methods = match &a.methods {
         Some(m) => Method::parse_list(m).map_err(|e| e.to_string())?,
+        // The paper's reward analysis: behaviour that varies with the planner seed (WS's own
+        // stream; the policy sampled), and the deterministic planners as single points.
+        None if a.suite == "reward" => {
+            let mut m = vec![Method::Ws, Method::Fc, Method::Mcpp, Method::Pm];
+            if a.policy.exists() {
+                m.insert(1, Method::MarlSampled);
+            }
+            m
+        }
         None if a.policy.exists() => {
             let mut m = Method::MAIN.to_vec();
             m.extend([Method::Marl, Method::MarlRaw]);

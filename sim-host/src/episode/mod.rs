@@ -41,6 +41,10 @@ pub struct EpisodeOptions {
     pub steps: Option<u32>,
     /// Skip the per-step `Frame::validate` check (on by default; benchmarks turn it off).
     pub skip_validation: bool,
+    /// The seed of the planner's own random streams (`EpisodeContext::seed` as the planner
+    /// sees it; default: the episode seed). The reward suite varies it on one fixed episode
+    /// seed, so the same humans meet different behaviour.
+    pub planner_seed: Option<u64>,
 }
 
 /// Why an episode stopped.
@@ -175,7 +179,11 @@ pub fn run_episode_with(
     observer: &mut dyn FnMut(&World, &StepView),
 ) -> Result<EpisodeResult, EpisodeError> {
     let steps = opts.steps.unwrap_or(env.horizon());
-    planner.reset(&env.episode_context());
+    let mut ctx = env.episode_context();
+    if let Some(seed) = opts.planner_seed {
+        ctx.seed = seed;
+    }
+    planner.reset(&ctx);
     let mut commands = vec![Command::STILL; env.world().robots().len()];
     let mut scorer = Scorer::default();
     let mut sums = RewardSums::default();

@@ -175,7 +175,7 @@ pub fn check_row(cfg: &SuiteConfig, r: &Row, what: &str) -> Result<(), EvalError
     let (mi, ri, si) = cfg.episode(r.index);
     let method = &cfg.methods[mi];
     let n = cfg.robots[ri];
-    let seed = cfg.seed_base + si as u64;
+    let (seed, _) = cfg.seeds_of(si);
     if &r.method != method {
         return Err(bad(format!("method `{}`, expected `{method}`", r.method)));
     }

@@ -28,6 +28,7 @@ pub mod ood;
 pub mod output;
 #[cfg(feature = "figures")]
 pub mod plot;
+pub mod reward;
 pub mod scale;
 pub mod summary;
 
@@ -42,9 +43,9 @@ use std::fmt;
 use std::sync::Arc;
 use std::time::Instant;
 
-/// The suites (`SuiteConfig::suite`): the main results, the scalability study ([`scale`]) and
-/// the robustness study over OOD variants ([`ood`]).
-pub const SUITES: &[&str] = &["main", "scale", "ood"];
+/// The suites (`SuiteConfig::suite`): the main results, the scalability study ([`scale`]), the
+/// robustness study over OOD variants ([`ood`]) and the reward–error correlation ([`reward`]).
+pub const SUITES: &[&str] = &["main", "scale", "ood", "reward"];
 
 /// Smallest evaluation seed; training uses seeds below it.
 pub const EVAL_SEED_MIN: u64 = 1_000_000_000;
@@ -178,6 +179,18 @@ impl SuiteConfig {
         let s = self.scenarios.max(1);
         let r = self.robots.len().max(1);
         (index / (s * r), (index / s) % r, index % s)
+    }
+
+    /// `(episode seed, planner seed)` of scenario `si`. Every suite but `reward` runs episode
+    /// seed `seed_base + si` with the planner seeded alike; the reward suite keeps one episode
+    /// (`seed_base`: the same humans) and varies the planner's own seed, `seed_base + si`.
+    pub fn seeds_of(&self, si: usize) -> (u64, u64) {
+        let s = self.seed_base.saturating_add(si as u64);
+        if self.suite == "reward" {
+            (self.seed_base, s)
+        } else {
+            (s, s)
+        }
     }
 
     /// The methods, parsed.
@@ -424,7 +437,7 @@ pub fn episode(
     let (mi, ri, si) = cfg.episode(index);
     let method = methods[mi];
     let n = cfg.robots[ri];
-    let seed = cfg.seed_base + si as u64;
+    let (seed, planner_seed) = cfg.seeds_of(si);
     let team = base.team(method, n);
     let mut sc = scenario.clone();
     sc.robots.count = team.robots;
@@ -442,6 +455,7 @@ pub fn episode(
     let opts = EpisodeOptions {
         steps: Some(cfg.horizon),
         skip_validation: true,
+        planner_seed: Some(planner_seed),
     };
     let res = run_episode(&mut env, planner.as_mut(), &opts)
         .map_err(|e| EvalError::Episode(format!("{method} n={n} seed {seed}: {e}")))?;

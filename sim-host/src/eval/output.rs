@@ -277,6 +277,26 @@ pub fn write_outputs(
                 },
             )?;
         }
+        if cfg.suite == "reward" {
+            let pts = super::reward::points(rows);
+            let corr = super::reward::correlations(&pts);
+            write_atomic(
+                dir,
+                "reward.csv",
+                super::reward::points_csv(&pts).as_bytes(),
+            )?;
+            md.push_str(&super::reward::correlations_md(cfg, &corr));
+            #[cfg(feature = "figures")]
+            save_figure(
+                dir,
+                "reward",
+                &super::plot::RewardScatter {
+                    config: cfg,
+                    points: &pts,
+                    correlations: &corr,
+                },
+            )?;
+        }
         write_atomic(dir, "summary.md", md.as_bytes())?;
     }
     let manifest = Manifest {

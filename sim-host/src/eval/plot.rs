@@ -2,6 +2,8 @@
 //! performance"): three panels — tracking, occupancy, flow — with team size on x and one bar
 //! per method, error bars at ± one standard deviation. [`Scalability`] (the paper's
 //! scalability figure): E(n) on top and the marginal utility Δ(n) below, per task.
+//! [`RewardScatter`] (the paper's reward analysis): reward against error per task, with R.
+use super::reward::{Correlation, Point};
 use super::scale::Marginal;
 use super::summary::{Stat, TASKS};
 use super::SuiteConfig;
@@ -319,6 +321,102 @@ impl Picture for Scalability<'_> {
                         .map_err(de)?;
                 }
             }
+        }
+        Ok(())
+    }
+}
+
+/// The reward-analysis figure: per task, every distinct episode's reward (x) against its error
+/// (y), coloured by method, with the least-squares line and Pearson's R in the title.
+pub struct RewardScatter<'a> {
+    /// The suite.
+    pub config: &'a SuiteConfig,
+    /// The points.
+    pub points: &'a [Point],
+    /// R and the line per task.
+    pub correlations: &'a [Correlation],
+}
+
+impl Picture for RewardScatter<'_> {
+    fn size(&self) -> (u32, u32) {
+        (PANEL_W * 3, H)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> Result<(), String> {
+        area.fill(&WHITE).map_err(de)?;
+        let panels = area.split_evenly((1, 3));
+        let titles = ["Human tracking", "Zone occupancy", "Human flow"];
+        for ((p, task), title) in panels.iter().zip(TASKS).zip(titles) {
+            let pts: Vec<&Point> = self.points.iter().filter(|x| x.task == task).collect();
+            let span = |f: &dyn Fn(&Point) -> f64| {
+                let lo = pts.iter().map(|x| f(x)).fold(f64::INFINITY, f64::min);
+                let hi = pts.iter().map(|x| f(x)).fold(f64::NEG_INFINITY, f64::max);
+                if lo.is_finite() && hi > lo {
+                    let m = 0.05 * (hi - lo);
+                    (lo - m, hi + m)
+                } else if lo.is_finite() {
+                    (lo - 1.0, lo + 1.0)
+                } else {
+                    (0.0, 1.0)
+                }
+            };
+            let (x0, x1) = span(&|x| x.reward);
+            let (y0, y1) = span(&|x| x.error);
+            let c = self.correlations.iter().find(|c| c.task == task);
+            let caption = match c {
+                Some(c) => format!("{title}: R = {:.3}", c.r),
+                None => title.to_string(),
+            };
+            let mut chart = ChartBuilder::on(p)
+                .caption(caption, ("sans-serif", 17))
+                .margin(8)
+                .x_label_area_size(36)
+                .y_label_area_size(48)
+                .build_cartesian_2d(x0..x1, y0..y1)
+                .map_err(de)?;
+            chart
+                .configure_mesh()
+                .x_labels(5)
+                .x_label_formatter(&|x| format!("{x:.0}"))
+                .x_desc("episode reward (active improvement, team belief)")
+                .y_desc("episode error")
+                .axis_desc_style(("sans-serif", 12))
+                .label_style(("sans-serif", 11))
+                .draw()
+                .map_err(de)?;
+            for (mi, m) in self.config.methods.iter().enumerate() {
+                let colour = zone_colour(mi);
+                let label =
+                    super::methods::Method::parse(m).map_or(m.clone(), |x| x.label().to_string());
+                chart
+                    .draw_series(
+                        pts.iter()
+                            .filter(|x| &x.method == m)
+                            .map(|x| Circle::new((x.reward, x.error), 3, colour.filled())),
+                    )
+                    .map_err(de)?
+                    .label(label)
+                    .legend(move |(x, y)| Circle::new((x + 6, y), 4, colour.filled()));
+            }
+            if let Some(c) = c.filter(|c| c.slope.is_finite()) {
+                chart
+                    .draw_series(std::iter::once(PathElement::new(
+                        vec![
+                            (x0, c.intercept + c.slope * x0),
+                            (x1, c.intercept + c.slope * x1),
+                        ],
+                        BLACK.stroke_width(2),
+                    )))
+                    .map_err(de)?;
+            }
+            chart
+                .configure_series_labels()
+                .position(SeriesLabelPosition::UpperRight)
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK.mix(0.3))
+                .label_font(("sans-serif", 12))
+                .draw()
+                .map_err(de)?;
         }
         Ok(())
     }

@@ -537,6 +537,7 @@ mod tests {
             let opts = EpisodeOptions {
                 steps: Some(200),
                 skip_validation: true,
+                planner_seed: None,
             };
             run_episode(&mut env, &mut p, &opts).unwrap().digest
         };

@@ -143,6 +143,7 @@ mod tests {
         let opts = EpisodeOptions {
             steps: Some(150),
             skip_validation: false,
+            planner_seed: None,
         };
         let start: Vec<(f64, f64)> = env.world().robots().iter().map(|r| (r.x, r.y)).collect();
         run_episode(&mut env, &mut p, &opts).unwrap();
