@@ -54,6 +54,7 @@ fuzz_target!(|data: &[u8]| {
     let opts = EpisodeOptions {
         steps: Some(s.episode.horizon.min(5)),
         skip_validation: false,
+        planner_seed: None,
     };
     if let Err(err) = run_episode(&mut env, &mut RandomPlanner::default(), &opts) {
         panic!("an accepted scenario failed to run: {err}");
