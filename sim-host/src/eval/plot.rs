@@ -8,6 +8,7 @@ use super::scale::Marginal;
 use super::summary::{Stat, TASKS};
 use super::SuiteConfig;
 use crate::render::{de, zone_colour, Picture};
+use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
@@ -67,6 +68,20 @@ impl Picture for MainResults<'_> {
     fn draw<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> Result<(), String> {
         self.bars().draw(area)
     }
+}
+
+/// The legend of every suite figure: upper right, on a light box.
+fn legend<'a, DB: DrawingBackend + 'a>(
+    chart: &mut ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+) -> Result<(), String> {
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK.mix(0.3))
+        .label_font(("sans-serif", 12))
+        .draw()
+        .map_err(de)
 }
 
 /// One bar: method × group × task, mean and standard deviation.
@@ -193,14 +208,7 @@ impl Picture for Bars {
                         Rectangle::new([(x, y - 5), (x + 12, y + 5)], colour.filled())
                     });
             }
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::UpperRight)
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK.mix(0.3))
-                .label_font(("sans-serif", 12))
-                .draw()
-                .map_err(de)?;
+            legend(&mut chart)?;
         }
         Ok(())
     }
@@ -311,14 +319,7 @@ impl Picture for Scalability<'_> {
                     }
                 }
                 if row == 0 && col == 0 {
-                    chart
-                        .configure_series_labels()
-                        .position(SeriesLabelPosition::UpperRight)
-                        .background_style(WHITE.mix(0.85))
-                        .border_style(BLACK.mix(0.3))
-                        .label_font(("sans-serif", 12))
-                        .draw()
-                        .map_err(de)?;
+                    legend(&mut chart)?;
                 }
             }
         }
@@ -409,14 +410,7 @@ impl Picture for RewardScatter<'_> {
                     )))
                     .map_err(de)?;
             }
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::UpperRight)
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK.mix(0.3))
-                .label_font(("sans-serif", 12))
-                .draw()
-                .map_err(de)?;
+            legend(&mut chart)?;
         }
         Ok(())
     }
