@@ -27,6 +27,14 @@ fn ok(args: &[&str]) {
     );
 }
 
+/// `cisense eval --suite SUITE --out OUT SMALL… EXTRA…`, expected to succeed.
+fn eval(suite: &str, out: &str, small: &[&str], extra: &[&str]) {
+    let mut a = vec!["eval", "--suite", suite, "--out", out];
+    a.extend_from_slice(small);
+    a.extend_from_slice(extra);
+    ok(&a);
+}
+
 fn read(p: &Path) -> Vec<u8> {
     std::fs::read(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
 }
@@ -41,12 +49,7 @@ fn scale_is_every_size_one_to_ten_and_reproducible() {
     let tmp = tempfile::tempdir().unwrap();
     let d = |s: &str| tmp.path().join(s).display().to_string();
     let small = ["--methods", "ws,fc", "--scenarios", "2", "--steps", "30"];
-    let run = |out: &str, extra: &[&str]| {
-        let mut a = vec!["eval", "--suite", "scale", "--out", out];
-        a.extend_from_slice(&small);
-        a.extend_from_slice(extra);
-        ok(&a);
-    };
+    let run = |out: &str, extra: &[&str]| eval("scale", out, &small, extra);
     run(&d("one"), &["--threads", "1"]);
     run(&d("two"), &["--threads", "2"]);
     run(&d("s1"), &["--shard", "1/2"]);
@@ -73,12 +76,7 @@ fn ood_runs_the_default_and_four_variants_and_merges_per_variant() {
     let tmp = tempfile::tempdir().unwrap();
     let d = |s: &str| tmp.path().join(s).display().to_string();
     let small = ["--methods", "ws", "--scenarios", "2", "--steps", "30"];
-    let run = |out: &str, extra: &[&str]| {
-        let mut a = vec!["eval", "--suite", "ood", "--out", out];
-        a.extend_from_slice(&small);
-        a.extend_from_slice(extra);
-        ok(&a);
-    };
+    let run = |out: &str, extra: &[&str]| eval("ood", out, &small, extra);
     run(&d("one"), &["--threads", "1"]);
     run(&d("two"), &["--threads", "2"]);
     run(&d("s1"), &["--shard", "1/2"]);
@@ -115,12 +113,7 @@ fn reward_keeps_one_episode_seed_and_varies_the_planner_seed() {
     let tmp = tempfile::tempdir().unwrap();
     let d = |s: &str| tmp.path().join(s).display().to_string();
     let small = ["--methods", "ws,mcpp", "--scenarios", "3", "--steps", "30"];
-    let run = |out: &str, extra: &[&str]| {
-        let mut a = vec!["eval", "--suite", "reward", "--out", out];
-        a.extend_from_slice(&small);
-        a.extend_from_slice(extra);
-        ok(&a);
-    };
+    let run = |out: &str, extra: &[&str]| eval("reward", out, &small, extra);
     run(&d("one"), &["--threads", "1"]);
     run(&d("s1"), &["--shard", "1/2", "--threads", "2"]);
     run(&d("s2"), &["--shard", "2/2", "--threads", "2"]);

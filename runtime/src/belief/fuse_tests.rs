@@ -1,3 +1,4 @@
+//! Test module: compiled only under #[cfg(test)] (declared so in `belief/mod.rs`).
 //! [`TeamBelief::fuse`]: the team's messages in robot-id order through the one update rule.
 use super::*;
 use crate::message::{on_wire_grid, WireDetection};

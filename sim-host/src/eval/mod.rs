@@ -232,6 +232,26 @@ pub struct Row {
     pub digest: String,
 }
 
+impl Row {
+    /// The episode's mean error on `task` (`tracking`, `occupancy` or `flow`: [`summary::TASKS`]).
+    pub fn error(&self, task: &str) -> f64 {
+        match task {
+            "tracking" => self.tracking_error,
+            "occupancy" => self.occupancy_error,
+            _ => self.flow_error,
+        }
+    }
+
+    /// The episode's reward sum on `task`.
+    pub fn reward(&self, task: &str) -> f64 {
+        match task {
+            "tracking" => self.reward_tracking,
+            "occupancy" => self.reward_occupancy,
+            _ => self.reward_flow,
+        }
+    }
+}
+
 /// One episode's wall time.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Timing {

@@ -11,7 +11,7 @@
 //! paired difference over scenario seeds (the seed fixes the episode's draws; the variant
 //! changes what is drawn), reported with its standard error.
 use super::output::{read_shard, write_atomic};
-use super::summary::{summarise, Stat, TASKS};
+use super::summary::{paired, summarise, Stat, TASKS};
 use super::{EvalError, Row, Shard, SuiteConfig};
 use crate::scenario::Scenario;
 use std::fmt::Write as _;
@@ -83,14 +83,6 @@ struct Done {
     stats: Vec<Stat>,
 }
 
-fn error_of(r: &Row, task: &str) -> f64 {
-    match task {
-        "tracking" => r.tracking_error,
-        "occupancy" => r.occupancy_error,
-        _ => r.flow_error,
-    }
-}
-
 /// Paired change from the default: mean and standard error of `variant − default` over the
 /// scenario seeds both ran, for one method × size × task.
 fn paired_change(
@@ -106,16 +98,13 @@ fn paired_change(
         .filter_map(|r| {
             base.iter()
                 .find(|b| b.method == method && b.robots == n && b.seed == r.seed)
-                .map(|b| error_of(r, task) - error_of(b, task))
+                .map(|b| r.error(task) - b.error(task))
         })
         .collect();
-    let k = d.len();
-    if k < 2 {
-        return None;
+    match paired(&d) {
+        Some((mu, Some(se))) => Some((mu, se)),
+        _ => None,
     }
-    let mu = d.iter().sum::<f64>() / k as f64;
-    let var = d.iter().map(|x| (x - mu).powi(2)).sum::<f64>() / (k - 1) as f64;
-    Some((mu, (var / k as f64).sqrt()))
 }
 
 /// Reads every variant's suite from `out/<variant>/` (each complete and checked against its

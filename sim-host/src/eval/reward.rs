@@ -54,17 +54,12 @@ pub fn points(rows: &[Row]) -> Vec<Point> {
             continue;
         }
         for task in TASKS {
-            let (reward, error) = match task {
-                "tracking" => (r.reward_tracking, r.tracking_error),
-                "occupancy" => (r.reward_occupancy, r.occupancy_error),
-                _ => (r.reward_flow, r.flow_error),
-            };
             out.push(Point {
                 method: r.method.clone(),
                 scenario: r.scenario,
                 task,
-                reward,
-                error,
+                reward: r.reward(task),
+                error: r.error(task),
             });
         }
     }

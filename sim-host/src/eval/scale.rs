@@ -5,7 +5,7 @@
 //! Every team size meets the same scenario seeds, so Δ(n) is a paired difference: its standard
 //! error is that of the per-scenario differences `e_i(n − 1) − e_i(n)`, not the two means'
 //! spreads combined (which would hide a small, consistent gain under the scenarios' variance).
-use super::summary::TASKS;
+use super::summary::{paired, TASKS};
 use super::{Row, SuiteConfig};
 use serde::Serialize;
 use std::fmt::Write as _;
@@ -34,14 +34,6 @@ pub struct Marginal {
     pub delta_se: Option<f64>,
 }
 
-fn error_of(r: &Row, task: &str) -> f64 {
-    match task {
-        "tracking" => r.tracking_error,
-        "occupancy" => r.occupancy_error,
-        _ => r.flow_error,
-    }
-}
-
 /// E(n) and Δ(n) per method × task × size, in the configuration's order.
 pub fn marginals(cfg: &SuiteConfig, rows: &[Row]) -> Vec<Marginal> {
     let mut out = Vec::new();
@@ -51,7 +43,7 @@ pub fn marginals(cfg: &SuiteConfig, rows: &[Row]) -> Vec<Marginal> {
                 let at = |k: usize| -> Vec<(usize, f64)> {
                     rows.iter()
                         .filter(|r| &r.method == m && r.robots == k)
-                        .map(|r| (r.scenario, error_of(r, task)))
+                        .map(|r| (r.scenario, r.error(task)))
                         .collect()
                 };
                 let cur = at(n);
@@ -67,15 +59,8 @@ pub fn marginals(cfg: &SuiteConfig, rows: &[Row]) -> Vec<Marginal> {
                         .iter()
                         .filter_map(|(s, e)| prev.iter().find(|p| p.0 == *s).map(|p| p.1 - e))
                         .collect();
-                    let k = d.len();
-                    if k > 0 {
-                        let mu = d.iter().sum::<f64>() / k as f64;
-                        delta = Some(mu);
-                        if k > 1 {
-                            let var =
-                                d.iter().map(|x| (x - mu).powi(2)).sum::<f64>() / (k - 1) as f64;
-                            delta_se = Some((var / k as f64).sqrt());
-                        }
+                    if let Some((mu, se)) = paired(&d) {
+                        (delta, delta_se) = (Some(mu), se);
                     }
                 }
                 out.push(Marginal {

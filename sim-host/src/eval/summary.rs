@@ -39,14 +39,7 @@ pub fn summarise(cfg: &SuiteConfig, rows: &[Row]) -> Vec<Stat> {
                 .filter(|r| &r.method == m && r.robots == n)
                 .collect();
             for task in TASKS {
-                let v: Vec<f64> = sel
-                    .iter()
-                    .map(|r| match task {
-                        "tracking" => r.tracking_error,
-                        "occupancy" => r.occupancy_error,
-                        _ => r.flow_error,
-                    })
-                    .collect();
+                let v: Vec<f64> = sel.iter().map(|r| r.error(task)).collect();
                 let k = v.len();
                 let mean = if k > 0 {
                     v.iter().sum::<f64>() / k as f64
@@ -80,6 +73,21 @@ pub fn summarise(cfg: &SuiteConfig, rows: &[Row]) -> Vec<Stat> {
         }
     }
     out
+}
+
+/// Mean and standard error of paired differences `d` (`None` when empty; the SE is `None`
+/// below two pairs). The suites' comparisons over shared seeds (Δ(n), OOD changes) use it.
+pub fn paired(d: &[f64]) -> Option<(f64, Option<f64>)> {
+    let k = d.len();
+    if k == 0 {
+        return None;
+    }
+    let mu = d.iter().sum::<f64>() / k as f64;
+    let se = (k > 1).then(|| {
+        let var = d.iter().map(|x| (x - mu).powi(2)).sum::<f64>() / (k - 1) as f64;
+        (var / k as f64).sqrt()
+    });
+    Some((mu, se))
 }
 
 /// `summary.csv` text.

@@ -15,15 +15,27 @@ use std::collections::BinaryHeap;
 const STRAIGHT: u64 = 1000;
 const DIAGONAL: u64 = 1414;
 
-/// Grid-path distance (metres) from the free cells of zone `z` to every cell (`None`:
+/// The zone of every grid cell (`None`: a wall, or free space outside every room).
+fn zone_of_cells(map: &Map) -> Vec<Option<usize>> {
+    let g = &map.grid;
+    (0..g.nx * g.ny)
+        .map(|i| {
+            let (x, y) = g.centre(i);
+            g.free_at(i)
+                .then(|| map.room_of(x, y).map(|r| map.rooms[r].zone))
+                .flatten()
+        })
+        .collect()
+}
+
+/// Grid-path distance (1/1000 cell) from the cells of zone `z` to every cell (`None`:
 /// unreachable).
-fn distances_from(map: &Map, z: usize) -> Vec<Option<u64>> {
+fn distances_from(map: &Map, zone_of: &[Option<usize>], z: usize) -> Vec<Option<u64>> {
     let g = &map.grid;
     let mut dist = vec![None; g.nx * g.ny];
     let mut heap = BinaryHeap::new();
-    for (i, d) in dist.iter_mut().enumerate() {
-        let (x, y) = g.centre(i);
-        if g.free_at(i) && map.room_of(x, y).is_some_and(|r| map.rooms[r].zone == z) {
+    for (i, (d, cz)) in dist.iter_mut().zip(zone_of).enumerate() {
+        if *cz == Some(z) {
             *d = Some(0);
             heap.push(Reverse((0u64, i)));
         }
@@ -47,17 +59,10 @@ fn distances_from(map: &Map, z: usize) -> Vec<Option<u64>> {
 /// infinite if no path joins them).
 pub fn zone_distances(map: &Map) -> Vec<Vec<f64>> {
     let g = &map.grid;
-    let zone_of: Vec<Option<usize>> = (0..g.nx * g.ny)
-        .map(|i| {
-            let (x, y) = g.centre(i);
-            g.free_at(i)
-                .then(|| map.room_of(x, y).map(|r| map.rooms[r].zone))
-                .flatten()
-        })
-        .collect();
+    let zone_of = zone_of_cells(map);
     (0..map.zones)
         .map(|a| {
-            let dist = distances_from(map, a);
+            let dist = distances_from(map, &zone_of, a);
             let mut row = vec![f64::INFINITY; map.zones];
             for (d, z) in dist.iter().zip(&zone_of) {
                 if let (Some(d), Some(z)) = (d, z) {
