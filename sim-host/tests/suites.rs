@@ -141,6 +141,113 @@ fn reward_keeps_one_episode_seed_and_varies_the_planner_seed() {
 }
 
 #[test]
+fn hybrid_splits_five_sensors_and_is_reproducible() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = |s: &str| tmp.path().join(s).display().to_string();
+    let small = ["--methods", "ws,marl", "--scenarios", "2", "--steps", "30"];
+    let run = |out: &str, extra: &[&str]| eval("hybrid", out, &small, extra);
+    run(&d("one"), &["--threads", "1"]);
+    run(&d("two"), &["--threads", "2"]);
+    run(&d("s1"), &["--shard", "1/2"]);
+    run(&d("s2"), &["--shard", "2/2"]);
+    ok(&["merge", &d("s1"), &d("s2"), "--out", &d("merged")]);
+    for (k, part) in ["f5m0", "f4m1", "f3m2", "f2m3", "f1m4", "f0m5"]
+        .iter()
+        .enumerate()
+    {
+        let cfg = manifest_config(&tmp.path().join("one").join(part));
+        assert_eq!(cfg["suite"], "hybrid");
+        let want = if k == 0 {
+            serde_json::json!(["fc"])
+        } else {
+            serde_json::json!(["ws", "marl"])
+        };
+        assert_eq!(cfg["methods"], want, "{part}");
+        assert_eq!(
+            cfg["robots"],
+            serde_json::json!([if k == 0 { 5 } else { k }]),
+            "{part}"
+        );
+        let f = format!("{part}/episodes.csv");
+        let ep = String::from_utf8(read(&tmp.path().join("one").join(&f))).unwrap();
+        // fixed_cameras column: F5+M0 is FC's five; F{k}+M{5−k} has 5 − index cameras.
+        let cams = 5 - k;
+        let want_cams = if k == 0 { 5 } else { cams };
+        assert!(
+            ep.lines()
+                .skip(1)
+                .all(|l| l.split(',').nth(4) == Some(&want_cams.to_string()[..])),
+            "{f}: {ep}"
+        );
+        assert_eq!(
+            ep.as_bytes(),
+            read(&tmp.path().join("two").join(&f)),
+            "{f}: threads"
+        );
+        assert_eq!(
+            ep.as_bytes(),
+            read(&tmp.path().join("merged").join(&f)),
+            "{f}: merge"
+        );
+    }
+    for f in ["hybrid.csv", "hybrid.md", "visibility.csv"] {
+        let a = read(&tmp.path().join("one").join(f));
+        assert_eq!(a, read(&tmp.path().join("two").join(f)), "{f}: threads");
+        assert_eq!(a, read(&tmp.path().join("merged").join(f)), "{f}: merge");
+    }
+    assert!(tmp.path().join("one/visibility.png").exists());
+    let vis = String::from_utf8(read(&tmp.path().join("one/visibility.csv"))).unwrap();
+    assert!(
+        vis.lines()
+            .any(|l| l.starts_with("F1+M4,marl,") && l.ends_with(",1")),
+        "F1+M4 has a camera"
+    );
+    assert!(
+        !vis.lines()
+            .any(|l| l.starts_with("F0+M5,") && l.ends_with(",1")),
+        "F0+M5 has none"
+    );
+}
+
+#[test]
+fn placement_runs_seven_candidates_and_a_search() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = |s: &str| tmp.path().join(s).display().to_string();
+    let small = ["--methods", "ws", "--scenarios", "2", "--steps", "20"];
+    let run = |out: &str, extra: &[&str]| eval("placement", out, &small, extra);
+    run(&d("one"), &["--threads", "1"]);
+    run(&d("two"), &["--threads", "2"]);
+    run(&d("s1"), &["--shard", "1/2"]);
+    run(&d("s2"), &["--shard", "2/2"]);
+    ok(&["merge", &d("s1"), &d("s2"), "--out", &d("merged")]);
+    for f in [
+        "placement.csv",
+        "placement.md",
+        "search.csv",
+        "best1/episodes.csv",
+    ] {
+        let a = read(&tmp.path().join("one").join(f));
+        assert_eq!(a, read(&tmp.path().join("two").join(f)), "{f}: threads");
+    }
+    let parts = ["none", "c1", "c2", "c3", "c4", "c5", "c6", "c7"];
+    for part in parts {
+        let f = format!("{part}/episodes.csv");
+        let a = read(&tmp.path().join("one").join(&f));
+        assert_eq!(a, read(&tmp.path().join("merged").join(&f)), "{f}: merge");
+        let cfg = manifest_config(&tmp.path().join("one").join(part));
+        assert_eq!(cfg["robots"], serde_json::json!([4]), "{part}");
+    }
+    // The search runs only unsharded; the merged table says so.
+    let md = String::from_utf8(read(&tmp.path().join("merged/placement.md"))).unwrap();
+    assert!(md.contains("Search: not run"), "{md}");
+    let md = String::from_utf8(read(&tmp.path().join("one/placement.md"))).unwrap();
+    assert!(md.contains("| S1 |") || md.contains(" S1 |"), "{md}");
+    let search = String::from_utf8(read(&tmp.path().join("one/search.csv"))).unwrap();
+    assert!(search.lines().count() > 10, "{search}");
+    assert!(tmp.path().join("one/candidates.png").exists());
+}
+
+#[test]
 fn bad_suite_arguments_are_refused_before_any_episode() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("x").display().to_string();
@@ -168,5 +275,30 @@ fn bad_suite_arguments_are_refused_before_any_episode() {
         &out,
     ]);
     assert!(e.contains("--scenario") && e.contains("ood"), "{e}");
+    let e = err(&["eval", "--suite", "hybrid", "--robots", "3", "--out", &out]);
+    assert!(e.contains("--robots") && e.contains("budget"), "{e}");
+    let e = err(&[
+        "eval",
+        "--suite",
+        "hybrid",
+        "--methods",
+        "ws,marl",
+        "--policy",
+        "no/such.cisw",
+        "--out",
+        &out,
+    ]);
+    assert!(e.contains("no/such.cisw"), "{e}");
+    let e = err(&[
+        "eval",
+        "--suite",
+        "placement",
+        "--methods",
+        "fc",
+        "--out",
+        &out,
+    ]);
+    assert!(e.contains("FC"), "{e}");
     assert!(!tmp.path().join("x").join("manifest.json").exists());
+    assert!(!tmp.path().join("x").join("plan.json").exists());
 }

@@ -1,6 +1,7 @@
 //! `cisense eval` and `cisense merge`: the evaluation suites and the shard merger.
 use crate::eval::methods::Method;
 use crate::eval::output::{merge, prepare_dir, write_outputs};
+use crate::eval::parts::{Part, Plan, COMPOSITE};
 use crate::eval::{
     check, failures_text, run_suite_all, PolicyRef, Shard, SuiteConfig, EVAL_SEED_MIN,
 };
@@ -105,6 +106,8 @@ pub fn run(a: Args) -> Result<(), String> {
         "main" => ("3,4,5".to_string(), 250),
         "ood" => ("5".to_string(), 100),
         "reward" => ("5".to_string(), 50),
+        "hybrid" => (crate::eval::hybrid::BUDGET.to_string(), 100),
+        "placement" => (crate::eval::placement::ROBOTS.to_string(), 100),
         "scale" => (
             crate::eval::scale::SIZES
                 .iter()
@@ -132,6 +135,23 @@ pub fn run(a: Args) -> Result<(), String> {
             }
             m
         }
+        None if a.suite == "hybrid" || a.suite == "placement" => {
+            let all = if a.suite == "hybrid" {
+                crate::eval::hybrid::DEFAULT_MOBILE
+            } else {
+                crate::eval::placement::DEFAULT_METHODS
+            };
+            if !a.policy.exists() {
+                eprintln!(
+                    "note: no policy blob at {} — running WS only (pass --policy)",
+                    a.policy.display()
+                );
+            }
+            all.iter()
+                .copied()
+                .filter(|m| a.policy.exists() || !m.needs_policy())
+                .collect()
+        }
         None if a.policy.exists() => {
             let mut m = Method::MAIN.to_vec();
             m.extend([Method::Marl, Method::MarlRaw]);
@@ -155,7 +175,16 @@ pub fn run(a: Args) -> Result<(), String> {
     } else {
         None
     };
+    if a.suite == "hybrid" && a.robots.is_some() {
+        return Err(format!(
+            "--robots: the hybrid suite's teams are its budget of {} sensors (F5+M0 … F0+M5)",
+            crate::eval::hybrid::BUDGET
+        ));
+    }
     let robots = parse_sizes(a.robots.as_deref().unwrap_or(&default_sizes))?;
+    if a.suite == "placement" && robots.len() != 1 {
+        return Err("--robots: the placement suite runs one team size beside its camera".into());
+    }
     if scenarios == 0 {
         return Err("--scenarios must be at least 1".into());
     }
@@ -180,55 +209,100 @@ pub fn run(a: Args) -> Result<(), String> {
         Some(s) => Shard::parse(s).map_err(|e| e.to_string())?,
         None => Shard::ALL,
     };
-    let methods: Vec<String> = methods.iter().map(|m| m.name().to_string()).collect();
-    if a.suite != "ood" {
+    if !COMPOSITE.contains(&a.suite.as_str()) {
+        let methods: Vec<String> = methods.iter().map(|m| m.name().to_string()).collect();
         let scenario = super::load_scenario(a.scenario.as_deref())?;
         let cfg = suite_config(&a, &scenario, methods, robots, scenarios, policy)?;
-        return run_one(&a, &scenario, &cfg, shard, &a.out);
+        return run_one(&a, &scenario, &cfg, shard, &a.out, true);
     }
-    // The robustness suite: one ordinary suite per variant in OUT/<variant>/, then combined.
-    if a.scenario.is_some() {
+    // A composite suite: one ordinary suite per part in OUT/<part>/, then combined. Every
+    // part's configuration is checked before the first episode runs.
+    if a.suite == "ood" && a.scenario.is_some() {
         return Err(
             "--scenario: the ood suite runs its own variants (scenarios/ood-*.toml over the \
              default scenario); edit those files to change them"
                 .into(),
         );
     }
-    let mut planned = Vec::new();
-    for v in crate::eval::ood::VARIANTS {
-        let scenario = v
-            .scenario()
-            .map_err(|e| format!("variant `{}`: {e}", v.name))?;
-        let cfg = suite_config(
-            &a,
-            &scenario,
-            methods.clone(),
-            robots.clone(),
-            scenarios,
-            policy.clone(),
-        )?;
-        planned.push((v, scenario, cfg));
-    }
+    let scenario = super::load_scenario(a.scenario.as_deref())?;
+    let plan = Plan::new(&a.suite, &scenario, &methods, &robots);
+    let parts = plan.parts().map_err(|e| format!("eval: {e}"))?;
+    let configs = parts
+        .iter()
+        .map(|p| part_config(&a, p, scenarios, &policy))
+        .collect::<Result<Vec<_>, _>>()?;
     prepare_dir(&a.out).map_err(|e| e.to_string())?;
+    plan.write(&a.out).map_err(|e| e.to_string())?;
     let mut errors = Vec::new();
-    for (v, scenario, cfg) in &planned {
-        eprintln!("ood variant `{}`", v.name);
-        if let Err(e) = run_one(&a, scenario, cfg, shard, &a.out.join(v.name)) {
-            errors.push(format!("variant `{}`: {e}", v.name));
+    let mut run_parts = |parts: &[Part], configs: &[SuiteConfig]| {
+        for (p, cfg) in parts.iter().zip(configs) {
+            eprintln!("{} part `{}` ({})", a.suite, p.name, p.label);
+            if let Err(e) = run_one(&a, &p.scenario, cfg, shard, &a.out.join(&p.name), false) {
+                errors.push(format!("part `{}`: {e}", p.name));
+            }
         }
+    };
+    run_parts(&parts, &configs);
+    if a.suite == "placement" && shard == Shard::ALL {
+        let bar = progress_bar(0, "placement search (coarse)");
+        let horizon = configs
+            .first()
+            .map_or(scenario.episode.horizon, |c| c.horizon);
+        let found =
+            crate::eval::placement::search(&a.out, &plan, policy.as_ref(), horizon, &|k, n| {
+                bar.set_length(n as u64);
+                bar.set_position(k as u64);
+            })
+            .map_err(|e| format!("placement search: {e}"))?;
+        bar.finish_and_clear();
+        let cfgs = found
+            .iter()
+            .map(|p| part_config(&a, p, scenarios, &policy))
+            .collect::<Result<Vec<_>, _>>()?;
+        run_parts(&found, &cfgs);
     }
     if !errors.is_empty() {
         return Err(errors.join("\n"));
     }
     if shard == Shard::ALL {
-        crate::eval::ood::combine(&a.out).map_err(|e| e.to_string())?;
+        crate::eval::parts::combine(&a.out).map_err(|e| e.to_string())?;
         if !a.json {
-            if let Ok(md) = std::fs::read_to_string(a.out.join("ood.md")) {
+            if let Ok(md) = std::fs::read_to_string(a.out.join(format!("{}.md", a.suite))) {
                 println!("{md}");
             }
         }
     }
     Ok(())
+}
+
+/// The configuration of one part of a composite suite (the policy only where a method runs it).
+fn part_config(
+    a: &Args,
+    p: &Part,
+    scenarios: usize,
+    policy: &Option<PolicyRef>,
+) -> Result<SuiteConfig, String> {
+    let methods: Vec<String> = p.methods.iter().map(|m| m.name().to_string()).collect();
+    let policy = if p.methods.iter().any(|m| m.needs_policy()) {
+        policy.clone()
+    } else {
+        None
+    };
+    suite_config(a, &p.scenario, methods, p.robots.clone(), scenarios, policy)
+        .map_err(|e| format!("part `{}`: {e}", p.name))
+}
+
+/// A progress bar of `len` steps.
+fn progress_bar(len: usize, prefix: &str) -> ProgressBar {
+    let bar = ProgressBar::new(len as u64);
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{prefix} {bar:30} {pos}/{len} episodes  {per_sec}  ETA {eta}  ({elapsed})",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    bar.set_prefix(prefix.to_string());
+    bar
 }
 
 /// The checked configuration of one suite run on `scenario`.
@@ -265,6 +339,7 @@ fn run_one(
     cfg: &SuiteConfig,
     shard: Shard,
     out_dir: &std::path::Path,
+    summary: bool,
 ) -> Result<(), String> {
     let total = cfg.episodes();
     let mine = (0..total).filter(|&i| shard.has(i)).count();
@@ -275,14 +350,7 @@ fn run_one(
         ));
     }
     prepare_dir(out_dir).map_err(|e| e.to_string())?;
-    let bar = ProgressBar::new(mine as u64);
-    bar.set_style(
-        ProgressStyle::with_template(
-            "{prefix} {bar:30} {pos}/{len} episodes  {per_sec}  ETA {eta}  ({elapsed})",
-        )
-        .unwrap_or_else(|_| ProgressStyle::default_bar()),
-    );
-    bar.set_prefix(format!("eval {}", cfg.suite));
+    let bar = progress_bar(mine, &format!("eval {}", cfg.suite));
     let t = Instant::now();
     let out = run_suite_all(scenario, cfg, shard, a.threads, &|| bar.inc(1))
         .map_err(|e| e.to_string())?;
@@ -292,7 +360,7 @@ fn run_one(
     // with an error naming those cells (its manifest's row count marks it incomplete).
     let manifest = write_outputs(out_dir, cfg, shard, &out.rows, &out.timings, vec![])
         .map_err(|e| e.to_string())?;
-    report(out_dir, &manifest, a.json, Some(wall))?;
+    report(out_dir, &manifest, a.json && summary, Some(wall), summary)?;
     if out.failures.is_empty() {
         Ok(())
     } else {
@@ -305,19 +373,33 @@ fn run_one(
 }
 
 pub fn run_merge(a: MergeArgs) -> Result<(), String> {
-    // Shards of the ood suite are folders of variant folders: merge each variant, then
-    // combine them as an unsharded run does.
-    let is_ood = |d: &PathBuf| !d.join("manifest.json").exists() && d.join("default").is_dir();
-    if a.dirs.iter().all(is_ood) {
-        for v in crate::eval::ood::VARIANTS {
-            let dirs: Vec<PathBuf> = a.dirs.iter().map(|d| d.join(v.name)).collect();
-            let manifest = merge(&dirs, &a.out.join(v.name)).map_err(|e| e.to_string())?;
-            report(&a.out.join(v.name), &manifest, a.json, None)?;
+    // Shards of a composite suite are folders of part folders (with the run's plan.json):
+    // merge each part, then combine them as an unsharded run does.
+    if a.dirs
+        .iter()
+        .all(|d| !d.join("manifest.json").exists() && d.join("plan.json").exists())
+    {
+        let plan = Plan::read(&a.dirs[0]).map_err(|e| e.to_string())?;
+        for d in &a.dirs[1..] {
+            if Plan::read(d).map_err(|e| e.to_string())? != plan {
+                return Err(format!(
+                    "merge: {} has another plan.json than {} (shards of different runs?)",
+                    d.display(),
+                    a.dirs[0].display()
+                ));
+            }
         }
-        return crate::eval::ood::combine(&a.out).map_err(|e| e.to_string());
+        prepare_dir(&a.out).map_err(|e| e.to_string())?;
+        plan.write(&a.out).map_err(|e| e.to_string())?;
+        for p in plan.parts().map_err(|e| e.to_string())? {
+            let dirs: Vec<PathBuf> = a.dirs.iter().map(|d| d.join(&p.name)).collect();
+            let manifest = merge(&dirs, &a.out.join(&p.name)).map_err(|e| e.to_string())?;
+            report(&a.out.join(&p.name), &manifest, false, None, false)?;
+        }
+        return crate::eval::parts::combine(&a.out).map_err(|e| e.to_string());
     }
     let manifest = merge(&a.dirs, &a.out).map_err(|e| e.to_string())?;
-    report(&a.out, &manifest, a.json, None)
+    report(&a.out, &manifest, a.json, None, true)
 }
 
 fn report(
@@ -325,6 +407,7 @@ fn report(
     m: &crate::eval::output::Manifest,
     json: bool,
     wall_s: Option<f64>,
+    summary_table: bool,
 ) -> Result<(), String> {
     let summary = std::fs::read_to_string(dir.join("summary.md")).ok();
     if json {
@@ -341,7 +424,7 @@ fn report(
         println!("{v}");
         return Ok(());
     }
-    if m.shard == Shard::ALL {
+    if m.shard == Shard::ALL && summary_table {
         if let Some(s) = summary {
             println!("{s}");
         }

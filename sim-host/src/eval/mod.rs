@@ -23,16 +23,19 @@
 //! output that is not reproducible), and for a complete run `summary.csv`, `summary.md`,
 //! `main_results.png`, `main_results.svg`; `manifest.json` always.
 pub mod check;
+pub mod hybrid;
 pub mod methods;
 pub mod ood;
 pub mod output;
+pub mod parts;
+pub mod placement;
 #[cfg(feature = "figures")]
 pub mod plot;
 pub mod reward;
 pub mod scale;
 pub mod summary;
 
-use crate::episode::{run_episode, Env, EpisodeOptions, Sensing};
+use crate::episode::{run_episode_with, Env, EpisodeOptions, Sensing};
 use crate::planners::marl::MarlModel;
 use crate::scenario::Scenario;
 use crate::world::Site;
@@ -44,8 +47,10 @@ use std::sync::Arc;
 use std::time::Instant;
 
 /// The suites (`SuiteConfig::suite`): the main results, the scalability study ([`scale`]), the
-/// robustness study over OOD variants ([`ood`]) and the reward–error correlation ([`reward`]).
-pub const SUITES: &[&str] = &["main", "scale", "ood", "reward"];
+/// robustness study over OOD variants ([`ood`]), the reward–error correlation ([`reward`]),
+/// fixed cameras beside mobile robots ([`hybrid`]) and where to put one camera
+/// ([`placement`]).
+pub const SUITES: &[&str] = &["main", "scale", "ood", "reward", "hybrid", "placement"];
 
 /// Smallest evaluation seed; training uses seeds below it.
 pub const EVAL_SEED_MIN: u64 = 1_000_000_000;
@@ -299,8 +304,7 @@ pub fn thread_pool(threads: usize) -> Result<rayon::ThreadPool, EvalError> {
 /// it (the policy blob from `cfg.policy`, checked against its digest).
 pub fn prepare(scenario: &Scenario, cfg: &SuiteConfig) -> Result<Baselines, EvalError> {
     let methods = cfg.parsed_methods()?;
-    let site = Site::generate(scenario).map_err(|e| EvalError::World(e.to_string()))?;
-    site.warm_routes();
+    let site = site_for(scenario)?;
     let mut base = Baselines::prepare(site, &methods, &cfg.robots)?;
     if methods.iter().any(|m| m.needs_policy()) {
         let p = cfg
@@ -318,6 +322,24 @@ pub fn prepare(scenario: &Scenario, cfg: &SuiteConfig) -> Result<Baselines, Eval
         base.set_marl(model)?;
     }
     Ok(base)
+}
+
+/// The site of `scenario` with every human route computed. The last site built is kept: the
+/// parts of a composite suite that differ only in robots or fixed cameras share its map and
+/// routes ([`Site::with_scenario`]) instead of computing them again (a route is a function of
+/// the map and the human model alone, so the rows are the same bytes either way).
+fn site_for(scenario: &Scenario) -> Result<Arc<Site>, EvalError> {
+    static LAST: std::sync::Mutex<Option<Arc<Site>>> = std::sync::Mutex::new(None);
+    let mut last = LAST.lock().unwrap_or_else(|p| p.into_inner());
+    if let Some(s) = last.as_ref() {
+        if let Ok(site) = s.with_scenario(scenario) {
+            return Ok(Arc::new(site));
+        }
+    }
+    let site = Site::generate(scenario).map_err(|e| EvalError::World(e.to_string()))?;
+    site.warm_routes();
+    *last = Some(Arc::clone(&site));
+    Ok(site)
 }
 
 /// Runs the episodes of `cfg` in `shard` over prepared baselines, on the current rayon pool
@@ -453,6 +475,19 @@ pub fn episode(
     base: &Baselines,
     index: usize,
 ) -> Result<(Row, Timing), EvalError> {
+    episode_observed(scenario, cfg, methods, base, index, &mut |_, _| {})
+}
+
+/// Runs episode `index`, calling `observer` at every step (the hybrid suite's visibility maps
+/// watch the suite's own episodes this way).
+pub fn episode_observed(
+    scenario: &Scenario,
+    cfg: &SuiteConfig,
+    methods: &[Method],
+    base: &Baselines,
+    index: usize,
+    observer: &mut dyn FnMut(&crate::world::World, &crate::episode::StepView),
+) -> Result<(Row, Timing), EvalError> {
     let t0 = Instant::now();
     let (mi, ri, si) = cfg.episode(index);
     let method = methods[mi];
@@ -477,7 +512,7 @@ pub fn episode(
         skip_validation: true,
         planner_seed: Some(planner_seed),
     };
-    let res = run_episode(&mut env, planner.as_mut(), &opts)
+    let res = run_episode_with(&mut env, planner.as_mut(), &opts, observer)
         .map_err(|e| EvalError::Episode(format!("{method} n={n} seed {seed}: {e}")))?;
     let row = Row {
         index,

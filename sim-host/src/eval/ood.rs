@@ -10,9 +10,10 @@
 //! Every variant runs the same evaluation seeds, so a method's change from the default is a
 //! paired difference over scenario seeds (the seed fixes the episode's draws; the variant
 //! changes what is drawn), reported with its standard error.
-use super::output::{read_shard, write_atomic};
-use super::summary::{paired, summarise, Stat, TASKS};
-use super::{EvalError, Row, Shard, SuiteConfig};
+use super::output::write_atomic;
+use super::parts::{paired_between, read_parts, Done, Part, Plan};
+use super::summary::{summarise, TASKS};
+use super::{EvalError, Row};
 use crate::scenario::Scenario;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -75,16 +76,37 @@ impl Variant {
     }
 }
 
-/// A variant's finished, checked suite.
-struct Done {
-    variant: Variant,
-    config: SuiteConfig,
-    rows: Vec<Row>,
-    stats: Vec<Stat>,
+/// The suite's parts: every variant, with the plan's methods and team sizes (the variants
+/// are over the default scenario: the plan's own scenario must be it).
+pub fn parts(plan: &Plan) -> Result<Vec<Part>, EvalError> {
+    if plan.base()? != Scenario::default() {
+        return Err(EvalError::Usage(
+            "the ood suite runs its own variants over the default scenario \
+             (scenarios/ood-*.toml): edit those files to change them"
+                .into(),
+        ));
+    }
+    let methods = plan.parsed_methods()?;
+    VARIANTS
+        .iter()
+        .map(|v| {
+            Ok(Part {
+                name: v.name.into(),
+                label: v.label.into(),
+                scenario: v.scenario()?,
+                methods: methods.clone(),
+                robots: plan.robots.clone(),
+            })
+        })
+        .collect()
 }
 
-/// Paired change from the default: mean and standard error of `variant − default` over the
-/// scenario seeds both ran, for one method × size × task.
+/// Whether part `name` is an OOD variant (marked red, as in the paper).
+fn is_ood(name: &str) -> bool {
+    VARIANTS.iter().any(|v| v.name == name && v.ood)
+}
+
+/// Paired change from the default: `variant − default` over the seeds both ran.
 fn paired_change(
     base: &[Row],
     var: &[Row],
@@ -92,70 +114,14 @@ fn paired_change(
     n: usize,
     task: &str,
 ) -> Option<(f64, f64)> {
-    let d: Vec<f64> = var
-        .iter()
-        .filter(|r| r.method == method && r.robots == n)
-        .filter_map(|r| {
-            base.iter()
-                .find(|b| b.method == method && b.robots == n && b.seed == r.seed)
-                .map(|b| r.error(task) - b.error(task))
-        })
-        .collect();
-    match paired(&d) {
-        Some((mu, Some(se))) => Some((mu, se)),
-        _ => None,
-    }
+    paired_between((var, method, n), (base, method, n), task)
 }
 
 /// Reads every variant's suite from `out/<variant>/` (each complete and checked against its
-/// manifest, all with the same methods, sizes, scenarios and seeds) and writes the combined
-/// `ood.csv`, `ood.md` and figure.
-pub fn combine(out: &Path) -> Result<(), EvalError> {
-    let mut done = Vec::new();
-    for v in VARIANTS {
-        let dir = out.join(v.name);
-        let d = read_shard(&dir)?;
-        if d.manifest.shard != Shard::ALL {
-            return Err(EvalError::Shard(format!(
-                "{} is shard {}/{}: merge the variant's shards first",
-                dir.display(),
-                d.manifest.shard.index,
-                d.manifest.shard.count
-            )));
-        }
-        let cfg = d.manifest.config.clone();
-        if d.rows.len() != cfg.episodes() {
-            return Err(EvalError::Shard(format!(
-                "{} has {} of {} episodes",
-                dir.display(),
-                d.rows.len(),
-                cfg.episodes()
-            )));
-        }
-        done.push(Done {
-            variant: v,
-            stats: summarise(&cfg, &d.rows),
-            config: cfg,
-            rows: d.rows,
-        });
-    }
-    let first = &done[0].config;
-    for d in &done[1..] {
-        let c = &d.config;
-        if c.suite != "ood"
-            || c.methods != first.methods
-            || c.robots != first.robots
-            || c.scenarios != first.scenarios
-            || c.seed_base != first.seed_base
-            || c.horizon != first.horizon
-            || c.policy != first.policy
-        {
-            return Err(EvalError::Shard(format!(
-                "variant `{}` was run with another configuration than `default`",
-                d.variant.name
-            )));
-        }
-    }
+/// manifest and the variant's scenario, all with the same scenarios, seeds and policy) and
+/// writes the combined `ood.csv`, `ood.md` and figure.
+pub fn combine(out: &Path, plan: &Plan) -> Result<(), EvalError> {
+    let done = read_parts(out, "ood", &parts(plan)?)?;
     write_atomic(out, "ood.csv", csv(&done).as_bytes())?;
     write_atomic(out, "ood.md", markdown(&done).as_bytes())?;
     #[cfg(feature = "figures")]
@@ -168,7 +134,7 @@ fn csv(done: &[Done]) -> String {
     let mut s =
         String::from("variant,method,robots,task,episodes,mean,std,change_vs_default,change_se\n");
     for d in done {
-        for x in &d.stats {
+        for x in &summarise(&d.config, &d.rows) {
             let (c, se) = paired_change(base, &d.rows, &x.method, x.robots, x.task)
                 .map_or((String::new(), String::new()), |(c, se)| {
                     (format!("{c:.6}"), format!("{se:.6}"))
@@ -176,7 +142,7 @@ fn csv(done: &[Done]) -> String {
             let _ = writeln!(
                 s,
                 "{},{},{},{},{},{:.6},{:.6},{c},{se}",
-                d.variant.name, x.method, x.robots, x.task, x.n, x.mean, x.std
+                d.part.name, x.method, x.robots, x.task, x.n, x.mean, x.std
             );
         }
     }
@@ -195,11 +161,12 @@ fn markdown(done: &[Done]) -> String {
         cfg.seed_base + cfg.scenarios as u64,
         cfg.horizon
     );
+    let stats: Vec<_> = done.iter().map(|d| summarise(&d.config, &d.rows)).collect();
     for task in TASKS {
         let _ = write!(s, "\n## {task} error\n\n| method | n |");
         for d in done {
-            let mark = if d.variant.ood { " (OOD)" } else { "" };
-            let _ = write!(s, " {}{mark} |", d.variant.label);
+            let mark = if is_ood(&d.part.name) { " (OOD)" } else { "" };
+            let _ = write!(s, " {}{mark} |", d.part.label);
         }
         s.push_str("\n|---|---:|");
         for _ in done {
@@ -211,15 +178,14 @@ fn markdown(done: &[Done]) -> String {
                 super::methods::Method::parse(m).map_or(m.clone(), |x| x.label().to_string());
             for &n in &cfg.robots {
                 let _ = write!(s, "| {label} | {n} |");
-                for d in done {
-                    let cell = d
-                        .stats
+                for (d, st) in done.iter().zip(&stats) {
+                    let cell = st
                         .iter()
                         .find(|x| &x.method == m && x.robots == n && x.task == task);
                     match cell {
                         Some(x) => {
                             let _ = write!(s, " {:.2} ± {:.2}", x.mean, x.std);
-                            if d.variant.ood {
+                            if is_ood(&d.part.name) {
                                 if let Some((c, se)) = paired_change(base, &d.rows, m, n, task) {
                                     let _ = write!(s, " ({c:+.2} ± {se:.2})");
                                 }
@@ -247,12 +213,15 @@ fn figure(done: &[Done]) -> super::plot::Bars {
         for &n in &cfg.robots {
             let g = groups.len();
             groups.push(if several {
-                format!("{} n={n}", d.variant.label)
+                format!("{} n={n}", d.part.label)
             } else {
-                d.variant.label.to_string()
+                d.part.label.to_string()
             });
-            highlight.push(d.variant.ood);
-            for x in d.stats.iter().filter(|x| x.robots == n) {
+            highlight.push(is_ood(&d.part.name));
+            for x in summarise(&d.config, &d.rows)
+                .iter()
+                .filter(|x| x.robots == n)
+            {
                 let (Some(m), Some(t)) = (
                     cfg.methods.iter().position(|m| *m == x.method),
                     TASKS.iter().position(|t| *t == x.task),
@@ -282,6 +251,7 @@ fn figure(done: &[Done]) -> super::plot::Bars {
                 .join(", ")
         ),
         cells,
+        lines: vec![],
     }
 }
 

@@ -56,6 +56,7 @@ impl MainResults<'_> {
                     .join("  |  ")
             ),
             cells,
+            lines: vec![],
         }
     }
 }
@@ -113,6 +114,21 @@ pub struct Bars {
     pub x_desc: String,
     /// The bars.
     pub cells: Vec<Cell>,
+    /// Horizontal reference lines (the hybrid figure's standalone FC and MARL).
+    pub lines: Vec<RefLine>,
+}
+
+/// A dashed horizontal line across one panel, in a method's colour.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RefLine {
+    /// Index into [`Bars::methods`] (its colour).
+    pub method: usize,
+    /// Index into [`TASKS`].
+    pub task: usize,
+    /// Height.
+    pub value: f64,
+    /// Legend text.
+    pub label: String,
 }
 
 impl Picture for Bars {
@@ -128,9 +144,11 @@ impl Picture for Bars {
         let titles = ["Human tracking (m)", "Zone occupancy", "Human flow"];
         for (ti, (p, title)) in panels.iter().zip(titles).enumerate() {
             let sel: Vec<&Cell> = self.cells.iter().filter(|c| c.task == ti).collect();
+            let lines: Vec<&RefLine> = self.lines.iter().filter(|l| l.task == ti).collect();
             let ymax = sel
                 .iter()
                 .map(|s| s.mean + s.std)
+                .chain(lines.iter().map(|l| l.value))
                 .fold(0.0f64, f64::max)
                 .max(1e-3)
                 * 1.15;
@@ -208,7 +226,91 @@ impl Picture for Bars {
                         Rectangle::new([(x, y - 5), (x + 12, y + 5)], colour.filled())
                     });
             }
+            for l in lines {
+                let colour = zone_colour(l.method);
+                let dashes = (0..2 * ng).map(|i| {
+                    let x0 = i as f64 * 0.5;
+                    PathElement::new(
+                        vec![(x0, l.value), (x0 + 0.3, l.value)],
+                        colour.stroke_width(2),
+                    )
+                });
+                chart
+                    .draw_series(dashes)
+                    .map_err(de)?
+                    .label(l.label.clone())
+                    .legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 12, y)], colour.stroke_width(2))
+                    });
+            }
             legend(&mut chart)?;
+        }
+        Ok(())
+    }
+}
+
+/// The hybrid suite's visibility maps, one panel per mix: cells some mobile robot saw in
+/// red (darker: seen in more steps, relative to the panel's most-seen cell), fixed-camera
+/// fields of view in blue (the paper's visibility figure).
+pub struct Visibility<'a> {
+    /// The building.
+    pub map: &'a crate::map::Map,
+    /// The mixes' maps.
+    pub maps: &'a [super::hybrid::VisibilityMap],
+}
+
+impl Picture for Visibility<'_> {
+    fn size(&self) -> (u32, u32) {
+        let w = (self.map.width * crate::render::PX_PER_M).ceil() as u32;
+        let h = (self.map.height * crate::render::PX_PER_M).ceil() as u32 + 30;
+        (w * self.maps.len().max(1) as u32, h)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> Result<(), String> {
+        area.fill(&WHITE).map_err(de)?;
+        let panels = area.split_evenly((1, self.maps.len().max(1)));
+        let g = &self.map.grid;
+        let v = crate::render::map::View {
+            scale: crate::render::PX_PER_M,
+            height: self.map.height,
+        };
+        let cpx = (g.cell * v.scale).ceil() as i32;
+        for (p, m) in panels.iter().zip(self.maps) {
+            let (title, body) = p.split_vertically(30);
+            title
+                .draw(&Text::new(
+                    format!(
+                        "{} ({}, {} episodes): red = seen by robots, blue = fixed cameras",
+                        m.label, m.method, m.episodes
+                    ),
+                    (6, 8),
+                    ("sans-serif", 14).into_font(),
+                ))
+                .map_err(de)?;
+            body.fill(&RGBColor(60, 60, 60)).map_err(de)?;
+            let top = m.robot_seen.iter().copied().max().unwrap_or(0).max(1) as f64;
+            for i in 0..g.nx * g.ny {
+                if !g.free_at(i) {
+                    continue;
+                }
+                let (cx, cy) = g.centre(i);
+                let (x0, y1) = v.px(cx - 0.5 * g.cell, cy - 0.5 * g.cell);
+                let f = (f64::from(m.robot_seen.get(i).copied().unwrap_or(0)) / top).sqrt();
+                let mut c = (
+                    235.0 - 20.0 * f,
+                    235.0 * (1.0 - f) + 40.0 * f,
+                    235.0 * (1.0 - f) + 40.0 * f,
+                );
+                if m.fixed_seen.get(i).copied().unwrap_or(false) {
+                    c = (0.5 * c.0 + 20.0, 0.5 * c.1 + 60.0, 0.5 * c.2 + 120.0);
+                }
+                let colour = RGBColor(c.0 as u8, c.1 as u8, c.2 as u8);
+                body.draw(&Rectangle::new(
+                    [(x0, y1 - cpx), (x0 + cpx, y1)],
+                    colour.filled(),
+                ))
+                .map_err(de)?;
+            }
         }
         Ok(())
     }

@@ -40,7 +40,7 @@ use chain::{below, u01, uniform};
 
 /// Everything about the humans that is fixed per (map, scenario): the chain, the goal points,
 /// the routes. Shared by all worlds of a [`crate::world::Site`].
-#[derive(Debug)]
+#[derive(Clone, Debug)]
 pub struct HumanModel {
     /// Room transition matrix.
     pub chain: RoomChain,

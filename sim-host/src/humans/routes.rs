@@ -100,12 +100,14 @@ thread_local! {
     static ASTAR: RefCell<AStar> = RefCell::new(AStar::default());
 }
 
-/// Lazily computed A* routes between every ordered pair of goal points.
-#[derive(Debug)]
+/// Lazily computed A* routes between every ordered pair of goal points. Clones share the
+/// routes (a route is a function of the grid, the goals and the clearance alone, so sites
+/// that differ only in what does not shape them — fixed cameras, robots — share one cache).
+#[derive(Clone, Debug)]
 pub struct RouteCache {
     goals: Vec<(f64, f64)>,
     clearance: f64,
-    routes: Vec<OnceLock<Route>>,
+    routes: std::sync::Arc<Vec<OnceLock<Route>>>,
 }
 
 impl RouteCache {
@@ -115,7 +117,7 @@ impl RouteCache {
         RouteCache {
             goals,
             clearance,
-            routes: (0..n * n).map(|_| OnceLock::new()).collect(),
+            routes: std::sync::Arc::new((0..n * n).map(|_| OnceLock::new()).collect()),
         }
     }
 

@@ -103,15 +103,20 @@ fn seen(map: &Map, cam: &Camera, pose: &Pose, pts: &[(f64, f64)], buckets: &Buck
     out
 }
 
+/// The target points each pose sees (indices into `pts`, ascending), computed in parallel.
+pub fn coverage_sets(map: &Map, cam: &Camera, poses: &[Pose], pts: &[(f64, f64)]) -> Vec<Vec<u32>> {
+    let buckets = Buckets::new(pts, map.width, map.height, cam.range);
+    poses
+        .par_iter()
+        .map(|p| seen(map, cam, p, pts, &buckets))
+        .collect()
+}
+
 /// Greedy placement of `count` cameras.
 pub fn greedy(map: &Map, cam: &Camera, count: usize, headings: usize, stride: f64) -> Placement {
     let pts = targets(map);
-    let buckets = Buckets::new(&pts, map.width, map.height, cam.range);
     let cands = candidates(map, headings, stride);
-    let sets: Vec<Vec<u32>> = cands
-        .par_iter()
-        .map(|p| seen(map, cam, p, &pts, &buckets))
-        .collect();
+    let sets = coverage_sets(map, cam, &cands, &pts);
     let mut covered = vec![false; pts.len()];
     let mut out = Placement {
         poses: Vec::new(),

@@ -116,3 +116,53 @@ impl Picture for MapPicture<'_> {
         draw_zone_labels(area, self.map, self.view(), Some(isolated))
     }
 }
+
+/// Fixed-camera candidates on the map (the placement suite's figure): each pose's field of
+/// view shaded, its number beside it.
+pub struct CandidatesPicture<'a> {
+    /// The map.
+    pub map: &'a Map,
+    /// The camera model.
+    pub camera: &'a crate::sensors::camera::Camera,
+    /// The candidates, numbered from 1.
+    pub poses: Vec<crate::sensors::camera::Pose>,
+    /// Title.
+    pub title: String,
+}
+
+impl Picture for CandidatesPicture<'_> {
+    fn size(&self) -> (u32, u32) {
+        MapPicture { map: self.map }.size()
+    }
+
+    fn draw<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> Result<(), String> {
+        let v = MapPicture { map: self.map }.view();
+        draw_floor(area, self.map, v)?;
+        for (i, p) in self.poses.iter().enumerate() {
+            let poly: Vec<(i32, i32)> = self
+                .camera
+                .fov_polygon(&self.map.grid, p, 41)
+                .iter()
+                .map(|q| v.px(q.0, q.1))
+                .collect();
+            area.draw(&Polygon::new(poly, RGBColor(30, 70, 200).mix(0.35)))
+                .map_err(de)?;
+            let (x, y) = v.px(p.x, p.y);
+            area.draw(&Rectangle::new(
+                [(x - 5, y - 5), (x + 5, y + 5)],
+                RGBColor(20, 40, 140).filled(),
+            ))
+            .map_err(de)?;
+            let style = ("sans-serif", 18).into_font().color(&BLACK);
+            let ty = if y < 24 { y + 6 } else { y - 20 };
+            area.draw(&Text::new(format!("{}", i + 1), (x + 7, ty), style))
+                .map_err(de)?;
+        }
+        if !self.title.is_empty() {
+            let style = ("sans-serif", 16).into_font().color(&WHITE);
+            area.draw(&Text::new(self.title.clone(), (8, 6), style))
+                .map_err(de)?;
+        }
+        Ok(())
+    }
+}

@@ -116,6 +116,19 @@ impl Site {
         }
     }
 
+    /// This site for another scenario that builds the same map and human model (only keys
+    /// outside [`Site::check`]'s list differ: robots, fixed cameras, horizon, …). The map and
+    /// the route cache are shared, so computed routes are not computed again.
+    pub fn with_scenario(&self, s: &Scenario) -> Result<Site, WorldError> {
+        self.check(s)?;
+        Ok(Site {
+            scenario: s.clone(),
+            map: Arc::clone(&self.map),
+            zone_map: self.zone_map.clone(),
+            humans: self.humans.clone(),
+        })
+    }
+
     /// Computes every human route now (in parallel); otherwise they are computed on first use.
     pub fn warm_routes(&self) {
         self.humans.routes.warm(&self.map.grid);
