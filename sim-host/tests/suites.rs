@@ -248,6 +248,39 @@ fn placement_runs_seven_candidates_and_a_search() {
 }
 
 #[test]
+fn reproduce_quick_checks_every_claim_on_fresh_data() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("r");
+    ok(&["reproduce", "--quick", "--out", &out.display().to_string()]);
+    let report = String::from_utf8(read(&out.join("REPORT.md"))).unwrap();
+    let rows: Vec<&str> = report
+        .lines()
+        .filter(|l| l.starts_with("| ") && l.contains("** |"))
+        .collect();
+    assert!(rows.len() >= 20, "{report}");
+    assert!(!report.contains("not run ("), "every suite ran: {report}");
+    for f in [
+        "main/main_results.png",
+        "hybrid/visibility.png",
+        "placement/candidates.png",
+        "reward/reward.png",
+    ] {
+        assert!(out.join(f).exists(), "{f}");
+        assert!(report.contains(f), "{f} in the report");
+    }
+    // Rerunning one suite rewrites the report from every folder: the same bytes.
+    ok(&[
+        "reproduce",
+        "--quick",
+        "--suites",
+        "reward",
+        "--out",
+        &out.display().to_string(),
+    ]);
+    assert_eq!(report.as_bytes(), read(&out.join("REPORT.md")));
+}
+
+#[test]
 fn bad_suite_arguments_are_refused_before_any_episode() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("x").display().to_string();

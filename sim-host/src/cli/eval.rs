@@ -13,7 +13,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 /// Arguments of `cisense eval`.
-#[derive(Debug, clap::Args)]
+#[derive(Clone, Debug, clap::Args)]
 pub struct Args {
     /// Suite: `main` (the paper's main results: methods × team sizes 3, 4, 5 × 250 scenarios)
     /// or `scale` (scalability: team sizes 1…10 × 50 scenarios, E(n) and the marginal utility
@@ -99,6 +99,34 @@ fn parse_sizes(s: &str) -> Result<Vec<usize>, String> {
         return Err("--robots is empty".into());
     }
     Ok(out)
+}
+
+impl Args {
+    /// The arguments of `eval --suite SUITE --out OUT` with every other flag at its default
+    /// (what `cisense reproduce` runs, with its own scenario counts and horizon).
+    pub(super) fn suite(suite: &str, out: PathBuf, policy: PathBuf, threads: usize) -> Args {
+        Args {
+            suite: suite.into(),
+            methods: None,
+            policy,
+            robots: None,
+            scenarios: None,
+            seed_base: EVAL_SEED_MIN,
+            steps: None,
+            scenario: None,
+            threads,
+            shard: None,
+            out,
+            json: false,
+        }
+    }
+
+    /// Sets the scenarios per cell and the horizon (`reproduce --quick`).
+    pub(super) fn small(mut self, scenarios: usize, steps: u32) -> Args {
+        self.scenarios = Some(scenarios);
+        self.steps = Some(steps);
+        self
+    }
 }
 
 pub fn run(a: Args) -> Result<(), String> {

@@ -3,6 +3,7 @@
 mod bench;
 mod eval;
 mod hil;
+mod reproduce;
 mod run;
 mod train;
 mod world;
@@ -28,6 +29,9 @@ enum Command {
     Eval(eval::Args),
     /// Merge `eval --shard k/N` output directories into the unsharded outputs.
     Merge(eval::MergeArgs),
+    /// Run every suite of the paper and write REPORT.md: the figures and the paper's claims,
+    /// each checked on the data.
+    Reproduce(reproduce::Args),
     /// Benchmarks (`bench sim`: environment steps per second).
     #[command(subcommand)]
     Bench(bench::Bench),
@@ -52,6 +56,7 @@ pub fn main() -> ExitCode {
         Command::PlotTraining(a) => train::run("plot-training", a),
         Command::Eval(a) => eval::run(a),
         Command::Merge(a) => eval::run_merge(a),
+        Command::Reproduce(a) => reproduce::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

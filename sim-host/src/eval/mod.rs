@@ -23,6 +23,7 @@
 //! output that is not reproducible), and for a complete run `summary.csv`, `summary.md`,
 //! `main_results.png`, `main_results.svg`; `manifest.json` always.
 pub mod check;
+pub mod claims;
 pub mod hybrid;
 pub mod methods;
 pub mod ood;
