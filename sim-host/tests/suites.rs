@@ -281,6 +281,43 @@ fn reproduce_quick_checks_every_claim_on_fresh_data() {
 }
 
 #[test]
+fn run_draws_a_marl_episode_as_an_animation() {
+    let tmp = tempfile::tempdir().unwrap();
+    let gif = tmp.path().join("episode.gif");
+    let g = gif.display().to_string();
+    ok(&[
+        "run",
+        "--planner",
+        "marl",
+        "--robots",
+        "3",
+        "--seed",
+        "1000000001",
+        "--steps",
+        "20",
+        "--frame-every",
+        "5",
+        "--out",
+        &g,
+    ]);
+    let mut d = gif::DecodeOptions::new();
+    d.set_color_output(gif::ColorOutput::RGBA);
+    let mut r = d.read_info(std::fs::File::open(&gif).unwrap()).unwrap();
+    assert_eq!((r.width(), r.height()), (640, 450));
+    let mut frames = 0;
+    while let Some(f) = r.read_next_frame().unwrap() {
+        assert_eq!(f.delay, 8);
+        frames += 1;
+    }
+    assert_eq!(frames, 5, "steps 0, 5, 10, 15, 20");
+    let e = String::from_utf8_lossy(
+        &cisense(&["run", "--planner", "ws", "--frame-every", "0", "--out", &g]).stderr,
+    )
+    .to_string();
+    assert!(e.contains("--frame-every"), "{e}");
+}
+
+#[test]
 fn bad_suite_arguments_are_refused_before_any_episode() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("x").display().to_string();

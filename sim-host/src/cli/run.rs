@@ -33,9 +33,14 @@ pub struct Args {
     /// Steps (default: the scenario's `episode.horizon`).
     #[arg(long)]
     steps: Option<u32>,
-    /// Episode picture to write (.png or .svg).
+    /// Episode picture to write: .png or .svg (the whole episode's trajectories), or .gif (an
+    /// animation: humans seen / unseen, the belief's estimates as ghosts, robots and fixed
+    /// cameras with their fields of view, the three errors over time).
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Animation: one frame every K steps (.gif only).
+    #[arg(long, default_value_t = 2)]
+    frame_every: usize,
     /// JSON-lines trace to write (schema: docs/trace.md).
     #[arg(long)]
     trace: Option<PathBuf>,
@@ -88,7 +93,18 @@ pub fn run(a: Args) -> Result<(), String> {
         }
         None => None,
     };
-    let mut record = Recorder::default();
+    let gif = a
+        .out
+        .as_ref()
+        .is_some_and(|p| p.extension().is_some_and(|e| e.eq_ignore_ascii_case("gif")));
+    if a.frame_every == 0 {
+        return Err("--frame-every must be at least 1".into());
+    }
+    let mut record = if gif {
+        Recorder::animated()
+    } else {
+        Recorder::default()
+    };
     let bar = ProgressBar::new(u64::from(steps) + 1);
     bar.set_style(
         ProgressStyle::with_template("episode {bar:30} {pos}/{len} steps {elapsed}")
@@ -120,7 +136,21 @@ pub fn run(a: Args) -> Result<(), String> {
     if let Some(tr) = trace {
         tr.finish().map_err(|e| format!("trace: {e}"))?;
     }
-    if let Some(out) = &a.out {
+    if let (Some(out), true) = (&a.out, gif) {
+        crate::render::animation::Animation {
+            map: &site.map,
+            camera: *env.world().camera(),
+            record: &record,
+            fixed_cameras: &fixed,
+            title: format!(
+                "{} · {} robots · seed {}",
+                result.planner, scenario.robots.count, a.seed
+            ),
+            every: a.frame_every,
+            delay_cs: 8,
+        }
+        .save(out)?;
+    } else if let Some(out) = &a.out {
         let pic = EpisodePicture {
             map: &site.map,
             camera: *env.world().camera(),

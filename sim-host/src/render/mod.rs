@@ -4,6 +4,7 @@
 //! Every drawing function is generic over the plotters backend, and [`save`] picks PNG or SVG
 //! by the file extension. Text uses the DejaVu Sans font shipped in `assets/` (no system fonts
 //! are needed, so pictures look the same on every machine).
+pub mod animation;
 pub mod episode;
 pub mod map;
 
