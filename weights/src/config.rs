@@ -75,8 +75,14 @@ pub struct TrainConfig {
     /// from it too, in the training range (see [`crate::rollout::train_seed`]).
     pub seed: u64,
     /// Scenario TOML (relative to the workspace root or absolute); empty = the built-in
-    /// default (the paper's setup, `scenarios/default.toml`).
+    /// default (the paper's setup, `scenarios/default.toml`). Its `[fixed_cameras]` stand
+    /// beside the robots in every training world (the hybrid F+M mixes).
     pub scenario: String,
+    /// Start this run from another run's `checkpoint.bin` (relative to the workspace root or
+    /// absolute): its actor, critic and value normaliser, with a fresh optimiser at update 0
+    /// (the hybrid mixes are fine-tuned from the n = 5 policy so). Empty = a seeded init.
+    /// Read once, when the run starts; a resumed run continues from its own checkpoint.
+    pub init_from: String,
     /// Robots per team during training (the scenario's `robots.count` is overridden): one
     /// number, or an inclusive range `[lo, hi]` from which each episode of each world draws its
     /// team size (uniformly, from the run's seed: [`crate::worlds::Worlds::draw`]), so that one
@@ -188,6 +194,7 @@ impl Default for TrainConfig {
             name: "marl-n5".into(),
             seed: 1,
             scenario: String::new(),
+            init_from: String::new(),
             robots: Span::one(5),
             map_seeds: None,
             shield: false,
@@ -407,7 +414,19 @@ impl TrainConfig {
         Ok(())
     }
 
-    /// Resolves the scenario path against `root` (the workspace root).
+    /// The `init_from` checkpoint, resolved against `root` (the workspace root).
+    pub fn init_path(&self, root: &Path) -> Option<PathBuf> {
+        (!self.init_from.is_empty()).then(|| {
+            let p = PathBuf::from(&self.init_from);
+            if p.is_absolute() {
+                p
+            } else {
+                root.join(p)
+            }
+        })
+    }
+
+    /// The scenario file, resolved against the workspace root (`None`: the built-in default).
     pub fn scenario_path(&self, root: &Path) -> Option<PathBuf> {
         if self.scenario.is_empty() {
             None

@@ -38,12 +38,13 @@ pub fn record_episodes(
     let jobs: Vec<(usize, u64)> = (0..episodes)
         .map(|i| (robots[i % robots.len()], seed_base + i as u64))
         .collect();
+    let cameras = cisense_sim_host::planners::fc::scenario_cameras(scenario, &site.map);
     jobs.par_iter()
         .map(|&(n, seed)| {
             let mut s = scenario.clone();
             s.robots.count = n;
-            let mut env =
-                Env::new(&s, site.clone(), seed, vec![], Sensing::Team).map_err(TrainError::sim)?;
+            let mut env = Env::new(&s, site.clone(), seed, cameras.clone(), Sensing::Team)
+                .map_err(TrainError::sim)?;
             let mut p = MarlPlanner::new(PolicyWeights::Float(fw), Acting::Greedy, None);
             let mut ep: RecordedFrames = Vec::new();
             let opts = EpisodeOptions {

@@ -87,15 +87,24 @@ impl Trainer {
         let st = match resume {
             Some(st) => st,
             None => {
-                let mut rng = substream(cfg.seed, "train.init", 0);
-                let actor = ParamStore::actor(&mut rng);
-                let critic = ParamStore::critic(&mut rng);
+                let (actor, critic, value_norm) = match cfg.init_path(root) {
+                    Some(p) => {
+                        let from = checkpoint::load(&p)?;
+                        (from.actor, from.critic, from.value_norm)
+                    }
+                    None => {
+                        let mut rng = substream(cfg.seed, "train.init", 0);
+                        let actor = ParamStore::actor(&mut rng);
+                        let critic = ParamStore::critic(&mut rng);
+                        (actor, critic, ValueNorm::default())
+                    }
+                };
                 TrainState {
                     adam_actor: Adam::new(actor.len()),
                     adam_critic: Adam::new(critic.len()),
                     actor,
                     critic,
-                    value_norm: ValueNorm::default(),
+                    value_norm,
                     update: 0,
                     env_steps: 0,
                     wall_s: 0.0,

@@ -267,7 +267,8 @@ impl Slot {
         sensing: RewardDetections,
         teacher: Option<Box<dyn Planner>>,
     ) -> Result<Slot> {
-        let env = Env::new(scenario, site.clone(), seed, vec![], sensing.into())
+        let cameras = cisense_sim_host::planners::fc::scenario_cameras(scenario, &site.map);
+        let env = Env::new(scenario, site.clone(), seed, cameras, sensing.into())
             .map_err(TrainError::sim)?;
         Ok(Slot::from_env(index, env, episode, None, teacher))
     }

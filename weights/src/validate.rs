@@ -57,11 +57,19 @@ pub fn validate_with<'a>(
     episodes: usize,
     make: &(dyn Fn() -> Box<dyn Planner + 'a> + Sync),
 ) -> Result<ValResult> {
+    // The scenario's fixed cameras, placed once for every episode.
+    let cameras = cisense_sim_host::planners::fc::scenario_cameras(scenario, &site.map);
     let rs: Vec<Result<ValResult>> = (0..episodes)
         .into_par_iter()
         .map(|i| {
-            let mut env = Env::new(scenario, site.clone(), val_seed(i), vec![], Sensing::Team)
-                .map_err(TrainError::sim)?;
+            let mut env = Env::new(
+                scenario,
+                site.clone(),
+                val_seed(i),
+                cameras.clone(),
+                Sensing::Team,
+            )
+            .map_err(TrainError::sim)?;
             let mut p = make();
             let r = run_episode(&mut env, p.as_mut(), &EpisodeOptions::default())
                 .map_err(TrainError::sim)?;

@@ -12,9 +12,11 @@ use crate::error::{Result, TrainError};
 use crate::rollout::train_seed;
 use cisense_runtime::shield::Shield;
 use cisense_sim_host::episode::{Env, Sensing};
+use cisense_sim_host::planners::fc::scenario_cameras;
 use cisense_sim_host::planners::shield::for_site;
 use cisense_sim_host::scenario::rng::substream;
 use cisense_sim_host::scenario::Scenario;
+use cisense_sim_host::sensors::camera::Pose;
 use cisense_sim_host::world::Site;
 use rand_core::RngCore;
 use rayon::prelude::*;
@@ -29,6 +31,10 @@ pub struct Building {
     pub site: Arc<Site>,
     /// The wall shield of this building (`shield = true`).
     pub shield: Option<Arc<Shield>>,
+    /// The scenario's fixed cameras on this building (`[fixed_cameras]`: explicit poses, or
+    /// FC's first `count` greedy ones): beside the robots in every episode, their detections in
+    /// the team belief, the reward and the critic's visibility flags.
+    pub cameras: Vec<Pose>,
 }
 
 /// What one episode of one world slot runs.
@@ -79,10 +85,12 @@ impl Worlds {
                 } else {
                     None
                 };
+                let cameras = scenario_cameras(&sc, &site.map);
                 Ok(Building {
                     scenario: sc,
                     site,
                     shield,
+                    cameras,
                 })
             })
             .collect::<Result<Vec<Building>>>()?;
@@ -114,7 +122,7 @@ impl Worlds {
         let b = &self.buildings[d.building];
         let mut sc = b.scenario.clone();
         sc.robots.count = d.robots;
-        Env::new(&sc, b.site.clone(), d.seed, vec![], sensing).map_err(TrainError::sim)
+        Env::new(&sc, b.site.clone(), d.seed, b.cameras.clone(), sensing).map_err(TrainError::sim)
     }
 
     /// The shield of a draw's building (`None` when the run trains unshielded).
@@ -138,6 +146,7 @@ impl Worlds {
                 scenario: scenario.clone(),
                 site: site.clone(),
                 shield,
+                cameras: scenario_cameras(scenario, &site.map),
             }],
             robots: Span::one(scenario.robots.count),
             seed,

@@ -16,7 +16,7 @@ use cisense_weights::config::RewardDetections;
 use cisense_weights::config::{RewardKind, Span, TrainConfig};
 use cisense_weights::export::{export_blob, record_episodes};
 use cisense_weights::log::{is_timing_column, LOG_COLUMNS};
-use cisense_weights::mappo::{train, LegOptions};
+use cisense_weights::mappo::{train, LegOptions, Trainer};
 use cisense_weights::model::{actor_forward, to_vec, Net};
 use cisense_weights::params::ParamStore;
 use cisense_weights::rollout::{
@@ -834,4 +834,56 @@ fn team_detections_make_the_error_reward_the_evaluated_error() {
             .any(|(a, b)| a != b),
         "ground-truth and noisy detections gave the same reward belief"
     );
+}
+
+/// Issue 17's hybrid mixes: the training scenario's fixed cameras stand in every training
+/// world (their detections in the belief and the critic's visibility flags), and a run can
+/// start from another run's parameters (`init_from`) with a different team size.
+#[test]
+fn fixed_cameras_train_beside_the_robots_and_init_from_carries_the_parameters() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (cfg, _) = tiny_config(tmp.path());
+    let opts = LegOptions {
+        no_validation: true,
+        max_updates: Some(1),
+        ..LegOptions::default()
+    };
+    let base = tmp.path().join("base");
+    let tb = train(cfg.clone(), &base, Path::new("."), false, &opts).unwrap();
+    // The same building with one of FC's cameras and one robot fewer.
+    let mut s = tiny();
+    s.fixed_cameras.count = 1;
+    s.robots.count = 1;
+    let sc = tmp.path().join("f1m1.toml");
+    std::fs::write(&sc, s.to_toml()).unwrap();
+    let hybrid = TrainConfig {
+        scenario: sc.display().to_string(),
+        robots: Span::one(1),
+        init_from: base.join(checkpoint::FILE).display().to_string(),
+        ..cfg
+    };
+    let site = Site::generate(&s).unwrap();
+    let worlds = Worlds::new(&hybrid, &s, &site).unwrap();
+    assert_eq!(worlds.buildings[0].cameras.len(), 1);
+    let env = worlds
+        .env(&worlds.draw(0, 0), cisense_sim_host::episode::Sensing::Team)
+        .unwrap();
+    assert_eq!(env.world().fixed_cameras().len(), 1);
+    assert_eq!(env.world().robots().len(), 1);
+    let t = Trainer::new(hybrid.clone(), Path::new("."), None).unwrap();
+    assert_eq!(t.st.update, 0);
+    assert!(t.st.actor.data == tb.st.actor.data, "init_from: actor");
+    assert!(t.st.critic.data == tb.st.critic.data, "init_from: critic");
+    assert_eq!(t.st.value_norm, tb.st.value_norm);
+    // And it trains (one update) from there.
+    let th = train(
+        hybrid,
+        &tmp.path().join("hybrid"),
+        Path::new("."),
+        false,
+        &opts,
+    )
+    .unwrap();
+    assert_eq!(th.st.update, 1);
+    assert!(th.st.actor.data != tb.st.actor.data);
 }
