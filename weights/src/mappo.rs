@@ -90,7 +90,16 @@ impl Trainer {
                 let (actor, critic, value_norm) = match cfg.init_path(root) {
                     Some(p) => {
                         let from = checkpoint::load(&p)?;
-                        (from.actor, from.critic, from.value_norm)
+                        // A paper-only actor (the shipped marl-n5) continues in paper mode.
+                        if from.actor.is_legacy_paper()
+                            && cfg.obs != crate::config::ObsConfig::Paper
+                        {
+                            return Err(TrainError::Invalid(format!(
+                                "init_from {}: a paper-observation actor; set obs = \"paper\"",
+                                p.display()
+                            )));
+                        }
+                        (from.actor.widened(), from.critic, from.value_norm)
                     }
                     None => {
                         let mut rng = substream(cfg.seed, "train.init", 0);

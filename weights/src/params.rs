@@ -215,6 +215,37 @@ impl ParamStore {
         self.to_float_weights_as(norm, obs)
     }
 
+    /// The actor in today's layout: a paper-only actor's first human layer laid into the
+    /// `D × HUM_IN` layout with zero weights on the new columns (so in [`Obs::Paper`] it
+    /// computes exactly what it did, and training can continue from it); any other store as is.
+    pub fn widened(&self) -> ParamStore {
+        if !self.is_legacy_paper() {
+            return self.clone();
+        }
+        let mut out = ParamStore {
+            specs: vec![],
+            data: vec![],
+        };
+        for s in &self.specs {
+            let v = self.get(&s.name);
+            let (shape, data): (Vec<usize>, Vec<f32>) = if s.name == "human_mlp.0.w" {
+                let rows = v
+                    .chunks_exact(LEGACY_HUM_IN)
+                    .flat_map(|r| r.iter().copied().chain([0.0; HUM_IN - LEGACY_HUM_IN]));
+                (vec![D, HUM_IN], rows.collect())
+            } else {
+                (s.shape.clone(), v.to_vec())
+            };
+            out.specs.push(ParamSpec {
+                name: s.name.clone(),
+                shape,
+                offset: out.data.len(),
+            });
+            out.data.extend_from_slice(&data);
+        }
+        out
+    }
+
     /// Whether the actor's human MLP reads the format-1 paper features only.
     pub fn is_legacy_paper(&self) -> bool {
         self.spec("human_mlp.0.w").shape == [D, LEGACY_HUM_IN]
@@ -391,6 +422,21 @@ mod tests {
             out.data.extend_from_slice(&data);
         }
         out
+    }
+
+    #[test]
+    fn a_widened_paper_only_actor_is_today_s_layout_with_the_same_paper_weights() {
+        let actor = ParamStore::actor(&mut substream(4, "test.actor", 0));
+        assert_eq!(actor.widened(), actor, "a current actor is left as is");
+        let old = legacy(&actor);
+        let w = old.widened();
+        assert!(!w.is_legacy_paper());
+        assert_eq!(w.len(), actor.len());
+        assert_eq!(
+            w.to_float_weights_as(Norm::DEFAULT, Obs::Paper),
+            old.to_float_weights(Norm::DEFAULT),
+            "the same network in paper mode"
+        );
     }
 
     #[test]

@@ -253,7 +253,11 @@ pub fn run(a: Args) -> Result<(), String> {
         );
     }
     let scenario = super::load_scenario(a.scenario.as_deref())?;
-    let plan = Plan::new(&a.suite, &scenario, &methods, &robots);
+    let mut plan = Plan::new(&a.suite, &scenario, &methods, &robots);
+    if a.suite == "hybrid" && methods.contains(&Method::Marl) && a.scenario.is_none() {
+        // The policies fine-tuned per mix (weights/configs/marl-f*m*.toml), where shipped.
+        plan.tuned = crate::eval::hybrid::find_tuned(std::path::Path::new("."));
+    }
     let parts = plan.parts().map_err(|e| format!("eval: {e}"))?;
     let configs = parts
         .iter()
@@ -311,10 +315,18 @@ fn part_config(
     policy: &Option<PolicyRef>,
 ) -> Result<SuiteConfig, String> {
     let methods: Vec<String> = p.methods.iter().map(|m| m.name().to_string()).collect();
-    let policy = if p.methods.iter().any(|m| m.needs_policy()) {
-        policy.clone()
-    } else {
-        None
+    let policy = match (&p.policy, p.methods.iter().any(|m| m.needs_policy())) {
+        (_, false) => None,
+        (None, true) => policy.clone(),
+        (Some(path), true) => {
+            let bytes = std::fs::read(path).map_err(|e| {
+                format!("part `{}`: cannot read its policy blob {path}: {e}", p.name)
+            })?;
+            Some(PolicyRef {
+                path: path.clone(),
+                digest: blake3::hash(&bytes).to_hex().to_string(),
+            })
+        }
     };
     suite_config(a, &p.scenario, methods, p.robots.clone(), scenarios, policy)
         .map_err(|e| format!("part `{}`: {e}", p.name))

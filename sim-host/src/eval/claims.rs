@@ -655,7 +655,26 @@ fn hybrid_claims(dir: &Path, out: &mut Vec<Claim>) {
             return;
         }
     };
-    let part = |k: usize| done.iter().find(|d| d.part.name == super::hybrid::name(k));
+    // A mix's own fine-tuned policy where one ran (the paper trains one per mix), else the
+    // shipped n = 5 policy zero-shot.
+    let tuned = |k: usize| {
+        done.iter()
+            .find(|d| d.part.name == super::hybrid::tuned_name(k))
+    };
+    let part =
+        |k: usize| tuned(k).or_else(|| done.iter().find(|d| d.part.name == super::hybrid::name(k)));
+    let with: Vec<String> = (1..super::hybrid::BUDGET)
+        .filter(|&k| tuned(k).is_some())
+        .map(super::hybrid::label)
+        .collect();
+    let policies = if with.is_empty() {
+        "the shipped n = 5 policy zero-shot in every mix".to_string()
+    } else {
+        format!(
+            "per-mix policies for {}, else the shipped one",
+            with.join(", ")
+        )
+    };
     let m = "marl";
     if !done.iter().any(|d| d.config.methods.iter().any(|x| x == m)) {
         for (id, c) in [("H1", H1), ("H2", H2), ("H3", H3)] {
@@ -692,7 +711,9 @@ fn hybrid_claims(dir: &Path, out: &mut Vec<Claim>) {
         id: "H1",
         suite: "hybrid",
         claim: H1,
-        test: format!("MARL's paired tracking difference < −{SIGNIFICANT} SE in all four comparisons (zero-shot n = 5 policy)"),
+        test: format!(
+            "MARL's paired tracking difference < −{SIGNIFICANT} SE in all four comparisons ({policies})"
+        ),
         measured: txt.join("; "),
         verdict: verdict(ok),
     });

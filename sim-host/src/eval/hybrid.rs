@@ -74,6 +74,7 @@ pub fn parts(plan: &Plan) -> Result<Vec<Part>, EvalError> {
         scenario: with_cameras(&base, 0),
         methods: vec![Method::Fc],
         robots: vec![BUDGET],
+        policy: None,
     }];
     for k in (0..BUDGET).rev() {
         out.push(Part {
@@ -82,9 +83,52 @@ pub fn parts(plan: &Plan) -> Result<Vec<Part>, EvalError> {
             scenario: with_cameras(&base, k),
             methods: mobile.clone(),
             robots: vec![BUDGET - k],
+            policy: None,
         });
     }
+    // The policies fine-tuned per mix, where the plan found them.
+    for k in (1..BUDGET).rev() {
+        if let Some((_, path)) = plan.tuned.iter().find(|(p, _)| *p == tuned_name(k)) {
+            out.push(Part {
+                name: tuned_name(k),
+                label: label(k),
+                scenario: with_cameras(&base, k),
+                methods: vec![Method::Marl],
+                robots: vec![BUDGET - k],
+                policy: Some(path.clone()),
+            });
+        }
+    }
     Ok(out)
+}
+
+/// Part name of the mix with `k` fixed cameras run by its own fine-tuned policy.
+pub fn tuned_name(k: usize) -> String {
+    format!("{}-tuned", name(k))
+}
+
+/// The shipped blob of the policy fine-tuned for the mix with `k` fixed cameras
+/// (`weights/configs/marl-f{k}m{5−k}.toml`).
+pub fn tuned_blob(k: usize) -> String {
+    format!("weights/policies/marl-{}.cisw", name(k))
+}
+
+/// The per-mix policies that exist under `root` (what a plan records), for mixes 4…1.
+pub fn find_tuned(root: &Path) -> Vec<(String, String)> {
+    (1..BUDGET)
+        .rev()
+        .filter(|&k| root.join(tuned_blob(k)).exists())
+        .map(|k| (tuned_name(k), tuned_blob(k)))
+        .collect()
+}
+
+/// A row's method as tables and figures show it: a per-mix policy's rows are "MARL (per mix)".
+fn shown(d: &Done, method: &str) -> String {
+    if d.part.policy.is_some() {
+        "MARL (per mix)".into()
+    } else {
+        Method::parse(method).map_or(method.to_string(), |m| m.label().to_string())
+    }
 }
 
 /// The fixed cameras of a finished part's mix (F5+M0 is FC's own five).
@@ -197,7 +241,7 @@ fn markdown(done: &[Done]) -> String {
                 let b = f5.filter(other).and_then(|r| {
                     paired_between((&d.rows, m, x.robots), (&r.rows, "fc", BUDGET), task)
                 });
-                let lbl = Method::parse(m).map_or(m.clone(), |x| x.label().to_string());
+                let lbl = shown(d, m);
                 let _ = writeln!(
                     s,
                     "| {} | {lbl} | {:.2} ± {:.2} | {} | {} |",
@@ -236,7 +280,13 @@ pub struct VisibilityMap {
 fn visibility(done: &[Done]) -> Result<Vec<VisibilityMap>, EvalError> {
     let mut out = Vec::new();
     for &k in VISIBILITY {
-        let Some(d) = done.iter().find(|d| mix(d) == k) else {
+        // The mix's own fine-tuned policy where there is one (the paper's maps are of the
+        // policy trained for the mix), else the shipped one.
+        let found = done
+            .iter()
+            .find(|d| mix(d) == k && d.part.policy.is_some())
+            .or_else(|| done.iter().find(|d| mix(d) == k));
+        let Some(d) = found else {
             continue;
         };
         let cfg = &d.config;
@@ -334,24 +384,22 @@ fn visibility_csv(maps: &[VisibilityMap]) -> String {
 
 #[cfg(feature = "figures")]
 fn figure(done: &[Done]) -> super::plot::Bars {
-    let mut methods: Vec<String> = Vec::new();
-    for d in done {
-        for m in &d.config.methods {
-            if !methods.contains(m) {
-                methods.push(m.clone());
-            }
-        }
-    }
-    let mut groups = Vec::new();
+    // Series by what the reader sees (a per-mix policy is its own series), groups by mix.
+    let (mut methods, mut groups) = (Vec::<String>::new(), Vec::<String>::new());
     let mut cells = Vec::new();
     let mut lines = Vec::new();
-    for (g, d) in done.iter().enumerate() {
-        groups.push(d.part.label.clone());
+    for d in done {
+        if !groups.contains(&d.part.label) {
+            groups.push(d.part.label.clone());
+        }
+        let g = groups.iter().position(|l| *l == d.part.label).unwrap_or(0);
         for x in summarise(&d.config, &d.rows) {
-            let (Some(m), Some(t)) = (
-                methods.iter().position(|m| *m == x.method),
-                TASKS.iter().position(|t| *t == x.task),
-            ) else {
+            let key = shown(d, &x.method);
+            if !methods.contains(&key) {
+                methods.push(key.clone());
+            }
+            let m = methods.iter().position(|m| *m == key).unwrap_or(0);
+            let Some(t) = TASKS.iter().position(|t| *t == x.task) else {
                 continue;
             };
             cells.push(super::plot::Cell {
@@ -367,12 +415,7 @@ fn figure(done: &[Done]) -> super::plot::Bars {
                     method: m,
                     task: t,
                     value: x.mean,
-                    label: format!(
-                        "{} alone ({})",
-                        Method::parse(&x.method)
-                            .map_or(x.method.clone(), |m| m.label().to_string()),
-                        d.part.label
-                    ),
+                    label: format!("{key} alone ({})", d.part.label),
                 });
             }
         }

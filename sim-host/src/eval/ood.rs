@@ -96,6 +96,7 @@ pub fn parts(plan: &Plan) -> Result<Vec<Part>, EvalError> {
                 scenario: v.scenario()?,
                 methods: methods.clone(),
                 robots: plan.robots.clone(),
+                policy: None,
             })
         })
         .collect()

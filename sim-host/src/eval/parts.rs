@@ -30,6 +30,9 @@ pub struct Part {
     pub methods: Vec<Method>,
     /// Its team sizes (mobile robots; FC: cameras).
     pub robots: Vec<usize>,
+    /// The policy blob its `marl` rows run, when not the run's `--policy` (the hybrid suite's
+    /// policies fine-tuned per mix).
+    pub policy: Option<String>,
 }
 
 /// A part's finished run, read back and checked.
@@ -96,7 +99,13 @@ pub fn read_parts(out: &Path, suite: &str, parts: &[Part]) -> Result<Vec<Done>, 
         let f = &first.config;
         for d in &done[1..] {
             let c = &d.config;
-            let same_policy = c.policy.is_none() || f.policy.is_none() || c.policy == f.policy;
+            // Parts with a policy of their own (`Part::policy`) are bound by their manifest's
+            // digest alone; the others ran the run's one policy.
+            let same_policy = d.part.policy.is_some()
+                || first.part.policy.is_some()
+                || c.policy.is_none()
+                || f.policy.is_none()
+                || c.policy == f.policy;
             if c.scenarios != f.scenarios
                 || c.seed_base != f.seed_base
                 || c.horizon != f.horizon
@@ -148,6 +157,10 @@ pub struct Plan {
     pub methods: Vec<String>,
     /// The team sizes asked for.
     pub robots: Vec<usize>,
+    /// Policy blobs trained for one part each (the hybrid suite's per-mix policies, found at
+    /// plan time: `(part name, blob path)`).
+    #[serde(default)]
+    pub tuned: Vec<(String, String)>,
 }
 
 /// Schema of `plan.json`.
@@ -162,6 +175,7 @@ impl Plan {
             scenario: base.to_toml(),
             methods: methods.iter().map(|m| m.name().to_string()).collect(),
             robots: robots.to_vec(),
+            tuned: vec![],
         }
     }
 

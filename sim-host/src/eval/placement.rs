@@ -147,6 +147,7 @@ pub fn parts(plan: &Plan) -> Result<Vec<Part>, EvalError> {
         scenario: none,
         methods: methods.clone(),
         robots: robots.clone(),
+        policy: None,
     }];
     for (i, c) in candidates(&base, &map).iter().enumerate() {
         out.push(Part {
@@ -155,6 +156,7 @@ pub fn parts(plan: &Plan) -> Result<Vec<Part>, EvalError> {
             scenario: with_camera(&base, c.pose),
             methods: methods.clone(),
             robots: robots.clone(),
+            policy: None,
         });
     }
     Ok(out)
@@ -298,6 +300,7 @@ fn best_parts(
             scenario: with_camera(base, c.pose),
             methods: methods.to_vec(),
             robots: robots.to_vec(),
+            policy: None,
         })
         .collect()
 }
