@@ -136,6 +136,7 @@ pub fn run(a: Args) -> Result<(), String> {
         "reward" => ("5".to_string(), 50),
         "hybrid" => (crate::eval::hybrid::BUDGET.to_string(), 100),
         "placement" => (crate::eval::placement::ROBOTS.to_string(), 100),
+        "dwell" => (crate::eval::dwell::ROBOTS.to_string(), 30),
         "scale" => (
             crate::eval::scale::SIZES
                 .iter()
@@ -163,6 +164,7 @@ pub fn run(a: Args) -> Result<(), String> {
             }
             m
         }
+        None if a.suite == "dwell" => crate::eval::dwell::DEFAULT_METHODS.to_vec(),
         None if a.suite == "hybrid" || a.suite == "placement" => {
             let all = if a.suite == "hybrid" {
                 crate::eval::hybrid::DEFAULT_MOBILE

@@ -31,13 +31,14 @@ pub struct Args {
 }
 
 /// The suites in report order, with the `--quick` scenario counts.
-const SUITES: [(&str, usize); 6] = [
+const SUITES: [(&str, usize); 7] = [
     ("main", 4),
     ("scale", 2),
     ("ood", 3),
     ("hybrid", 3),
     ("placement", 2),
     ("reward", 6),
+    ("dwell", 2),
 ];
 
 /// Horizon of `--quick` episodes.
@@ -52,6 +53,7 @@ fn figures(suite: &str) -> &'static [&'static str] {
         "hybrid" => &["hybrid.png", "visibility.png"],
         "placement" => &["candidates.png", "placement.png"],
         "reward" => &["reward.png"],
+        "dwell" => &[],
         _ => &[],
     }
 }
@@ -214,9 +216,53 @@ fn scales(dir: &Path) -> String {
             d.manifest.config.horizon
         );
     }
-    s.push_str(
-        "- Not yet tested with data: a dwell-time sweep and a per-zone normalisation of the \
-         flow error as causes of the flow scale.\n",
+    s.push_str(&dwell(dir));
+    s
+}
+
+/// The dwell suite's answer: PM's flow error against dwell time, raw and normalised.
+fn dwell(dir: &Path) -> String {
+    let d = dir.join("dwell");
+    let done = crate::eval::parts::Plan::read(&d)
+        .and_then(|p| p.parts())
+        .and_then(|parts| crate::eval::parts::read_parts(&d, "dwell", &parts));
+    let done = match done {
+        Ok(x) if !x.is_empty() => x,
+        _ => {
+            return "- The dwell suite did not finish: the flow scale's causes are untested.\n"
+                .into()
+        }
+    };
+    let n = done[0].config.robots[0];
+    let Ok(base) = crate::eval::parts::Plan::read(&d).and_then(|p| p.base()) else {
+        return String::new();
+    };
+    let humans = base.humans.count.max(1) as f64;
+    let pairs = ((base.map.zones + 1) * (base.map.zones + 1)) as f64;
+    let v = crate::eval::dwell::flow_by_dwell(&done, "pm", n);
+    let row: Vec<String> = v
+        .iter()
+        .map(|(f, x)| format!("× {f}: {}", x.map_or("–".into(), |x| format!("{x:.2}"))))
+        .collect();
+    let at1 = v.iter().find(|(f, _)| *f == 1.0).and_then(|x| x.1);
+    let mut s = format!(
+        "- Flow scale against dwell time (`dwell` suite, PM, n = {n}): {}. ",
+        row.join(", ")
     );
+    if let Some(x) = at1 {
+        let (ph, pp) = (x / humans, x / pairs);
+        let near = |v: f64| (v / 2.16 - 1.0).abs() <= 0.25;
+        let verdict = match (near(ph), near(pp)) {
+            (true, _) => "the paper's 2.16 is within 25 % of the per-human figure",
+            (_, true) => "the paper's 2.16 is within 25 % of the per-pair figure",
+            _ => "the paper's 2.16 is within 25 % of neither",
+        };
+        let _ = write!(
+            s,
+            "Normalised at the default dwell: {ph:.3} per human, {pp:.3} per zone pair \
+             ({pairs} cells): {verdict}."
+        );
+    }
+    s.push('\n');
     s
 }

@@ -24,6 +24,7 @@
 //! `main_results.png`, `main_results.svg`; `manifest.json` always.
 pub mod check;
 pub mod claims;
+pub mod dwell;
 pub mod hybrid;
 pub mod methods;
 pub mod ood;
@@ -49,9 +50,17 @@ use std::time::Instant;
 
 /// The suites (`SuiteConfig::suite`): the main results, the scalability study ([`scale`]), the
 /// robustness study over OOD variants ([`ood`]), the reward–error correlation ([`reward`]),
-/// fixed cameras beside mobile robots ([`hybrid`]) and where to put one camera
-/// ([`placement`]).
-pub const SUITES: &[&str] = &["main", "scale", "ood", "reward", "hybrid", "placement"];
+/// fixed cameras beside mobile robots ([`hybrid`]), where to put one camera ([`placement`])
+/// and the flow error against dwell time ([`dwell`], not a figure of the paper).
+pub const SUITES: &[&str] = &[
+    "main",
+    "scale",
+    "ood",
+    "reward",
+    "hybrid",
+    "placement",
+    "dwell",
+];
 
 /// Smallest evaluation seed; training uses seeds below it.
 pub const EVAL_SEED_MIN: u64 = 1_000_000_000;

@@ -15,7 +15,7 @@ use crate::scenario::Scenario;
 use std::path::Path;
 
 /// The composite suites.
-pub const COMPOSITE: &[&str] = &["ood", "hybrid", "placement"];
+pub const COMPOSITE: &[&str] = &["ood", "hybrid", "placement", "dwell"];
 
 /// One part of a composite suite.
 #[derive(Clone, Debug, PartialEq)]
@@ -196,6 +196,7 @@ impl Plan {
             "ood" => super::ood::parts(self),
             "hybrid" => super::hybrid::parts(self),
             "placement" => super::placement::parts(self),
+            "dwell" => super::dwell::parts(self),
             other => Err(EvalError::Usage(format!(
                 "`{other}` is not a composite suite (those are {})",
                 COMPOSITE.join(", ")
@@ -239,6 +240,7 @@ pub fn combine(out: &Path) -> Result<(), EvalError> {
         "ood" => super::ood::combine(out, &plan),
         "hybrid" => super::hybrid::combine(out, &plan),
         "placement" => super::placement::combine(out, &plan),
+        "dwell" => super::dwell::combine(out, &plan),
         other => Err(EvalError::Shard(format!("plan.json names suite `{other}`"))),
     }
 }
