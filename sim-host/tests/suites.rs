@@ -317,6 +317,40 @@ fn run_draws_a_marl_episode_as_an_animation() {
     assert!(e.contains("--frame-every"), "{e}");
 }
 
+/// The committed reproduction (`docs/reproduce/`): its REPORT.md is what the claims code
+/// computes from its CSVs (checked against their manifests) — no verdict written by hand.
+#[test]
+fn the_committed_report_is_computed_from_the_committed_csvs() {
+    let tmp = tempfile::tempdir().unwrap();
+    let src = repo().join("docs/reproduce");
+    let dst = tmp.path().join("r");
+    copy_dir(&src, &dst);
+    ok(&[
+        "reproduce",
+        "--report-only",
+        "--out",
+        &dst.display().to_string(),
+    ]);
+    assert_eq!(
+        read(&src.join("REPORT.md")),
+        read(&dst.join("REPORT.md")),
+        "docs/reproduce/REPORT.md differs from the report of its own CSVs"
+    );
+}
+
+fn copy_dir(src: &Path, dst: &Path) {
+    std::fs::create_dir_all(dst).unwrap();
+    for e in std::fs::read_dir(src).unwrap() {
+        let e = e.unwrap();
+        let to = dst.join(e.file_name());
+        if e.file_type().unwrap().is_dir() {
+            copy_dir(&e.path(), &to);
+        } else {
+            std::fs::copy(e.path(), to).unwrap();
+        }
+    }
+}
+
 #[test]
 fn bad_suite_arguments_are_refused_before_any_episode() {
     let tmp = tempfile::tempdir().unwrap();

@@ -28,6 +28,10 @@ pub struct Args {
     /// alone.
     #[arg(long)]
     suites: Option<String>,
+    /// Run nothing: rebuild REPORT.md from the suites already in OUT (e.g. the committed
+    /// `docs/reproduce/`, whose report is checked against its CSVs this way).
+    #[arg(long)]
+    report_only: bool,
 }
 
 /// The suites in report order, with the `--quick` scenario counts.
@@ -61,6 +65,11 @@ fn figures(suite: &str) -> &'static [&'static str] {
 pub fn run(a: Args) -> Result<(), String> {
     std::fs::create_dir_all(&a.out)
         .map_err(|e| format!("cannot create {}: {e}", a.out.display()))?;
+    if a.report_only {
+        write(&a.out, "REPORT.md", &report(&a.out))?;
+        println!("{}", claims_summary(&a.out));
+        return Ok(());
+    }
     if !a.policy.exists() {
         return Err(format!(
             "reproduce: no policy blob at {} (the MARL rows need it; pass --policy)",
@@ -104,7 +113,7 @@ pub fn run(a: Args) -> Result<(), String> {
     }
     let _ = writeln!(timings, "all,{:.1}", t_all.elapsed().as_secs_f64());
     write(&a.out, "timings.csv", &timings)?;
-    let report = report(&a.out, a.quick);
+    let report = report(&a.out);
     write(&a.out, "REPORT.md", &report)?;
     println!("{}", claims_summary(&a.out));
     println!("report → {}", a.out.join("REPORT.md").display());
@@ -136,13 +145,21 @@ fn claims_summary(dir: &Path) -> String {
 
 /// REPORT.md: what ran, the claims, the scales, the figures (no wall times: the report is a
 /// function of the data; they are in timings.csv).
-fn report(dir: &Path, quick: bool) -> String {
+fn report(dir: &Path) -> String {
     let claims = claims::check(dir);
     let mut s = String::from("# Reproduction report\n\n");
-    if quick {
+    // A run off the paper's protocol (e.g. `--quick`) says so; decided from the main suite's
+    // manifest, not from how the command was called.
+    let main = crate::eval::output::read_shard(&dir.join("main")).ok();
+    let paper = main.as_ref().is_some_and(|d| {
+        let c = &d.manifest.config;
+        c.scenarios >= 250 && c.horizon == crate::scenario::Scenario::default().episode.horizon
+    });
+    if !paper {
         s.push_str(
-            "**Quick run** (`--quick`: a few 100-step episodes per cell): the code paths of the \
-             full reproduction, not its numbers. Verdicts below are not evidence either way.\n\n",
+            "**Not the paper's protocol** (fewer than 250 scenarios or shorter episodes than \
+             the default horizon, e.g. `--quick`): the code paths of the full reproduction, \
+             not its numbers. Verdicts below are not evidence either way.\n\n",
         );
     }
     let _ = writeln!(

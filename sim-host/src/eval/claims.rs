@@ -350,6 +350,9 @@ const O2: &str = "Performance decreases under Skewed for all methods";
 const O3: &str = "FC shows the largest drop under Skewed";
 const O4: &str = "MARL achieves the lowest tracking error across all scenarios, including Skewed";
 
+/// A relative change and the paired difference it came from (mean, SE).
+type RelChange = (f64, (f64, f64));
+
 /// Relative change of tracking allowed as "minor" (O1).
 pub const MINOR_CHANGE: f64 = 0.10;
 
@@ -406,7 +409,7 @@ fn ood_claims(dir: &Path, out: &mut Vec<Claim>) {
     // O2, O3
     match part("skewed") {
         Some(sk) => {
-            let ch: Vec<(String, Option<(f64, (f64, f64))>)> =
+            let ch: Vec<(String, Option<RelChange>)> =
                 methods.iter().map(|m| (m.clone(), rel(sk, m))).collect();
             let up = ch
                 .iter()

@@ -151,7 +151,8 @@ impl Picture for Bars {
                 .chain(lines.iter().map(|l| l.value))
                 .fold(0.0f64, f64::max)
                 .max(1e-3)
-                * 1.15;
+                // Headroom for the legend, longer with reference lines.
+                * if lines.is_empty() { 1.15 } else { 1.7 };
             let mut chart = ChartBuilder::on(p)
                 .caption(title, ("sans-serif", 18))
                 .margin(8)

@@ -189,7 +189,8 @@ impl Animation<'_> {
     ) -> Result<(), String> {
         let panels = area.split_evenly((1, 3));
         let last = self.record.frames.last().map_or(1, |s| s.step.max(1));
-        let series: [(&str, f64, fn(&Snapshot) -> f64); 3] = [
+        type Series<'a> = (&'a str, f64, fn(&Snapshot) -> f64);
+        let series: [Series; 3] = [
             ("tracking (m)", top.0, |s| s.errors.0),
             ("occupancy", top.1, |s| s.errors.1),
             ("flow", top.2, |s| s.errors.2),
