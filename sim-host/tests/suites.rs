@@ -281,6 +281,40 @@ fn reproduce_quick_checks_every_claim_on_fresh_data() {
 }
 
 #[test]
+fn dwell_scales_only_the_dwell_and_merges_per_part() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = |s: &str| tmp.path().join(s).display().to_string();
+    let small = ["--methods", "pm,ws", "--scenarios", "2", "--steps", "30"];
+    let run = |out: &str, extra: &[&str]| eval("dwell", out, &small, extra);
+    run(&d("one"), &["--threads", "1"]);
+    run(&d("s1"), &["--shard", "1/2"]);
+    run(&d("s2"), &["--shard", "2/2"]);
+    ok(&["merge", &d("s1"), &d("s2"), "--out", &d("merged")]);
+    let mut digests = Vec::new();
+    for f in ["0.25", "0.5", "1", "2", "4"] {
+        let part = format!("dwell-{f}");
+        let cfg = manifest_config(&tmp.path().join("one").join(&part));
+        assert_eq!(cfg["robots"], serde_json::json!([3]), "{part}");
+        digests.push(cfg["scenario_digest"].as_str().unwrap().to_string());
+        let e = format!("{part}/episodes.csv");
+        assert_eq!(
+            read(&tmp.path().join("one").join(&e)),
+            read(&tmp.path().join("merged").join(&e)),
+            "{e}"
+        );
+    }
+    digests.dedup();
+    assert_eq!(digests.len(), 5, "each factor is its own scenario");
+    for f in ["dwell.csv", "dwell.md"] {
+        assert_eq!(
+            read(&tmp.path().join("one").join(f)),
+            read(&tmp.path().join("merged").join(f)),
+            "{f}"
+        );
+    }
+}
+
+#[test]
 fn run_draws_a_marl_episode_as_an_animation() {
     let tmp = tempfile::tempdir().unwrap();
     let gif = tmp.path().join("episode.gif");
