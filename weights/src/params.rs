@@ -222,6 +222,24 @@ impl ParamStore {
         if !self.is_legacy_paper() {
             return self.clone();
         }
+        self.with_human0(HUM_IN, |row| {
+            row.iter()
+                .copied()
+                .chain([0.0; HUM_IN - LEGACY_HUM_IN])
+                .collect()
+        })
+    }
+
+    /// This store with the first human layer's weight rows mapped by `f` to `cols` columns
+    /// (every other tensor as is, offsets recomputed).
+    fn with_human0(&self, cols: usize, f: impl Fn(&[f32]) -> Vec<f32>) -> ParamStore {
+        let from = self
+            .spec("human_mlp.0.w")
+            .shape
+            .get(1)
+            .copied()
+            .unwrap_or(1)
+            .max(1);
         let mut out = ParamStore {
             specs: vec![],
             data: vec![],
@@ -229,10 +247,7 @@ impl ParamStore {
         for s in &self.specs {
             let v = self.get(&s.name);
             let (shape, data): (Vec<usize>, Vec<f32>) = if s.name == "human_mlp.0.w" {
-                let rows = v
-                    .chunks_exact(LEGACY_HUM_IN)
-                    .flat_map(|r| r.iter().copied().chain([0.0; HUM_IN - LEGACY_HUM_IN]));
-                (vec![D, HUM_IN], rows.collect())
+                (vec![D, cols], v.chunks_exact(from).flat_map(&f).collect())
             } else {
                 (s.shape.clone(), v.to_vec())
             };
@@ -400,28 +415,7 @@ mod tests {
     /// `actor` with its first human layer cut to the paper-only format's six columns (what a
     /// checkpoint written before belief-conditioned observation holds).
     fn legacy(actor: &ParamStore) -> ParamStore {
-        let mut out = ParamStore {
-            specs: vec![],
-            data: vec![],
-        };
-        for s in &actor.specs {
-            let v = actor.get(&s.name);
-            let (shape, data): (Vec<usize>, Vec<f32>) = if s.name == "human_mlp.0.w" {
-                let rows = v
-                    .chunks_exact(HUM_IN)
-                    .flat_map(|r| r[..LEGACY_HUM_IN].to_vec());
-                (vec![D, LEGACY_HUM_IN], rows.collect())
-            } else {
-                (s.shape.clone(), v.to_vec())
-            };
-            out.specs.push(ParamSpec {
-                name: s.name.clone(),
-                shape,
-                offset: out.data.len(),
-            });
-            out.data.extend_from_slice(&data);
-        }
-        out
+        actor.with_human0(LEGACY_HUM_IN, |row| row[..LEGACY_HUM_IN].to_vec())
     }
 
     #[test]

@@ -399,21 +399,15 @@ fn figure(done: &[Done]) -> super::plot::Bars {
                 methods.push(key.clone());
             }
             let m = methods.iter().position(|m| *m == key).unwrap_or(0);
-            let Some(t) = TASKS.iter().position(|t| *t == x.task) else {
+            let Some(cell) = super::plot::Cell::of(m, g, &x) else {
                 continue;
             };
-            cells.push(super::plot::Cell {
-                method: m,
-                group: g,
-                task: t,
-                mean: x.mean,
-                std: x.std,
-            });
+            cells.push(cell);
             let k = mix(d);
             if k == 0 || k == BUDGET {
                 lines.push(super::plot::RefLine {
                     method: m,
-                    task: t,
+                    task: cell.task,
                     value: x.mean,
                     label: format!("{key} alone ({})", d.part.label),
                 });

@@ -223,19 +223,9 @@ fn figure(done: &[Done]) -> super::plot::Bars {
                 .iter()
                 .filter(|x| x.robots == n)
             {
-                let (Some(m), Some(t)) = (
-                    cfg.methods.iter().position(|m| *m == x.method),
-                    TASKS.iter().position(|t| *t == x.task),
-                ) else {
-                    continue;
-                };
-                cells.push(super::plot::Cell {
-                    method: m,
-                    group: g,
-                    task: t,
-                    mean: x.mean,
-                    std: x.std,
-                });
+                if let Some(m) = cfg.methods.iter().position(|m| *m == x.method) {
+                    cells.extend(super::plot::Cell::of(m, g, x));
+                }
             }
         }
     }

@@ -493,19 +493,9 @@ fn figure(done: &[Done]) -> super::plot::Bars {
     let mut cells = Vec::new();
     for (g, d) in done.iter().enumerate() {
         for x in summarise(&d.config, &d.rows) {
-            let (Some(m), Some(t)) = (
-                methods.iter().position(|m| *m == x.method),
-                TASKS.iter().position(|t| *t == x.task),
-            ) else {
-                continue;
-            };
-            cells.push(super::plot::Cell {
-                method: m,
-                group: g,
-                task: t,
-                mean: x.mean,
-                std: x.std,
-            });
+            if let Some(m) = methods.iter().position(|m| *m == x.method) {
+                cells.extend(super::plot::Cell::of(m, g, &x));
+            }
         }
     }
     super::plot::Bars {

@@ -100,6 +100,20 @@ pub struct Cell {
     pub std: f64,
 }
 
+impl Cell {
+    /// The bar of summary line `x` as series `method` of group `group` (`None` for a task
+    /// outside [`TASKS`]).
+    pub fn of(method: usize, group: usize, x: &Stat) -> Option<Cell> {
+        TASKS.iter().position(|t| *t == x.task).map(|task| Cell {
+            method,
+            group,
+            task,
+            mean: x.mean,
+            std: x.std,
+        })
+    }
+}
+
 /// Three panels (tracking, occupancy, flow) of grouped bars, one bar per method in each
 /// group, error bars at ± one standard deviation; highlighted groups get red labels (the
 /// paper's OOD figure marks its OOD variants so).

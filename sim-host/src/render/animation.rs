@@ -6,11 +6,11 @@
 //!
 //! The static floor is drawn once and copied into every frame; frames are quantised to GIF's
 //! 256 colours per frame (NeuQuant, `gif`'s encoder) — the one lossy step.
+use super::episode::{draw_camera, draw_robot};
 use super::map::{draw_floor, draw_zone_labels, View};
 use super::{de, register_fonts};
 use crate::episode::record::{Recorder, Snapshot};
 use crate::map::Map;
-use crate::math;
 use crate::sensors::camera::{Camera, Pose};
 use plotters::prelude::*;
 use std::path::Path;
@@ -152,23 +152,10 @@ impl Animation<'_> {
             }
         }
         for (i, p) in s.robots.iter().enumerate() {
-            let c = v.px(p.x, p.y);
-            let tip = v.px(
-                p.x + 1.2 * math::cos(p.theta),
-                p.y + 1.2 * math::sin(p.theta),
-            );
-            area.draw(&Circle::new(c, 5, super::episode::robot_colour(i).filled()))
-                .map_err(de)?;
-            area.draw(&PathElement::new(vec![c, tip], BLACK.stroke_width(2)))
-                .map_err(de)?;
+            draw_robot(area, v, i, p, 5)?;
         }
         for p in self.fixed_cameras {
-            let (x, y) = v.px(p.x, p.y);
-            area.draw(&Rectangle::new(
-                [(x - 4, y - 4), (x + 4, y + 4)],
-                RGBColor(20, 40, 140).filled(),
-            ))
-            .map_err(de)?;
+            draw_camera(area, v, p, 4, RGBColor(20, 40, 140))?;
         }
         let style = ("sans-serif", 14).into_font().color(&WHITE);
         area.draw(&Text::new(

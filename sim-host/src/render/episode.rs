@@ -27,6 +27,42 @@ pub fn robot_colour(i: usize) -> RGBColor {
     RGBColor(r, g, b)
 }
 
+/// Robot `i` at `p`: a disc of `radius` pixels in its colour and a 1.2 m heading stroke.
+pub fn draw_robot<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    v: View,
+    i: usize,
+    p: &Pose,
+    radius: i32,
+) -> Result<(), String> {
+    let c = v.px(p.x, p.y);
+    let tip = v.px(
+        p.x + 1.2 * math::cos(p.theta),
+        p.y + 1.2 * math::sin(p.theta),
+    );
+    area.draw(&Circle::new(c, radius, robot_colour(i).filled()))
+        .map_err(de)?;
+    area.draw(&PathElement::new(vec![c, tip], BLACK.stroke_width(2)))
+        .map_err(de)
+}
+
+/// A fixed camera at `p`: a filled square of half-side `half` pixels; returns its pixel.
+pub fn draw_camera<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    v: View,
+    p: &Pose,
+    half: i32,
+    colour: RGBColor,
+) -> Result<(i32, i32), String> {
+    let (x, y) = v.px(p.x, p.y);
+    area.draw(&Rectangle::new(
+        [(x - half, y - half), (x + half, y + half)],
+        colour.filled(),
+    ))
+    .map_err(de)?;
+    Ok((x, y))
+}
+
 /// An episode picture.
 pub struct EpisodePicture<'a> {
     /// The building.
@@ -114,23 +150,10 @@ impl Picture for EpisodePicture<'_> {
         }
         // Robots and headings; fixed cameras as squares.
         for (i, p) in self.record.last.robots.iter().enumerate() {
-            let c = v.px(p.x, p.y);
-            let tip = v.px(
-                p.x + 1.2 * math::cos(p.theta),
-                p.y + 1.2 * math::sin(p.theta),
-            );
-            area.draw(&Circle::new(c, 6, robot_colour(i).filled()))
-                .map_err(de)?;
-            area.draw(&PathElement::new(vec![c, tip], BLACK.stroke_width(2)))
-                .map_err(de)?;
+            draw_robot(area, v, i, p, 6)?;
         }
         for p in self.fixed_cameras {
-            let (x, y) = v.px(p.x, p.y);
-            area.draw(&Rectangle::new(
-                [(x - 5, y - 5), (x + 5, y + 5)],
-                RGBColor(50, 50, 50).filled(),
-            ))
-            .map_err(de)?;
+            draw_camera(area, v, p, 5, RGBColor(50, 50, 50))?;
         }
         if !self.title.is_empty() {
             let style = ("sans-serif", 16).into_font().color(&WHITE);

@@ -147,12 +147,7 @@ impl Picture for CandidatesPicture<'_> {
                 .collect();
             area.draw(&Polygon::new(poly, RGBColor(30, 70, 200).mix(0.35)))
                 .map_err(de)?;
-            let (x, y) = v.px(p.x, p.y);
-            area.draw(&Rectangle::new(
-                [(x - 5, y - 5), (x + 5, y + 5)],
-                RGBColor(20, 40, 140).filled(),
-            ))
-            .map_err(de)?;
+            let (x, y) = super::episode::draw_camera(area, v, p, 5, RGBColor(20, 40, 140))?;
             let style = ("sans-serif", 18).into_font().color(&BLACK);
             let ty = if y < 24 { y + 6 } else { y - 20 };
             area.draw(&Text::new(format!("{}", i + 1), (x + 7, ty), style))
