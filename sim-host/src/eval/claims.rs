@@ -90,24 +90,16 @@ fn is_baseline(m: &str) -> bool {
     matches!(m, "fc" | "ws" | "mcpp" | "pm" | "sf")
 }
 
-fn mean(rows: &[Row], m: &str, n: usize, task: &str) -> Option<f64> {
-    let v: Vec<f64> = rows
-        .iter()
-        .filter(|r| r.method == m && r.robots == n)
-        .map(|r| r.error(task))
-        .collect();
-    (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+/// Mean of (method, n) on `task` ([`super::summary::stat`]; `None` without rows).
+fn mean(rows: &[Row], m: &str, n: usize, task: &'static str) -> Option<f64> {
+    let x = super::summary::stat(rows, m, n, task);
+    (x.n > 0).then_some(x.mean)
 }
 
-fn std(rows: &[Row], m: &str, n: usize, task: &str) -> Option<f64> {
-    let v: Vec<f64> = rows
-        .iter()
-        .filter(|r| r.method == m && r.robots == n)
-        .map(|r| r.error(task))
-        .collect();
-    let mu = mean(rows, m, n, task)?;
-    (v.len() > 1)
-        .then(|| (v.iter().map(|x| (x - mu).powi(2)).sum::<f64>() / (v.len() - 1) as f64).sqrt())
+/// Sample standard deviation of (method, n) on `task` (`None` below two rows).
+fn std(rows: &[Row], m: &str, n: usize, task: &'static str) -> Option<f64> {
+    let x = super::summary::stat(rows, m, n, task);
+    (x.n > 1).then_some(x.std)
 }
 
 /// Whether a paired difference is a significant win (negative by ≥ [`SIGNIFICANT`] SE).
@@ -257,7 +249,7 @@ fn main_claims(dir: &Path, out: &mut Vec<Claim>) {
         verdict: verdict(bad.is_empty() && total > 0),
     });
     // M3: the spread of the methods' means shrinks from the smallest to the largest size.
-    let spread = |n: usize, task: &str| {
+    let spread = |n: usize, task: &'static str| {
         let v: Vec<f64> = s
             .config
             .methods

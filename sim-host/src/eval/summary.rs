@@ -34,45 +34,50 @@ pub fn summarise(cfg: &SuiteConfig, rows: &[Row]) -> Vec<Stat> {
     let mut out = Vec::new();
     for m in &cfg.methods {
         for &n in &cfg.robots {
-            let sel: Vec<&Row> = rows
-                .iter()
-                .filter(|r| &r.method == m && r.robots == n)
-                .collect();
             for task in TASKS {
-                let v: Vec<f64> = sel.iter().map(|r| r.error(task)).collect();
-                let k = v.len();
-                let mean = if k > 0 {
-                    v.iter().sum::<f64>() / k as f64
-                } else {
-                    0.0
-                };
-                let std = if k > 1 {
-                    (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (k - 1) as f64).sqrt()
-                } else {
-                    0.0
-                };
-                out.push(Stat {
-                    method: m.clone(),
-                    robots: n,
-                    task,
-                    n: k,
-                    mean,
-                    std,
-                    min: v
-                        .iter()
-                        .copied()
-                        .fold(f64::INFINITY, f64::min)
-                        .min(if k > 0 { f64::INFINITY } else { 0.0 }),
-                    max: v
-                        .iter()
-                        .copied()
-                        .fold(f64::NEG_INFINITY, f64::max)
-                        .max(if k > 0 { f64::NEG_INFINITY } else { 0.0 }),
-                });
+                out.push(stat(rows, m, n, task));
             }
         }
     }
     out
+}
+
+/// The summary line of (method, team size, task) over `rows` (the claims check uses it too).
+pub fn stat(rows: &[Row], method: &str, n: usize, task: &'static str) -> Stat {
+    let v: Vec<f64> = rows
+        .iter()
+        .filter(|r| r.method == method && r.robots == n)
+        .map(|r| r.error(task))
+        .collect();
+    let k = v.len();
+    let mean = if k > 0 {
+        v.iter().sum::<f64>() / k as f64
+    } else {
+        0.0
+    };
+    let std = if k > 1 {
+        (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (k - 1) as f64).sqrt()
+    } else {
+        0.0
+    };
+    Stat {
+        method: method.to_string(),
+        robots: n,
+        task,
+        n: k,
+        mean,
+        std,
+        min: v
+            .iter()
+            .copied()
+            .fold(f64::INFINITY, f64::min)
+            .min(if k > 0 { f64::INFINITY } else { 0.0 }),
+        max: v
+            .iter()
+            .copied()
+            .fold(f64::NEG_INFINITY, f64::max)
+            .max(if k > 0 { f64::NEG_INFINITY } else { 0.0 }),
+    }
 }
 
 /// Mean and standard error of paired differences `d` (`None` when empty; the SE is `None`
