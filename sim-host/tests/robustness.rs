@@ -261,12 +261,28 @@ fn a_stuck_robot_behind_a_wrapper_times_out_within_the_timeout() {
         "--raw",
     ]);
     let err = String::from_utf8_lossy(&out.stderr).to_string();
-    // Clean up the grandchild whatever happened.
-    if let Ok(pid) = std::fs::read_to_string(&pidfile) {
+    // The host kills the wrapper's tree: the hung robot must not outlive it. (Killed here too
+    // whatever happened, so a failure leaves nothing running.)
+    let pid = std::fs::read_to_string(&pidfile).unwrap_or_default();
+    let orphan = running(pid.trim());
+    if !pid.trim().is_empty() {
         let _ = Command::new("kill").arg("-9").arg(pid.trim()).status();
     }
     assert!(!out.status.success(), "a stuck robot gave a report: {err}");
+    assert!(!pid.trim().is_empty(), "the wrapper never started the robot: {err}");
+    #[cfg(target_os = "linux")]
+    assert!(!orphan, "the wrapped robot {pid} outlived the host: {err}");
     assert!(err.contains("no response within"), "{err}");
     // Site, reset and 3 steps take ~1–3 s; the timeout is 0.5 s; nothing may wait on the pipes.
     assert!(took < Duration::from_secs(15), "took {took:?}: {err}");
+}
+
+/// Whether process `pid` is alive and not a zombie (`/proc`; false where there is none).
+fn running(pid: &str) -> bool {
+    match std::fs::read_to_string(format!("/proc/{pid}/stat")) {
+        Ok(s) => !s[s.rfind(')').map_or(0, |i| i + 1)..]
+            .trim_start()
+            .starts_with('Z'),
+        Err(_) => false,
+    }
 }

@@ -52,6 +52,7 @@
 //! process.
 pub mod board;
 pub mod inprocess;
+mod reap;
 pub mod robot;
 pub mod stream;
 

@@ -195,8 +195,7 @@ impl Link {
                 return Err(self.dead(robot, 0, Op::Reset));
             }
             if Instant::now() >= deadline {
-                let _ = self.child.kill();
-                let _ = self.child.wait();
+                super::reap::kill_tree(&mut self.child);
                 return Err(HilError::Timeout {
                     robot,
                     step: 0,
@@ -246,8 +245,7 @@ impl Link {
             }),
             Ok(Event::Eof) | Err(RecvTimeoutError::Disconnected) => Err(self.dead(robot, step, op)),
             Err(RecvTimeoutError::Timeout) => {
-                let _ = self.child.kill();
-                let _ = self.child.wait();
+                super::reap::kill_tree(&mut self.child);
                 Err(HilError::Timeout {
                     robot,
                     step,
@@ -267,8 +265,7 @@ impl Link {
                 Ok(Some(s)) => return Some(s),
                 Ok(None) if t.elapsed() < timeout => std::thread::sleep(Duration::from_millis(2)),
                 _ => {
-                    let _ = self.child.kill();
-                    let _ = self.child.wait();
+                    super::reap::kill_tree(&mut self.child);
                     return None;
                 }
             }
@@ -276,18 +273,18 @@ impl Link {
     }
 }
 
-/// How long dropping a link waits for its reader threads once the child is gone. A child
-/// that left a process of its own holding the pipes open (a wrapper script whose program never
-/// answers) keeps them blocked in `read`; they are then left behind, detached, instead of
-/// holding the host past its timeout.
+/// How long dropping a link waits for its reader threads once the child is gone. The child's
+/// descendants are killed with it ([`super::reap`]), so the pipes close; where they cannot be
+/// found (no `/proc`, or a process that left the tree with `setsid` and a double fork) a
+/// reader blocked in `read` is left behind, detached, instead of holding the host past its
+/// timeout.
 const READER_GRACE: Duration = Duration::from_millis(200);
 
 impl Drop for Link {
     fn drop(&mut self) {
         self.stdin = None;
         if !matches!(self.child.try_wait(), Ok(Some(_))) {
-            let _ = self.child.kill();
-            let _ = self.child.wait();
+            super::reap::kill_tree(&mut self.child);
         }
         let t0 = Instant::now();
         while self.threads.iter().any(|t| !t.is_finished()) && t0.elapsed() < READER_GRACE {
