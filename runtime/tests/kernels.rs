@@ -101,6 +101,16 @@ proptest! {
         }
     }
 
+    /// The 32-bit requantisation every layer uses is the i64 formula, saturated to i32, for
+    /// any accumulator, multiplier (negative ones too, which blobs refuse) and shift
+    /// (out-of-range shifts clamp alike).
+    #[test]
+    fn rescale_i32_is_the_saturated_i64_rescale(acc in any::<i32>(), m in any::<i16>(), shift in any::<u8>()) {
+        use cisense_runtime::policy::kernels::linear::{rescale, rescale_i32};
+        use cisense_runtime::policy::kernels::sat_i32;
+        prop_assert_eq!(rescale_i32(acc, m, shift), sat_i32(rescale(acc, m, shift)));
+    }
+
     /// The dispatching kernel (SMLAD where the target has it, `cfg(cisense_dsp)`) and the
     /// portable one both equal an exact integer reference (wrapping i32 sums, the requant in
     /// i64) bit for bit, for int16 and int8 inputs, on random shapes and values, x shorter
@@ -116,6 +126,7 @@ proptest! {
         shift in 1u8..63,
     ) {
         use cisense_runtime::policy::kernels::linear::{linear_portable, rescale};
+        use cisense_runtime::policy::kernels::sat_i32;
         let mut s = seed;
         let mut next = || { s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407); (s >> 33) as u32 };
         let w: Vec<i8> = (0..rows * cols).map(|_| next() as i8).collect();
@@ -128,7 +139,7 @@ proptest! {
         fn reference<I: Copy + Into<i32>>(w: &[i8], bias: &[i32], rq: Requant, cols: usize, x: &[I], r: usize) -> i64 {
             let acc = (0..cols.min(x.len()))
                 .fold(0i32, |a, c| a.wrapping_add(i32::from(w[r * cols + c]) * x[c].into()));
-            rescale(acc.saturating_add(bias[r]), rq.m, rq.shift)
+            i64::from(sat_i32(rescale(acc.saturating_add(bias[r]), rq.m, rq.shift)))
         }
         let (mut a, mut b) = (vec![0i64; rows], vec![0i64; rows]);
         linear(&o.view(), &x16, &mut a, |v| v);
@@ -243,5 +254,28 @@ proptest! {
             prop_assert!((got - want).abs() <= 2e-3, "unit {k}: got {got} want {want}");
         }
         let _ = sat_i16(0);
+    }
+}
+
+/// Every shift against the edges of the accumulator and the multiplier, where the 32-bit
+/// halves carry, saturate or round at ±½.
+#[test]
+fn rescale_i32_edges() {
+    use cisense_runtime::policy::kernels::linear::{rescale, rescale_i32};
+    use cisense_runtime::policy::kernels::sat_i32;
+    let accs = [
+        i32::MIN, i32::MIN + 1, -(1 << 30), -65537, -65536, -32769, -32768, -3, -2, -1, 0, 1, 2, 3,
+        32767, 32768, 65535, 65536, 1 << 30, i32::MAX - 1, i32::MAX,
+    ];
+    for shift in 0u8..=70 {
+        for m in [i16::MIN, -1, 0, 1, 2, 16384, 16385, 32766, 32767] {
+            for &acc in &accs {
+                assert_eq!(
+                    rescale_i32(acc, m, shift),
+                    sat_i32(rescale(acc, m, shift)),
+                    "acc {acc} m {m} shift {shift}"
+                );
+            }
+        }
     }
 }

@@ -59,6 +59,37 @@ pub fn rescale(acc: i32, m: i16, shift: u8) -> i64 {
     (p + (1i64 << (s - 1))) >> s
 }
 
+/// `sat_i32(rescale(acc, m, shift))`, computed in 32-bit halves: what every dense layer hands
+/// its output conversion. Every conversion of the policy clamps into a sub-range of i32, so
+/// saturating here first changes no result, and it lets a 32-bit core skip the 64-bit shift
+/// and the 64-bit compares (one SMULL, then a few 32-bit operations). Equal to the i64
+/// formula for every input (`tests/kernels.rs`, proptest and the edge shifts).
+#[inline]
+pub fn rescale_i32(acc: i32, m: i16, shift: u8) -> i32 {
+    let s = u32::from(shift.clamp(1, 62));
+    let p = i64::from(acc) * i64::from(m); // |p| < 2^46
+    let lo = p as u32;
+    let hi = (p >> 32) as i32;
+    if s > 32 {
+        // 2^(s−1) only touches the high word, and the low word cannot carry into the result.
+        (hi + (1 << (s - 33))) >> (s - 32)
+    } else if s == 32 {
+        hi + (lo >> 31) as i32
+    } else {
+        let (lo2, carry) = lo.overflowing_add(1 << (s - 1));
+        let hi2 = hi + i32::from(carry);
+        let r_lo = (lo2 >> s) | ((hi2 as u32) << (32 - s));
+        let r_hi = hi2 >> s;
+        if r_hi == (r_lo as i32) >> 31 {
+            r_lo as i32
+        } else if hi2 < 0 {
+            i32::MIN
+        } else {
+            i32::MAX
+        }
+    }
+}
+
 /// A validated view of one quantised dense layer inside a blob: zero-copy slices.
 ///
 /// `w` is `rows × cols` int8 row-major, `bias` `rows` little-endian i32, `mult` `rows`
@@ -155,7 +186,8 @@ impl<'a> QLinear<'a> {
     }
 }
 
-/// `out[o] = conv(requant_o(bias_o + Σ_i w[o,i] · x[i]))` for every row.
+/// `out[o] = conv(sat_i32(requant_o(bias_o + Σ_i w[o,i] · x[i])))` for every row
+/// ([`rescale_i32`]: `conv` sees the requantised value saturated to i32).
 ///
 /// `x` shorter than `cols` reads the missing terms as 0; extra `out` entries are untouched.
 /// Generic over the activation type (int8 or int16 Q0.15); both widen exactly into i32.
@@ -192,7 +224,8 @@ where
             .zip(l.biases())
             .zip(l.requants());
     for (o, ((row, bias), rq)) in out.iter_mut().zip(rows) {
-        *o = conv(rq.apply(dot_portable(row, x).saturating_add(bias)));
+        let acc = dot_portable(row, x).saturating_add(bias);
+        *o = conv(i64::from(rescale_i32(acc, rq.m, rq.shift)));
     }
 }
 
@@ -236,31 +269,61 @@ pub mod dsp {
     {
         let cols = l.cols.min(MAX_COLS);
         let blocks = cols / 8; // 8-term blocks through SMLAD
-                               // Only the 4·blocks words the SMLAD loops read are written (no memset of the rest).
+        // Only the 4·blocks words the SMLAD loops read are written (no memset of the rest).
         let mut xp = core::mem::MaybeUninit::<Packed>::uninit();
         let base = xp.as_mut_ptr().cast::<u32>();
-        let h = |i: usize| -> u32 {
-            let v: i32 = x.get(i).map_or(0, |v| (*v).into());
+        let lane = |v: I| -> u32 {
+            let v: i32 = v.into();
             u32::from(v as i16 as u16)
         };
-        for k in 0..(2 * blocks).min(MAX_COLS / 4) {
-            // SAFETY: 2·k + 1 < MAX_COLS / 2, inside the buffer.
-            unsafe {
-                base.add(2 * k).write(h(4 * k) | h(4 * k + 2) << 16);
-                base.add(2 * k + 1).write(h(4 * k + 1) | h(4 * k + 3) << 16);
+        let packed = (2 * blocks).min(MAX_COLS / 4);
+        match x.get(..4 * packed) {
+            // The common case: the whole packed run is present, four inputs → two words.
+            Some(run) => {
+                for (k, q) in run.chunks_exact(4).enumerate() {
+                    if let [a, b, c, d] = *q {
+                        // SAFETY: k < packed ≤ MAX_COLS / 4, so 2·k + 1 < MAX_COLS / 2.
+                        unsafe {
+                            base.add(2 * k).write(lane(a) | lane(c) << 16);
+                            base.add(2 * k + 1).write(lane(b) | lane(d) << 16);
+                        }
+                    }
+                }
+            }
+            // A short input: the missing terms read as 0.
+            None => {
+                let h = |i: usize| x.get(i).map_or(0, |v| lane(*v));
+                for k in 0..packed {
+                    // SAFETY: as above.
+                    unsafe {
+                        base.add(2 * k).write(h(4 * k) | h(4 * k + 2) << 16);
+                        base.add(2 * k + 1).write(h(4 * k + 1) | h(4 * k + 3) << 16);
+                    }
+                }
             }
         }
         let tail = x.get(8 * blocks..).unwrap_or(&[]);
-        let rows =
-            l.w.chunks_exact(l.cols.max(1))
-                .zip(l.biases())
-                .zip(l.requants());
-        for (o, ((row, bias), rq)) in out.iter_mut().zip(rows) {
-            let head = row.get(..8 * blocks).unwrap_or(&[]);
+        let rows = l
+            .w
+            .chunks_exact(l.cols.max(1))
+            .zip(l.bias.chunks_exact(4))
+            .zip(l.mult.chunks_exact(2).zip(l.shift));
+        for (o, ((row, bias), (m, shift))) in out.iter_mut().zip(rows) {
+            let (head, rest) = row.split_at_checked(8 * blocks).unwrap_or((row, &[]));
             // SAFETY: `dot_packed` reads the first 4·blocks words, all written above.
             let mut acc = unsafe { dot_packed(head, base) };
-            acc = acc.wrapping_add(dot_portable(row.get(8 * blocks..).unwrap_or(&[]), tail));
-            *o = conv(rq.apply(acc.saturating_add(bias)));
+            if !rest.is_empty() {
+                acc = acc.wrapping_add(dot_portable(rest, tail));
+            }
+            let bias = match *bias {
+                [a, b, c, d] => i32::from_le_bytes([a, b, c, d]),
+                _ => 0,
+            };
+            let m = match *m {
+                [a, b] => i16::from_le_bytes([a, b]),
+                _ => 0,
+            };
+            *o = conv(i64::from(super::rescale_i32(acc.saturating_add(bias), m, *shift)));
         }
     }
 
