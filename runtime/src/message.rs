@@ -85,16 +85,66 @@ impl From<&WireDetection> for Detection {
     /// Back to metres and radians: each value is the `f32` nearest the grid point (computed in
     /// `f64`), so `WireDetection → Detection → WireDetection` gives the same integers wherever
     /// `f32` resolves a millimetre, and [`on_wire_grid`] is idempotent everywhere.
+    ///
+    /// The same bits without `f64` arithmetic where that is exact (a robot fuses every
+    /// teammate's detections each step, and on single-precision FPUs `f64` is software): see
+    /// [`mm_to_m`] and [`heading_to_rad`], each checked against the `f64` formula exhaustively.
     fn from(w: &WireDetection) -> Self {
-        let m = |v: i32| (f64::from(v) / WIRE_MM_PER_M) as f32;
         Detection {
             id: w.id,
-            x: m(w.x_mm),
-            y: m(w.y_mm),
-            heading: (f64::from(w.heading) * core::f64::consts::TAU / WIRE_HEADING_STEPS) as f32,
-            speed: (f64::from(w.speed_mm_s) / WIRE_MM_PER_M) as f32,
+            x: mm_to_m(w.x_mm),
+            y: mm_to_m(w.y_mm),
+            heading: heading_to_rad(w.heading),
+            speed: mm_to_m(i32::from(w.speed_mm_s)),
         }
     }
+}
+
+/// `(v / 1000 in f64) as f32`. For |v| ≤ 2²⁴ one `f32` division gives the same bits: `v` is
+/// exact in `f32`, and the `f64` quotient is never a tie of the `f32` grid unless the true
+/// quotient is one — its distance to an `f32` midpoint is a non-zero multiple of
+/// 2^(e−24)/1000, far above the `f64` rounding error — so rounding twice equals rounding once.
+/// Beyond 2²⁴ mm (16.7 km) the `f64` formula runs.
+pub fn mm_to_m(v: i32) -> f32 {
+    if v.unsigned_abs() <= 1 << 24 {
+        v as f32 / WIRE_MM_PER_M as f32
+    } else {
+        (f64::from(v) / WIRE_MM_PER_M) as f32
+    }
+}
+
+/// `(h · 2π / 65 536 in f64) as f32`, in integers: the product of `h` and the 53-bit mantissa
+/// of `f64`'s 2π is exact in a `u128`, rounded to 53 bits (the `f64` product) and then to 24
+/// (the `as f32`), both to nearest even; the scale 2⁻¹⁶ and the exponent are exact powers of
+/// two. No `f64` operation, same bits (exhaustive test over all 65 536 headings).
+pub fn heading_to_rad(h: u16) -> f32 {
+    const TAU_BITS: u64 = core::f64::consts::TAU.to_bits();
+    // 2π = T · 2^(2 − 52): the stored exponent is 1025 (2π ∈ [4, 8)).
+    const T: u64 = (TAU_BITS & ((1 << 52) - 1)) | (1 << 52);
+    const T_EXP: i32 = ((TAU_BITS >> 52) as i32) - 1023 - 52;
+    if h == 0 {
+        return 0.0;
+    }
+    let p = u128::from(h) * u128::from(T);
+    let (p53, k1) = round_to_bits(p, 53);
+    let (p24, k2) = round_to_bits(p53, 24);
+    // p24 ≤ 2^24 is exact in f32; the result is ≥ 2π / 65 536, far from f32's subnormals.
+    let exp = k1 + k2 + T_EXP - 16;
+    p24 as f32 * f32::from_bits(((127 + exp) as u32) << 23)
+}
+
+/// `x` rounded to `bits` significant bits, nearest even: `(q, k)` with the value `q · 2^k`.
+fn round_to_bits(x: u128, bits: u32) -> (u128, i32) {
+    let len = 128 - x.leading_zeros();
+    if len <= bits {
+        return (x, 0);
+    }
+    let k = len - bits;
+    let q = x >> k;
+    let r = x & ((1u128 << k) - 1);
+    let half = 1u128 << (k - 1);
+    let up = r > half || (r == half && q & 1 == 1);
+    (q + u128::from(up), k as i32)
 }
 
 /// The detection as the team receives it: `d` through the wire and back. The simulator emits
@@ -177,6 +227,33 @@ pub const MESSAGE_MAX_BYTES: usize = 1
 mod tests {
     use super::*;
     use proptest::prelude::*;
+
+    #[test]
+    fn heading_to_rad_is_the_f64_formula_for_every_heading() {
+        for h in 0..=u16::MAX {
+            let f64_formula = (f64::from(h) * core::f64::consts::TAU / WIRE_HEADING_STEPS) as f32;
+            assert_eq!(
+                heading_to_rad(h).to_bits(),
+                f64_formula.to_bits(),
+                "heading {h}"
+            );
+        }
+    }
+
+    #[test]
+    fn mm_to_m_is_the_f64_formula() {
+        let f64_formula = |v: i32| (f64::from(v) / WIRE_MM_PER_M) as f32;
+        // Every value of the f32 branch (±2^24), and a stride through the f64 branch.
+        for v in -(1i32 << 24)..=(1 << 24) {
+            assert_eq!(mm_to_m(v).to_bits(), f64_formula(v).to_bits(), "{v} mm");
+        }
+        for v in (i32::MIN..=i32::MAX)
+            .step_by(65_537)
+            .chain([i32::MIN, i32::MAX])
+        {
+            assert_eq!(mm_to_m(v).to_bits(), f64_formula(v).to_bits(), "{v} mm");
+        }
+    }
 
     fn full() -> Message {
         let mut m = Message {

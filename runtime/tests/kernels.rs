@@ -264,8 +264,27 @@ fn rescale_i32_edges() {
     use cisense_runtime::policy::kernels::linear::{rescale, rescale_i32};
     use cisense_runtime::policy::kernels::sat_i32;
     let accs = [
-        i32::MIN, i32::MIN + 1, -(1 << 30), -65537, -65536, -32769, -32768, -3, -2, -1, 0, 1, 2, 3,
-        32767, 32768, 65535, 65536, 1 << 30, i32::MAX - 1, i32::MAX,
+        i32::MIN,
+        i32::MIN + 1,
+        -(1 << 30),
+        -65537,
+        -65536,
+        -32769,
+        -32768,
+        -3,
+        -2,
+        -1,
+        0,
+        1,
+        2,
+        3,
+        32767,
+        32768,
+        65535,
+        65536,
+        1 << 30,
+        i32::MAX - 1,
+        i32::MAX,
     ];
     for shift in 0u8..=70 {
         for m in [i16::MIN, -1, 0, 1, 2, 16384, 16385, 32766, 32767] {

@@ -269,7 +269,10 @@ fn a_stuck_robot_behind_a_wrapper_times_out_within_the_timeout() {
         let _ = Command::new("kill").arg("-9").arg(pid.trim()).status();
     }
     assert!(!out.status.success(), "a stuck robot gave a report: {err}");
-    assert!(!pid.trim().is_empty(), "the wrapper never started the robot: {err}");
+    assert!(
+        !pid.trim().is_empty(),
+        "the wrapper never started the robot: {err}"
+    );
     #[cfg(target_os = "linux")]
     assert!(!orphan, "the wrapped robot {pid} outlived the host: {err}");
     assert!(err.contains("no response within"), "{err}");

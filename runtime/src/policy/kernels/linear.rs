@@ -269,7 +269,7 @@ pub mod dsp {
     {
         let cols = l.cols.min(MAX_COLS);
         let blocks = cols / 8; // 8-term blocks through SMLAD
-        // Only the 4·blocks words the SMLAD loops read are written (no memset of the rest).
+                               // Only the 4·blocks words the SMLAD loops read are written (no memset of the rest).
         let mut xp = core::mem::MaybeUninit::<Packed>::uninit();
         let base = xp.as_mut_ptr().cast::<u32>();
         let lane = |v: I| -> u32 {
@@ -303,28 +303,191 @@ pub mod dsp {
             }
         }
         let tail = x.get(8 * blocks..).unwrap_or(&[]);
-        let rows = l
-            .w
-            .chunks_exact(l.cols.max(1))
-            .zip(l.bias.chunks_exact(4))
-            .zip(l.mult.chunks_exact(2).zip(l.shift));
-        for (o, ((row, bias), (m, shift))) in out.iter_mut().zip(rows) {
-            let (head, rest) = row.split_at_checked(8 * blocks).unwrap_or((row, &[]));
-            // SAFETY: `dot_packed` reads the first 4·blocks words, all written above.
-            let mut acc = unsafe { dot_packed(head, base) };
-            if !rest.is_empty() {
-                acc = acc.wrapping_add(dot_portable(rest, tail));
+        // Raw pointers from here: the zipped slice iterators cost ~40 instructions per row pair
+        // on the M4 (chunk bounds, spills), as much as a 16-column block of MACs. Every length
+        // is re-derived from the slices, so the reads below stay inside them whatever `l` says.
+        let cols = l.cols.max(1);
+        let rows = [
+            l.rows,
+            out.len(),
+            l.w.len() / cols,
+            l.bias.len() / 4,
+            l.mult.len() / 2,
+            l.shift.len(),
+        ]
+        .into_iter()
+        .min()
+        .unwrap_or(0);
+        let head = (8 * blocks).min(cols);
+        let (w, bias, mult, shift) = (
+            l.w.as_ptr(),
+            l.bias.as_ptr(),
+            l.mult.as_ptr(),
+            l.shift.as_ptr(),
+        );
+        let finish = |r: usize, acc: i32| -> O {
+            // SAFETY: r < rows ≤ bias.len() / 4, mult.len() / 2, shift.len().
+            let (b, m, s) = unsafe {
+                (
+                    i32::from_le(bias.add(4 * r).cast::<i32>().read_unaligned()),
+                    i16::from_le(mult.add(2 * r).cast::<i16>().read_unaligned()),
+                    *shift.add(r),
+                )
+            };
+            conv(i64::from(super::rescale_i32(acc.saturating_add(b), m, s)))
+        };
+        // SAFETY (both helpers): r < rows ≤ w.len() / cols, so row r's `cols` bytes are in `w`.
+        let head_of = |r: usize| unsafe { core::slice::from_raw_parts(w.add(r * cols), head) };
+        let rest_of =
+            |r: usize| unsafe { core::slice::from_raw_parts(w.add(r * cols + head), cols - head) };
+        let mut r = 0;
+        // Two rows per pass share every load of the packed input; an odd last row runs alone.
+        while r + 1 < rows {
+            // SAFETY: `dot2_packed` reads the first 4·blocks words, all written above.
+            let (mut a, mut b) = unsafe { dot2_packed(head_of(r), head_of(r + 1), base) };
+            if head < cols {
+                a = a.wrapping_add(dot_portable(rest_of(r), tail));
+                b = b.wrapping_add(dot_portable(rest_of(r + 1), tail));
             }
-            let bias = match *bias {
-                [a, b, c, d] => i32::from_le_bytes([a, b, c, d]),
-                _ => 0,
-            };
-            let m = match *m {
-                [a, b] => i16::from_le_bytes([a, b]),
-                _ => 0,
-            };
-            *o = conv(i64::from(super::rescale_i32(acc.saturating_add(bias), m, *shift)));
+            if let [oa, ob] = out.get_mut(r..r + 2).unwrap_or(&mut []) {
+                *oa = finish(r, a);
+                *ob = finish(r + 1, b);
+            }
+            r += 2;
         }
+        if r < rows {
+            // SAFETY: as above.
+            let mut a = unsafe { dot_packed(head_of(r), base) };
+            if head < cols {
+                a = a.wrapping_add(dot_portable(rest_of(r), tail));
+            }
+            if let Some(o) = out.get_mut(r) {
+                *o = finish(r, a);
+            }
+        }
+    }
+
+    /// `(Σ wa[i] · x[i], Σ wb[i] · x[i])` for `wa.len() / 8` blocks of 8 terms: two rows in one
+    /// pass, each packed input word loaded once for both. Weights load with LDR (any
+    /// alignment: rows of a blob start where they fall). 16 terms × 2 rows per iteration in
+    /// 46 instructions (1.44 per MAC); a last block of 8 in 22 straight-line ones.
+    ///
+    /// # Safety
+    /// `xp` must point to ≥ `wa.len() / 2` initialised words of the packed input, 8-byte
+    /// aligned, and `wb.len() ≥ wa.len()`.
+    #[inline]
+    unsafe fn dot2_packed(wa: &[u8], wb: &[u8], xp: *const u32) -> (i32, i32) {
+        let blocks = (wa.len() / 8).min(wb.len() / 8);
+        let (mut a, mut b) = (0i32, 0i32);
+        let mut pa = wa.as_ptr();
+        let mut pb = wb.as_ptr();
+        let mut xq = xp;
+        let n16 = blocks / 2;
+        if n16 > 0 {
+            // SAFETY: reads 16·n16 bytes of each row and 8·n16 packed words; registers only.
+            unsafe {
+                core::arch::asm!(
+                    "2:",
+                    "ldrd {x0}, {x1}, [{xq}], #8",
+                    "ldr {w}, [{pa}], #4",
+                    "sxtb16 {t}, {w}, ror #8",
+                    "sxtb16 {w}, {w}",
+                    "smlad {a}, {w}, {x0}, {a}",
+                    "smlad {a}, {t}, {x1}, {a}",
+                    "ldr {w}, [{pb}], #4",
+                    "sxtb16 {t}, {w}, ror #8",
+                    "sxtb16 {w}, {w}",
+                    "smlad {b}, {w}, {x0}, {b}",
+                    "smlad {b}, {t}, {x1}, {b}",
+                    "ldrd {x0}, {x1}, [{xq}], #8",
+                    "ldr {w}, [{pa}], #4",
+                    "sxtb16 {t}, {w}, ror #8",
+                    "sxtb16 {w}, {w}",
+                    "smlad {a}, {w}, {x0}, {a}",
+                    "smlad {a}, {t}, {x1}, {a}",
+                    "ldr {w}, [{pb}], #4",
+                    "sxtb16 {t}, {w}, ror #8",
+                    "sxtb16 {w}, {w}",
+                    "smlad {b}, {w}, {x0}, {b}",
+                    "smlad {b}, {t}, {x1}, {b}",
+                    "ldrd {x0}, {x1}, [{xq}], #8",
+                    "ldr {w}, [{pa}], #4",
+                    "sxtb16 {t}, {w}, ror #8",
+                    "sxtb16 {w}, {w}",
+                    "smlad {a}, {w}, {x0}, {a}",
+                    "smlad {a}, {t}, {x1}, {a}",
+                    "ldr {w}, [{pb}], #4",
+                    "sxtb16 {t}, {w}, ror #8",
+                    "sxtb16 {w}, {w}",
+                    "smlad {b}, {w}, {x0}, {b}",
+                    "smlad {b}, {t}, {x1}, {b}",
+                    "ldrd {x0}, {x1}, [{xq}], #8",
+                    "ldr {w}, [{pa}], #4",
+                    "sxtb16 {t}, {w}, ror #8",
+                    "sxtb16 {w}, {w}",
+                    "smlad {a}, {w}, {x0}, {a}",
+                    "smlad {a}, {t}, {x1}, {a}",
+                    "ldr {w}, [{pb}], #4",
+                    "sxtb16 {t}, {w}, ror #8",
+                    "sxtb16 {w}, {w}",
+                    "smlad {b}, {w}, {x0}, {b}",
+                    "smlad {b}, {t}, {x1}, {b}",
+                    "subs {n}, {n}, #1",
+                    "bne 2b",
+                    a = inout(reg) a,
+                    b = inout(reg) b,
+                    pa = inout(reg) pa,
+                    pb = inout(reg) pb,
+                    xq = inout(reg) xq,
+                    n = inout(reg) n16 => _,
+                    w = out(reg) _,
+                    t = out(reg) _,
+                    x0 = out(reg) _,
+                    x1 = out(reg) _,
+                    options(nostack, readonly),
+                );
+            }
+        }
+        if blocks % 2 == 1 {
+            // SAFETY: the remaining 8 bytes of each row and 4 packed words; registers only.
+            unsafe {
+                core::arch::asm!(
+                    "ldrd {x0}, {x1}, [{xq}], #8",
+                    "ldr {w}, [{pa}], #4",
+                    "sxtb16 {t}, {w}, ror #8",
+                    "sxtb16 {w}, {w}",
+                    "smlad {a}, {w}, {x0}, {a}",
+                    "smlad {a}, {t}, {x1}, {a}",
+                    "ldr {w}, [{pb}], #4",
+                    "sxtb16 {t}, {w}, ror #8",
+                    "sxtb16 {w}, {w}",
+                    "smlad {b}, {w}, {x0}, {b}",
+                    "smlad {b}, {t}, {x1}, {b}",
+                    "ldrd {x0}, {x1}, [{xq}]",
+                    "ldr {w}, [{pa}]",
+                    "sxtb16 {t}, {w}, ror #8",
+                    "sxtb16 {w}, {w}",
+                    "smlad {a}, {w}, {x0}, {a}",
+                    "smlad {a}, {t}, {x1}, {a}",
+                    "ldr {w}, [{pb}]",
+                    "sxtb16 {t}, {w}, ror #8",
+                    "sxtb16 {w}, {w}",
+                    "smlad {b}, {w}, {x0}, {b}",
+                    "smlad {b}, {t}, {x1}, {b}",
+                    a = inout(reg) a,
+                    b = inout(reg) b,
+                    pa = inout(reg) pa => _,
+                    pb = inout(reg) pb => _,
+                    xq = inout(reg) xq => _,
+                    w = out(reg) _,
+                    t = out(reg) _,
+                    x0 = out(reg) _,
+                    x1 = out(reg) _,
+                    options(nostack, readonly),
+                );
+            }
+        }
+        (a, b)
     }
 
     /// `Σ w[i] · x[i]` for `w.len() / 8` blocks of 8 terms.
