@@ -5,10 +5,16 @@
 //! `-C target-feature=+dsp`). Not for the M55/M85: there LLVM vectorises the portable loop
 //! with Helium (MVE), which beats SMLAD (README, footprint table). `CISENSE_NO_DSP=1` forces
 //! the portable kernels everywhere.
+//!
+//! `cfg(cisense_soft_f64)`: bare-metal cores without a double-precision FPU (every embedded
+//! target but the M55/M85 built for their CPU), where `f64` arithmetic is a software library
+//! call. The message's detection conversions then take their integer formulations
+//! (`message.rs`: the same bits, tested exhaustively against the `f64` ones).
 use std::env;
 
 fn main() {
     println!("cargo::rustc-check-cfg=cfg(cisense_dsp)");
+    println!("cargo::rustc-check-cfg=cfg(cisense_soft_f64)");
     println!("cargo:rerun-if-env-changed=CISENSE_NO_DSP");
     let target = env::var("TARGET").unwrap_or_default();
     let flags = env::var("CARGO_ENCODED_RUSTFLAGS").unwrap_or_default();
@@ -22,5 +28,12 @@ fn main() {
     if !off && (target.starts_with("thumbv7em") || (target.starts_with("thumbv8m.main") && dsp_cpu))
     {
         println!("cargo:rustc-cfg=cisense_dsp");
+    }
+    let bare = env::var("CARGO_CFG_TARGET_OS").is_ok_and(|os| os == "none");
+    let hard_f64 = ["cortex-m55", "cortex-m85"]
+        .iter()
+        .any(|c| flags.contains(&format!("target-cpu={c}")));
+    if bare && !hard_f64 {
+        println!("cargo:rustc-cfg=cisense_soft_f64");
     }
 }

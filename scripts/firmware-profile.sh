@@ -4,9 +4,13 @@
 # source file of its (inlined) call chain that is runtime code, libm or compiler-builtins
 # (llvm-addr2line -i over the ELF's debug info). The bench is 50 belief steps and 250 observe +
 # 250 act calls (5 robots, 5 humans each, behind the wall shield); the policy calls are ≈ 98 %
-# of it. Needs llvm-addr2line or GNU addr2line (not part of CI). Usage: scripts/firmware-profile.sh [board] (default mps2-an386; see firmware-build.sh)
+# of it. Needs llvm-addr2line or GNU addr2line (not part of CI).
+# Usage: scripts/firmware-profile.sh [--lines] [board] (default mps2-an386; see firmware-build.sh);
+# --lines attributes to file:line instead of file (where inside a kernel the time goes).
 set -euo pipefail
 cd "$(dirname "$0")/.."
+LINES=0
+if [ "${1:-}" = --lines ]; then LINES=1; shift; fi
 B="${1:-mps2-an386}"
 ./scripts/firmware-build.sh "$B" >/dev/null
 ELF="firmware/target/boards/$B.elf"
@@ -31,7 +35,7 @@ $Q -display none -monitor none -serial null -semihosting-config enable=on,target
   -kernel "$ELF" -append bench -plugin "$PLUGIN,prof=$LO:$HI:$PROF" -d plugin -D /dev/null 2>/dev/null
 awk '{print "0x"$1}' "$PROF" | "$A2L" -e "$ELF" -f -i -a > "$PROF.sym"
 # addr2line -a -f -i: "0xADDR" then (function, file:line) pairs, innermost first.
-awk -v prof="$PROF" '
+awk -v prof="$PROF" -v lines="$LINES" '
   BEGIN { while ((getline l < prof) > 0) { split(l, a, " "); cnt["0x" a[1]] = a[2]; total += a[2] } }
   /^0x/ { flush(); addr = $1; sub(/^0x0*/, "0x", addr); n = 0; next }
   { if (fn == "") { fn = $0; next } files[++n] = $0; fns[n] = fn; fn = "" }
@@ -39,7 +43,9 @@ awk -v prof="$PROF" '
     if (addr == "") return
     pick = ""
     for (i = 1; i <= n && pick == ""; i++) {
-      f = files[i]; sub(/:[0-9]+(:[0-9]+)?( \(discriminator [0-9]+\))?$/, "", f)
+      f = files[i]
+      if (lines) { sub(/ \(discriminator [0-9]+\)$/, "", f); if (f ~ /:[0-9]+:[0-9]+$/) sub(/:[0-9]+$/, "", f) }
+      else sub(/:[0-9]+(:[0-9]+)?( \(discriminator [0-9]+\))?$/, "", f)
       if (f ~ /runtime\/src\// ) { sub(/.*runtime\/src\//, "runtime/", f); pick = f }
       else if (f ~ /libm/) pick = "libm (" fns[i] ")"
       else if (f ~ /compiler_builtins|compiler-builtins/) pick = "compiler-builtins (" fns[i] ")"

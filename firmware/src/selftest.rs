@@ -368,10 +368,11 @@ fn swap_first(req: &mut Request, r: usize) {
 
 /// The dispatching dense kernel (SMLAD on DSP cores) against the portable one, on random
 /// shapes (1–24 rows × 1–200 columns), weight alignments (offset 0–3), weights, int16 and int8
-/// inputs (x shorter than a row too), biases and requantisers: every output equal.
+/// inputs (x shorter than a row too), biases and requantisers: every output equal. The
+/// token kernel (`linear_tokens`, 3 and 2 inputs) too, on different inputs, one maybe short.
 #[inline(never)]
 fn check_kernels() -> Check {
-    use cisense_runtime::policy::kernels::linear::{linear, linear_portable, QLinear};
+    use cisense_runtime::policy::kernels::linear::{linear, linear_portable, linear_tokens, QLinear};
     let mut seed = 0x2545_F491_4F6C_DD1Du64;
     let mut next = move || {
         seed ^= seed << 13;
@@ -421,6 +422,25 @@ fn check_kernels() -> Check {
         linear(&l, x8.get(..xlen).unwrap_or(&[]), &mut a, id);
         linear_portable(&l, x8.get(..xlen).unwrap_or(&[]), &mut b, id);
         ensure(a == b, "kernels: SMLAD ≠ portable (int8 inputs)")?;
+        // Three inputs: x16 from 0, x16 reversed-offset views and the int16 view of x8.
+        let xb: [i16; 200] = core::array::from_fn(|i| x8.get(i).map_or(0, |v| i16::from(*v) * 251));
+        let xs = [
+            x16.get(..xlen).unwrap_or(&[]),
+            x16.get(200 - cols..).unwrap_or(&[]),
+            xb.get(..cols).unwrap_or(&[]),
+        ];
+        let (mut c0, mut c1, mut c2) = ([0i64; 24], [0i64; 24], [0i64; 24]);
+        linear_tokens(&l, xs, [&mut c0, &mut c1, &mut c2], id);
+        for (x, c) in xs.iter().zip([&c0, &c1, &c2]) {
+            linear_portable(&l, x, &mut b, id);
+            ensure(*c == b, "kernels: linear_tokens (3) ≠ portable")?;
+        }
+        let [xa, xb2, _] = xs;
+        linear_tokens(&l, [xb2, xa], [&mut c0, &mut c1], id);
+        for (x, c) in [xb2, xa].iter().zip([&c0, &c1]) {
+            linear_portable(&l, x, &mut b, id);
+            ensure(*c == b, "kernels: linear_tokens (2) ≠ portable")?;
+        }
     }
     Ok(())
 }

@@ -66,7 +66,13 @@ impl From<&Detection> for WireDetection {
     /// Quantises: positions and speed to the nearest mm (mm/s; a negative speed reads 0,
     /// beyond 65.535 m/s saturates), the heading wrapped into `[0, 2π)` to the nearest step.
     fn from(d: &Detection) -> Self {
-        let mm = |v: f32| to_grid(f64::from(v) * WIRE_MM_PER_M) as i32;
+        // Cores with a double-precision FPU (and hosts) multiply in f64; elsewhere f64 is
+        // software and the integer formulation is much cheaper. Same value (tests).
+        #[cfg(cisense_soft_f64)]
+        let grid_mm = m_to_mm;
+        #[cfg(not(cisense_soft_f64))]
+        let grid_mm = |v: f32| to_grid(f64::from(v) * WIRE_MM_PER_M) as i64;
+        let mm = |v: f32| grid_mm(v).clamp(i64::from(i32::MIN), i64::from(i32::MAX)) as i32;
         let turns = f64::from(d.heading) / core::f64::consts::TAU;
         let frac = turns - libm::floor(turns);
         let h = to_grid(frac * WIRE_HEADING_STEPS) as u32;
@@ -76,8 +82,50 @@ impl From<&Detection> for WireDetection {
             y_mm: mm(d.y),
             // 65 536 (a heading just below 2π rounded up) is the circle's 0.
             heading: (h % 65_536) as u16,
-            speed_mm_s: to_grid(f64::from(d.speed) * WIRE_MM_PER_M) as u16,
+            speed_mm_s: grid_mm(d.speed).clamp(0, i64::from(u16::MAX)) as u16,
         }
+    }
+}
+
+/// `round(v · 1000)` (ties away from zero; NaN → 0; from ±2⁶⁰ on it may read ±2⁶²) — what
+/// `to_grid(f64::from(v) · 1000)` computes, in integers: an `f32` is `M · 2^e` with a 24-bit
+/// `M`, so `v · 1000 = 1000 M · 2^e` is an exact 34-bit integer shifted by `e` (which is why
+/// the `f64` product is exact too), and the rounding is one add and one shift. No `f64`
+/// operation (software on single-precision FPUs); the same value (test: every exponent, and
+/// random bit patterns).
+pub fn m_to_mm(v: f32) -> i64 {
+    if v.is_nan() {
+        return 0;
+    }
+    let bits = v.to_bits();
+    let neg = bits >> 31 == 1;
+    let exp = ((bits >> 23) & 0xff) as i32;
+    let frac = u64::from(bits & 0x7f_ffff);
+    // v = m · 2^e exactly (subnormals: exponent field 0, no implicit bit).
+    let (m, e) = if exp == 0 {
+        (frac, -149)
+    } else {
+        (frac | 0x80_0000, exp - 150)
+    };
+    let p = m * 1000; // < 2^34
+    let mag: u64 = if e >= 0 {
+        if e >= 28 || exp == 0xff {
+            1 << 62 // |v · 1000| ≥ 2^60 or infinite: saturated far beyond every caller's range
+        } else {
+            p << e
+        }
+    } else {
+        let k = (-e) as u32;
+        if k >= 40 {
+            0 // |v · 1000| < 2^34 · 2^−40 < ½
+        } else {
+            (p + (1 << (k - 1))) >> k
+        }
+    };
+    if neg {
+        -(mag as i64)
+    } else {
+        mag as i64
     }
 }
 
@@ -86,15 +134,19 @@ impl From<&WireDetection> for Detection {
     /// `f64`), so `WireDetection → Detection → WireDetection` gives the same integers wherever
     /// `f32` resolves a millimetre, and [`on_wire_grid`] is idempotent everywhere.
     ///
-    /// The same bits without `f64` arithmetic where that is exact (a robot fuses every
-    /// teammate's detections each step, and on single-precision FPUs `f64` is software): see
+    /// The same bits without `f64` arithmetic on cores where it is software
+    /// (`cfg(cisense_soft_f64)`; a robot fuses every teammate's detections each step): see
     /// [`mm_to_m`] and [`heading_to_rad`], each checked against the `f64` formula exhaustively.
     fn from(w: &WireDetection) -> Self {
+        #[cfg(cisense_soft_f64)]
+        let heading = heading_to_rad(w.heading);
+        #[cfg(not(cisense_soft_f64))]
+        let heading = (f64::from(w.heading) * core::f64::consts::TAU / WIRE_HEADING_STEPS) as f32;
         Detection {
             id: w.id,
             x: mm_to_m(w.x_mm),
             y: mm_to_m(w.y_mm),
-            heading: heading_to_rad(w.heading),
+            heading,
             speed: mm_to_m(i32::from(w.speed_mm_s)),
         }
     }
@@ -130,7 +182,7 @@ pub fn heading_to_rad(h: u16) -> f32 {
     let (p24, k2) = round_to_bits(p53, 24);
     // p24 ≤ 2^24 is exact in f32; the result is ≥ 2π / 65 536, far from f32's subnormals.
     let exp = k1 + k2 + T_EXP - 16;
-    p24 as f32 * f32::from_bits(((127 + exp) as u32) << 23)
+    (p24 as u32) as f32 * f32::from_bits(((127 + exp) as u32) << 23)
 }
 
 /// `x` rounded to `bits` significant bits, nearest even: `(q, k)` with the value `q · 2^k`.
@@ -237,6 +289,49 @@ mod tests {
                 f64_formula.to_bits(),
                 "heading {h}"
             );
+        }
+    }
+
+    #[test]
+    fn m_to_mm_is_the_f64_formula() {
+        let f64_formula = |v: f32| to_grid(f64::from(v) * WIRE_MM_PER_M);
+        let check = |v: f32| {
+            let want = f64_formula(v);
+            let got = m_to_mm(v);
+            if want.abs() < 2f64.powi(60) {
+                assert_eq!(got as f64, want, "{v:e} m ({:#010x})", v.to_bits());
+            } else {
+                assert_eq!(got.signum() as f64, want.signum(), "{v:e}");
+                assert!(got.unsigned_abs() >= 1 << 60, "{v:e}");
+            }
+        };
+        // Every exponent with edge and random mantissas, both signs; the ½ mm ties.
+        let mut r = 0x9E37_79B9_7F4A_7C15u64;
+        for exp in 0u32..=255 {
+            for frac in [0u32, 1, 0x40_0000, 0x7f_ffff, 0x55_5555] {
+                for sign in [0u32, 1] {
+                    check(f32::from_bits(sign << 31 | exp << 23 | frac));
+                }
+            }
+        }
+        for _ in 0..2_000_000 {
+            r ^= r << 13;
+            r ^= r >> 7;
+            r ^= r << 17;
+            check(f32::from_bits(r as u32));
+            check((r as u32 % 4_000_000) as f32 / 1000.0 - 2000.0);
+        }
+        for v in [
+            0.0005f32,
+            -0.0005,
+            0.0015,
+            2.5e-4,
+            1e-3,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::NAN,
+        ] {
+            check(v);
         }
     }
 

@@ -149,14 +149,43 @@ impl HumanView {
     }
 }
 
+/// What every human token of one frame shares: the robot's heading as sine and cosine and
+/// the map's diagonal. Computed once per frame by [`human_tokens`] — each is a `libm` call
+/// (~1 k instructions on a Cortex-M4F, whose FPU is single-precision) that the tokens would
+/// otherwise repeat; the same calls on the same inputs, so the same bits.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct TokenFrame {
+    s: f32,
+    c: f32,
+    diag: f32,
+}
+
+impl TokenFrame {
+    fn of<const H: usize>(f: &Frame<H>, n: &Norm) -> Self {
+        TokenFrame {
+            s: libm::sinf(f.heading),
+            c: libm::cosf(f.heading),
+            diag: libm::sqrtf(n.width * n.width + n.height * n.height),
+        }
+    }
+}
+
 /// The feature vector of one human token as seen from the frame's robot (the table above).
 pub fn human_token<const H: usize>(f: &Frame<H>, h: &HumanView, n: &Norm) -> [f32; HUM_IN] {
-    let (s, c) = (libm::sinf(f.heading), libm::cosf(f.heading));
+    human_token_at(&TokenFrame::of(f, n), f, h, n)
+}
+
+fn human_token_at<const H: usize>(
+    t: &TokenFrame,
+    f: &Frame<H>,
+    h: &HumanView,
+    n: &Norm,
+) -> [f32; HUM_IN] {
+    let (s, c, diag) = (t.s, t.c, t.diag);
     let (dx, dy) = (h.x - f.x, h.y - f.y);
     let fwd = c * dx + s * dy;
     let left = -s * dx + c * dy;
     let dist = libm::sqrtf(dx * dx + dy * dy);
-    let diag = libm::sqrtf(n.width * n.width + n.height * n.height);
     let (sin_rel, cos_rel, speed, seen) = match h.motion {
         Some((heading, speed)) => {
             let rel = heading - f.heading;
@@ -201,10 +230,11 @@ pub fn human_tokens<const H: usize, const Z: usize>(
     n: &Norm,
     mut each: impl FnMut([f32; HUM_IN]),
 ) {
+    let t = TokenFrame::of(f, n);
     match obs {
         Obs::Paper => {
             for d in f.detections.iter().take(H) {
-                each(human_token(f, &HumanView::seen(d), n));
+                each(human_token_at(&t, f, &HumanView::seen(d), n));
             }
         }
         Obs::Belief => {
@@ -223,7 +253,7 @@ pub fn human_tokens<const H: usize, const Z: usize>(
                         },
                     },
                 };
-                each(human_token(f, &view, n));
+                each(human_token_at(&t, f, &view, n));
             }
         }
     }

@@ -1,9 +1,9 @@
 //! The integer policy: what a robot runs.
-use super::arch::{Tensor, D, EGO_IN, GATES, GRU_IN, N_SPEEDS, N_TURNS};
+use super::arch::{Tensor, D, EGO_IN, GATES, GRU_IN, HUM_IN, N_SPEEDS, N_TURNS};
 use super::blob::Weights;
 use super::features::{ego_features, human_tokens, quantise_features};
 use super::kernels::{
-    attention, gru_cell, linear, relu_i16, sat_i16, sat_i32, sat_i8, softmax_q15, Kv,
+    attention, gru_cell, linear, linear_tokens, relu_i16, sat_i16, sat_i32, sat_i8, softmax_q15, Kv,
 };
 use crate::action::Action;
 use crate::belief::TeamBelief;
@@ -120,6 +120,94 @@ pub struct NoQProbe;
 impl QProbe for NoQProbe {
     #[inline]
     fn record(&mut self, _: Tensor, _: QVals<'_>) {}
+}
+
+/// The first `G` human tokens of `xs` through the token MLP and the cross-attention keys and
+/// values into `kvs`, as one group (`linear_tokens`); each token's activations then go to the
+/// probe in the per-token order. Returns how many tokens it encoded (`G`, or 0 if either
+/// slice is shorter).
+fn human_group<const G: usize>(
+    w: &Weights<'_>,
+    xs: &[[i8; HUM_IN]],
+    kvs: &mut [Kv],
+    p: &mut impl QProbe,
+) -> usize {
+    let (Some(xs), Some(kvs)) = (
+        xs.get(..G)
+            .and_then(|x| <&[[i8; HUM_IN]; G]>::try_from(x).ok()),
+        kvs.get_mut(..G)
+            .and_then(|k| <&mut [Kv; G]>::try_from(k).ok()),
+    ) else {
+        return 0;
+    };
+    let mut t1 = [[0i16; D]; G];
+    let xr = xs.each_ref().map(|x| &x[..]);
+    linear_tokens(&w.human[0], xr, t1.each_mut().map(|t| &mut t[..]), relu_i16);
+    let mut tok = [[0i16; D]; G];
+    let t1r = t1.each_ref().map(|t| &t[..]);
+    linear_tokens(
+        &w.human[1],
+        t1r,
+        tok.each_mut().map(|t| &mut t[..]),
+        relu_i16,
+    );
+    let tr = tok.each_ref().map(|t| &t[..]);
+    linear_tokens(
+        &w.cross.k,
+        tr,
+        kvs.each_mut().map(|kv| &mut kv.k[..]),
+        sat_i8,
+    );
+    linear_tokens(
+        &w.cross.v,
+        tr,
+        kvs.each_mut().map(|kv| &mut kv.v[..]),
+        sat_i16,
+    );
+    for (((x, t1), tok), kv) in xs.iter().zip(&t1).zip(&tok).zip(kvs.iter()) {
+        p.record(Tensor::HumIn, QVals::I8(x));
+        p.record(Tensor::Hum1, QVals::I16(t1));
+        p.record(Tensor::Token, QVals::I16(tok));
+        p.record(Tensor::CrossK, QVals::I8(&kv.k));
+        p.record(Tensor::CrossV, QVals::I16(&kv.v));
+    }
+    G
+}
+
+/// The first `G` team states through the team-attention keys and values into `kvs`, as one
+/// group; returns `G` (0 if either slice is shorter).
+fn team_group<const G: usize>(
+    w: &Weights<'_>,
+    hs: &[&[i16; D]],
+    kvs: &mut [Kv],
+    p: &mut impl QProbe,
+) -> usize {
+    let (Some(hs), Some(kvs)) = (
+        hs.get(..G)
+            .and_then(|h| <&[&[i16; D]; G]>::try_from(h).ok()),
+        kvs.get_mut(..G)
+            .and_then(|k| <&mut [Kv; G]>::try_from(k).ok()),
+    ) else {
+        return 0;
+    };
+    let hr = hs.map(|h| &h[..]);
+    linear_tokens(
+        &w.team.k,
+        hr,
+        kvs.each_mut().map(|kv| &mut kv.k[..]),
+        sat_i8,
+    );
+    linear_tokens(
+        &w.team.v,
+        hr,
+        kvs.each_mut().map(|kv| &mut kv.v[..]),
+        sat_i16,
+    );
+    for kv in kvs.iter() {
+        p.record(Tensor::TeamK, QVals::I8(&kv.k));
+        p.record(Tensor::TeamV, QVals::I16(&kv.v));
+    }
+    G
 }
 
 /// The recurrent state that persists between steps (what `reset` clears).
@@ -245,26 +333,29 @@ impl<'w, const H: usize, const R: usize> Policy<'w, H, R> {
         linear(&w.ego[1], &e1, &mut h_rob, relu_i16);
         p.record(Tensor::HRob, QVals::I16(&h_rob));
 
+        // The tokens' features first, then the token MLP and the keys/values in groups of up to
+        // three tokens (`linear_tokens`: one weight load for the group on DSP cores).
+        let mut xs = [[0i8; HUM_IN]; H];
         let mut n = 0usize;
-        let humans = &mut s.humans;
         human_tokens(f, belief, w.obs, &w.norm, |x| {
-            let Some(kv) = humans.get_mut(n) else {
-                return;
-            };
-            let xh = quantise_features(&x);
-            p.record(Tensor::HumIn, QVals::I8(&xh));
-            let mut t1 = [0i16; D];
-            linear(&w.human[0], &xh, &mut t1, relu_i16);
-            p.record(Tensor::Hum1, QVals::I16(&t1));
-            let mut tok = [0i16; D];
-            linear(&w.human[1], &t1, &mut tok, relu_i16);
-            p.record(Tensor::Token, QVals::I16(&tok));
-            linear(&w.cross.k, &tok, &mut kv.k, sat_i8);
-            linear(&w.cross.v, &tok, &mut kv.v, sat_i16);
-            p.record(Tensor::CrossK, QVals::I8(&kv.k));
-            p.record(Tensor::CrossV, QVals::I16(&kv.v));
-            n += 1;
+            if let Some(slot) = xs.get_mut(n) {
+                *slot = quantise_features(&x);
+                n += 1;
+            }
         });
+        let mut i = 0usize;
+        while i < n {
+            let (xs, kvs) = (
+                xs.get(i..n).unwrap_or(&[]),
+                s.humans.get_mut(i..).unwrap_or(&mut []),
+            );
+            i += match n - i {
+                1 => human_group::<1>(w, xs, kvs, p),
+                2 => human_group::<2>(w, xs, kvs, p),
+                _ => human_group::<3>(w, xs, kvs, p),
+            }
+            .max(1);
+        }
         let mut dummy = [0i16; D];
         for (o, b) in dummy.iter_mut().zip(w.dummy.chunks_exact(2)) {
             *o = match b {
@@ -361,20 +452,32 @@ impl<'w, const H: usize, const R: usize> Policy<'w, H, R> {
             *id = m.robot;
             n += 1;
         }
+        // The first message of each robot fills its row, in team_ids order; the keys and
+        // values are then computed in groups of up to three rows (`linear_tokens`).
+        let mut states: [&[i16; D]; R] = [&own.h_ego; R];
         let mut seen = 0usize;
         for m in core::iter::once(&own).chain(msgs) {
             let first = s.team_ids.iter().take(n).position(|r| *r == m.robot);
-            // The first message of each robot fills its row, in team_ids order.
             if first != Some(seen) {
                 continue;
             }
-            if let Some(kv) = s.team.get_mut(seen) {
-                linear(&w.team.k, &m.h_ego, &mut kv.k, sat_i8);
-                linear(&w.team.v, &m.h_ego, &mut kv.v, sat_i16);
-                p.record(Tensor::TeamK, QVals::I8(&kv.k));
-                p.record(Tensor::TeamV, QVals::I16(&kv.v));
+            if let Some(st) = states.get_mut(seen) {
+                *st = &m.h_ego;
             }
             seen += 1;
+        }
+        let mut i = 0usize;
+        while i < seen {
+            let (hs, kvs) = (
+                states.get(i..seen).unwrap_or(&[]),
+                s.team.get_mut(i..).unwrap_or(&mut []),
+            );
+            i += match seen - i {
+                1 => team_group::<1>(w, hs, kvs, p),
+                2 => team_group::<2>(w, hs, kvs, p),
+                _ => team_group::<3>(w, hs, kvs, p),
+            }
+            .max(1);
         }
         let h_ego = &self.state.h_ego;
         let mut q = [0i8; D];

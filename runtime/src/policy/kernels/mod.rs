@@ -29,7 +29,7 @@ pub mod table;
 
 pub use attention::{attention, Kv};
 pub use gru::gru_cell;
-pub use linear::{linear, QLinear, Requant};
+pub use linear::{linear, linear_tokens, QLinear, Requant};
 pub use softmax::{softmax_q15, Softmax};
 pub use table::{Table, TableKind};
 
