@@ -295,8 +295,9 @@ pub mod dsp {
     #[repr(C, align(8))]
     struct Packed([u32; MAX_COLS / 2]);
 
-    /// See [`super::linear`].
-    #[inline]
+    /// See [`super::linear`]. Out of line, like [`linear_tokens`]: one copy per layer type,
+    /// not per call site (flash; no measurable cost in instructions).
+    #[inline(never)]
     pub fn linear<I, O>(l: &QLinear<'_>, x: &[I], out: &mut [O], conv: impl Fn(i64) -> O)
     where
         I: Copy + Into<i32>,
@@ -381,7 +382,9 @@ pub mod dsp {
     ///
     /// # Safety
     /// `base + step·k + 1` must be writable for every `k < groups`.
-    #[inline]
+    // Out of line (one copy per input type): inlined into every layer instantiation its
+    // unrolled loop cost 37 kB of flash on the M4F for 1 % of the robot-step's instructions.
+    #[inline(never)]
     unsafe fn pack<I: Copy + Into<i32>>(x: &[I], groups: usize, base: *mut u32, step: usize) {
         let lane = |v: I| -> u32 {
             let v: i32 = v.into();
@@ -421,7 +424,7 @@ pub mod dsp {
 
     /// See [`super::linear_tokens`]; `T` is 2 or 3 (others compute nothing: the dispatcher
     /// never sends them).
-    #[inline]
+    #[inline(never)]
     pub fn linear_tokens<const T: usize, I, O>(
         l: &QLinear<'_>,
         xs: [&[I]; T],
