@@ -122,6 +122,15 @@ impl QProbe for NoQProbe {
     fn record(&mut self, _: Tensor, _: QVals<'_>) {}
 }
 
+/// Runs `group(i, g)` over `0..n` in groups of `g` = 3 (the last of 1 or 2), from `i`; each
+/// call returns how many it consumed (a short one is not repeated).
+fn in_groups(n: usize, mut group: impl FnMut(usize, usize) -> usize) {
+    let mut i = 0;
+    while i < n {
+        i += group(i, (n - i).min(3)).max(1);
+    }
+}
+
 /// The first `G` human tokens of `xs` through the token MLP and the cross-attention keys and
 /// values into `kvs`, as one group (`linear_tokens`); each token's activations then go to the
 /// probe in the per-token order. Returns how many tokens it encoded (`G`, or 0 if either
@@ -343,19 +352,17 @@ impl<'w, const H: usize, const R: usize> Policy<'w, H, R> {
                 n += 1;
             }
         });
-        let mut i = 0usize;
-        while i < n {
+        in_groups(n, |i, g| {
             let (xs, kvs) = (
                 xs.get(i..n).unwrap_or(&[]),
                 s.humans.get_mut(i..).unwrap_or(&mut []),
             );
-            i += match n - i {
+            match g {
                 1 => human_group::<1>(w, xs, kvs, p),
                 2 => human_group::<2>(w, xs, kvs, p),
                 _ => human_group::<3>(w, xs, kvs, p),
             }
-            .max(1);
-        }
+        });
         let mut dummy = [0i16; D];
         for (o, b) in dummy.iter_mut().zip(w.dummy.chunks_exact(2)) {
             *o = match b {
@@ -466,19 +473,17 @@ impl<'w, const H: usize, const R: usize> Policy<'w, H, R> {
             }
             seen += 1;
         }
-        let mut i = 0usize;
-        while i < seen {
-            let (hs, kvs) = (
+        in_groups(seen, |i, g| {
+            let (xs, kvs) = (
                 states.get(i..seen).unwrap_or(&[]),
                 s.team.get_mut(i..).unwrap_or(&mut []),
             );
-            i += match seen - i {
-                1 => team_group::<1>(w, hs, kvs, p),
-                2 => team_group::<2>(w, hs, kvs, p),
-                _ => team_group::<3>(w, hs, kvs, p),
+            match g {
+                1 => team_group::<1>(w, xs, kvs, p),
+                2 => team_group::<2>(w, xs, kvs, p),
+                _ => team_group::<3>(w, xs, kvs, p),
             }
-            .max(1);
-        }
+        });
         let h_ego = &self.state.h_ego;
         let mut q = [0i8; D];
         linear(&w.team.q, h_ego, &mut q, sat_i8);

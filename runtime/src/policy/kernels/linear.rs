@@ -288,6 +288,58 @@ fn dot_portable<I: Copy + Into<i32>>(w: &[u8], x: &[I]) -> i32 {
 pub mod dsp {
     use super::{dot_portable, QLinear};
 
+    /// Four terms of two rows: the next two packed input words (`x0`, `x1`: inputs `i, i+2`
+    /// and `i+1, i+3`) once, then for each row its weight word unpacked by two SXTB16s and
+    /// two SMLADs — 11 instructions for 8 MACs. Operands: `{xq}` input, `{pa}`/`{pb}` rows,
+    /// `{a}`/`{b}` sums, `{w}`/`{t}` scratch; every pointer post-increments.
+    macro_rules! rows2 {
+        () => {
+            concat!(
+                "ldrd {x0}, {x1}, [{xq}], #8\n",
+                "ldr {w}, [{pa}], #4\n",
+                "sxtb16 {t}, {w}, ror #8\n",
+                "sxtb16 {w}, {w}\n",
+                "smlad {a}, {w}, {x0}, {a}\n",
+                "smlad {a}, {t}, {x1}, {a}\n",
+                "ldr {w}, [{pb}], #4\n",
+                "sxtb16 {t}, {w}, ror #8\n",
+                "sxtb16 {w}, {w}\n",
+                "smlad {b}, {w}, {x0}, {b}\n",
+                "smlad {b}, {t}, {x1}, {b}\n",
+            )
+        };
+    }
+
+    /// The row's next weight word (`{pw}`), unpacked into `{w}` = (w0, w2), `{t}` = (w1, w3).
+    macro_rules! unpack {
+        () => {
+            concat!(
+                "ldr {w}, [{pw}], #4\n",
+                "sxtb16 {t}, {w}, ror #8\n",
+                "sxtb16 {w}, {w}\n",
+            )
+        };
+    }
+
+    /// One token's next two packed input words against the unpacked weights, into sum `$acc`.
+    macro_rules! token {
+        ($acc:literal) => {
+            concat!(
+                "ldrd {x0}, {x1}, [{xq}], #8\n",
+                "smlad {",
+                $acc,
+                "}, {w}, {x0}, {",
+                $acc,
+                "}\n",
+                "smlad {",
+                $acc,
+                "}, {t}, {x1}, {",
+                $acc,
+                "}\n",
+            )
+        };
+    }
+
     /// Widest layer the packed input buffer (on the stack) holds.
     pub const MAX_COLS: usize = 256;
 
@@ -513,30 +565,14 @@ pub mod dsp {
             unsafe {
                 core::arch::asm!(
                     "2:",
-                    "ldr {w}, [{pw}], #4",
-                    "sxtb16 {t}, {w}, ror #8",
-                    "sxtb16 {w}, {w}",
-                    "ldrd {x0}, {x1}, [{xq}], #8",
-                    "smlad {a}, {w}, {x0}, {a}",
-                    "smlad {a}, {t}, {x1}, {a}",
-                    "ldrd {x0}, {x1}, [{xq}], #8",
-                    "smlad {b}, {w}, {x0}, {b}",
-                    "smlad {b}, {t}, {x1}, {b}",
-                    "ldrd {x0}, {x1}, [{xq}], #8",
-                    "smlad {c}, {w}, {x0}, {c}",
-                    "smlad {c}, {t}, {x1}, {c}",
-                    "ldr {w}, [{pw}], #4",
-                    "sxtb16 {t}, {w}, ror #8",
-                    "sxtb16 {w}, {w}",
-                    "ldrd {x0}, {x1}, [{xq}], #8",
-                    "smlad {a}, {w}, {x0}, {a}",
-                    "smlad {a}, {t}, {x1}, {a}",
-                    "ldrd {x0}, {x1}, [{xq}], #8",
-                    "smlad {b}, {w}, {x0}, {b}",
-                    "smlad {b}, {t}, {x1}, {b}",
-                    "ldrd {x0}, {x1}, [{xq}], #8",
-                    "smlad {c}, {w}, {x0}, {c}",
-                    "smlad {c}, {t}, {x1}, {c}",
+                    unpack!(),
+                    token!("a"),
+                    token!("b"),
+                    token!("c"),
+                    unpack!(),
+                    token!("a"),
+                    token!("b"),
+                    token!("c"),
                     "subs {n}, {n}, #1",
                     "bne 2b",
                     a = inout(reg) a,
@@ -557,24 +593,12 @@ pub mod dsp {
             unsafe {
                 core::arch::asm!(
                     "2:",
-                    "ldr {w}, [{pw}], #4",
-                    "sxtb16 {t}, {w}, ror #8",
-                    "sxtb16 {w}, {w}",
-                    "ldrd {x0}, {x1}, [{xq}], #8",
-                    "smlad {a}, {w}, {x0}, {a}",
-                    "smlad {a}, {t}, {x1}, {a}",
-                    "ldrd {x0}, {x1}, [{xq}], #8",
-                    "smlad {b}, {w}, {x0}, {b}",
-                    "smlad {b}, {t}, {x1}, {b}",
-                    "ldr {w}, [{pw}], #4",
-                    "sxtb16 {t}, {w}, ror #8",
-                    "sxtb16 {w}, {w}",
-                    "ldrd {x0}, {x1}, [{xq}], #8",
-                    "smlad {a}, {w}, {x0}, {a}",
-                    "smlad {a}, {t}, {x1}, {a}",
-                    "ldrd {x0}, {x1}, [{xq}], #8",
-                    "smlad {b}, {w}, {x0}, {b}",
-                    "smlad {b}, {t}, {x1}, {b}",
+                    unpack!(),
+                    token!("a"),
+                    token!("b"),
+                    unpack!(),
+                    token!("a"),
+                    token!("b"),
                     "subs {n}, {n}, #1",
                     "bne 2b",
                     a = inout(reg) a,
@@ -615,50 +639,10 @@ pub mod dsp {
             unsafe {
                 core::arch::asm!(
                     "2:",
-                    "ldrd {x0}, {x1}, [{xq}], #8",
-                    "ldr {w}, [{pa}], #4",
-                    "sxtb16 {t}, {w}, ror #8",
-                    "sxtb16 {w}, {w}",
-                    "smlad {a}, {w}, {x0}, {a}",
-                    "smlad {a}, {t}, {x1}, {a}",
-                    "ldr {w}, [{pb}], #4",
-                    "sxtb16 {t}, {w}, ror #8",
-                    "sxtb16 {w}, {w}",
-                    "smlad {b}, {w}, {x0}, {b}",
-                    "smlad {b}, {t}, {x1}, {b}",
-                    "ldrd {x0}, {x1}, [{xq}], #8",
-                    "ldr {w}, [{pa}], #4",
-                    "sxtb16 {t}, {w}, ror #8",
-                    "sxtb16 {w}, {w}",
-                    "smlad {a}, {w}, {x0}, {a}",
-                    "smlad {a}, {t}, {x1}, {a}",
-                    "ldr {w}, [{pb}], #4",
-                    "sxtb16 {t}, {w}, ror #8",
-                    "sxtb16 {w}, {w}",
-                    "smlad {b}, {w}, {x0}, {b}",
-                    "smlad {b}, {t}, {x1}, {b}",
-                    "ldrd {x0}, {x1}, [{xq}], #8",
-                    "ldr {w}, [{pa}], #4",
-                    "sxtb16 {t}, {w}, ror #8",
-                    "sxtb16 {w}, {w}",
-                    "smlad {a}, {w}, {x0}, {a}",
-                    "smlad {a}, {t}, {x1}, {a}",
-                    "ldr {w}, [{pb}], #4",
-                    "sxtb16 {t}, {w}, ror #8",
-                    "sxtb16 {w}, {w}",
-                    "smlad {b}, {w}, {x0}, {b}",
-                    "smlad {b}, {t}, {x1}, {b}",
-                    "ldrd {x0}, {x1}, [{xq}], #8",
-                    "ldr {w}, [{pa}], #4",
-                    "sxtb16 {t}, {w}, ror #8",
-                    "sxtb16 {w}, {w}",
-                    "smlad {a}, {w}, {x0}, {a}",
-                    "smlad {a}, {t}, {x1}, {a}",
-                    "ldr {w}, [{pb}], #4",
-                    "sxtb16 {t}, {w}, ror #8",
-                    "sxtb16 {w}, {w}",
-                    "smlad {b}, {w}, {x0}, {b}",
-                    "smlad {b}, {t}, {x1}, {b}",
+                    rows2!(),
+                    rows2!(),
+                    rows2!(),
+                    rows2!(),
                     "subs {n}, {n}, #1",
                     "bne 2b",
                     a = inout(reg) a,
@@ -679,28 +663,8 @@ pub mod dsp {
             // SAFETY: the remaining 8 bytes of each row and 4 packed words; registers only.
             unsafe {
                 core::arch::asm!(
-                    "ldrd {x0}, {x1}, [{xq}], #8",
-                    "ldr {w}, [{pa}], #4",
-                    "sxtb16 {t}, {w}, ror #8",
-                    "sxtb16 {w}, {w}",
-                    "smlad {a}, {w}, {x0}, {a}",
-                    "smlad {a}, {t}, {x1}, {a}",
-                    "ldr {w}, [{pb}], #4",
-                    "sxtb16 {t}, {w}, ror #8",
-                    "sxtb16 {w}, {w}",
-                    "smlad {b}, {w}, {x0}, {b}",
-                    "smlad {b}, {t}, {x1}, {b}",
-                    "ldrd {x0}, {x1}, [{xq}]",
-                    "ldr {w}, [{pa}]",
-                    "sxtb16 {t}, {w}, ror #8",
-                    "sxtb16 {w}, {w}",
-                    "smlad {a}, {w}, {x0}, {a}",
-                    "smlad {a}, {t}, {x1}, {a}",
-                    "ldr {w}, [{pb}]",
-                    "sxtb16 {t}, {w}, ror #8",
-                    "sxtb16 {w}, {w}",
-                    "smlad {b}, {w}, {x0}, {b}",
-                    "smlad {b}, {t}, {x1}, {b}",
+                    rows2!(),
+                    rows2!(),
                     a = inout(reg) a,
                     b = inout(reg) b,
                     pa = inout(reg) pa => _,
