@@ -372,7 +372,9 @@ fn swap_first(req: &mut Request, r: usize) {
 /// token kernel (`linear_tokens`, 3 and 2 inputs) too, on different inputs, one maybe short.
 #[inline(never)]
 fn check_kernels() -> Check {
-    use cisense_runtime::policy::kernels::linear::{linear, linear_portable, linear_tokens, QLinear};
+    use cisense_runtime::policy::kernels::linear::{
+        linear, linear_portable, linear_tokens, QLinear,
+    };
     let mut seed = 0x2545_F491_4F6C_DD1Du64;
     let mut next = move || {
         seed ^= seed << 13;
