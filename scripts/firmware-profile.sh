@@ -6,7 +6,8 @@
 # 250 act calls (5 robots, 5 humans each, behind the wall shield); the policy calls are ≈ 98 %
 # of it. Needs llvm-addr2line or GNU addr2line (not part of CI).
 # Usage: scripts/firmware-profile.sh [--lines] [board] (default mps2-an386; see firmware-build.sh);
-# --lines attributes to file:line instead of file (where inside a kernel the time goes).
+# --lines attributes to file:line instead of file (where inside a kernel the time goes);
+# PROF_TOP=N prints the N largest entries (default 25).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 LINES=0
@@ -57,4 +58,4 @@ awk -v prof="$PROF" -v lines="$LINES" '
     addr = ""
   }
   END { flush(); for (k in by) printf "%12d %5.1f%%  %s\n", by[k], 100 * by[k] / total, k; printf "%12d total\n", total > "/dev/stderr" }
-' "$PROF.sym" | sort -rn | head -n 25
+' "$PROF.sym" | sort -rn | head -n "${PROF_TOP:-25}"

@@ -167,13 +167,15 @@ impl Tensor {
 /// `team` robots attending (own included). Counts every weight × activation product, the
 /// attention dot products (twice: the kernel's max pass and weight pass recompute them rather
 /// than buffer scores) and the attention-weighted sums; not the table look-ups or requants
-/// nor the feature computation (a few hundred float operations per token).
+/// nor the feature computation (a few hundred float operations per token). The dummy token's
+/// key and value are constants of the weights (computed once when the policy is built), so
+/// only its attention terms count.
 pub const fn macs(humans: usize, team: usize) -> u64 {
     let tokens = humans + 1; // + dummy
     let ego = EGO_IN * D + D * D;
     let human = humans * (HUM_IN * D + D * D);
     let cross =
-        D * D /* q */ + tokens * 2 * D * D /* k, v */ + tokens * 3 * D /* qk ×2, av */ + D * D;
+        D * D /* q */ + humans * 2 * D * D /* k, v */ + tokens * 3 * D /* qk ×2, av */ + D * D;
     let gru = GATES * GRU_IN + GATES * D;
     let team_attn = D * D + team * 2 * D * D + team * 3 * D + D * D;
     let heads = D * (N_SPEEDS + N_TURNS);

@@ -219,6 +219,22 @@ fn team_group<const G: usize>(
     G
 }
 
+/// The blob's dummy token and its cross-attention key and value (what every `observe` attends
+/// to beside the humans).
+fn dummy_kv(w: &Weights<'_>) -> ([i16; D], Kv) {
+    let mut dummy = [0i16; D];
+    for (o, b) in dummy.iter_mut().zip(w.dummy.chunks_exact(2)) {
+        *o = match b {
+            [lo, hi] => i16::from_le_bytes([*lo, *hi]),
+            _ => 0,
+        };
+    }
+    let mut kv = Kv::default();
+    linear(&w.cross.k, &dummy, &mut kv.k, sat_i8);
+    linear(&w.cross.v, &dummy, &mut kv.v, sat_i16);
+    (dummy, kv)
+}
+
 /// The recurrent state that persists between steps (what `reset` clears).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct RecurrentState {
@@ -248,7 +264,6 @@ impl Default for RecurrentState {
 #[derive(Clone, Debug)]
 struct Scratch<const H: usize, const R: usize> {
     humans: [Kv; H],
-    dummy: Kv,
     team: [Kv; R],
     team_ids: [u8; R],
     gates: [[i16; GATES]; 2],
@@ -260,6 +275,9 @@ struct Scratch<const H: usize, const R: usize> {
 #[derive(Clone, Debug)]
 pub struct Policy<'w, const H: usize = MAX_HUMANS, const R: usize = MAX_ROBOTS> {
     w: &'w Weights<'w>,
+    /// The dummy token (int16, from the blob) and its cross-attention key and value: constants
+    /// of the weights, so computed once here instead of in every `observe` (8 192 MACs).
+    dummy: ([i16; D], Kv),
     state: RecurrentState,
     scratch: Scratch<H, R>,
 }
@@ -269,10 +287,10 @@ impl<'w, const H: usize, const R: usize> Policy<'w, H, R> {
     pub fn new(w: &'w Weights<'w>) -> Self {
         Policy {
             w,
+            dummy: dummy_kv(w),
             state: RecurrentState::default(),
             scratch: Scratch {
                 humans: [Kv::default(); H],
-                dummy: Kv::default(),
                 team: [Kv::default(); R],
                 team_ids: [0; R],
                 gates: [[0; GATES]; 2],
@@ -363,23 +381,15 @@ impl<'w, const H: usize, const R: usize> Policy<'w, H, R> {
                 _ => human_group::<3>(w, xs, kvs, p),
             }
         });
-        let mut dummy = [0i16; D];
-        for (o, b) in dummy.iter_mut().zip(w.dummy.chunks_exact(2)) {
-            *o = match b {
-                [lo, hi] => i16::from_le_bytes([*lo, *hi]),
-                _ => 0,
-            };
-        }
-        p.record(Tensor::Token, QVals::I16(&dummy));
-        linear(&w.cross.k, &dummy, &mut s.dummy.k, sat_i8);
-        linear(&w.cross.v, &dummy, &mut s.dummy.v, sat_i16);
-        p.record(Tensor::CrossK, QVals::I8(&s.dummy.k));
-        p.record(Tensor::CrossV, QVals::I16(&s.dummy.v));
+        let (dummy, dummy_kv) = &self.dummy;
+        p.record(Tensor::Token, QVals::I16(dummy));
+        p.record(Tensor::CrossK, QVals::I8(&dummy_kv.k));
+        p.record(Tensor::CrossV, QVals::I16(&dummy_kv.v));
 
         let mut q = [0i8; D];
         linear(&w.cross.q, &h_rob, &mut q, sat_i8);
         p.record(Tensor::CrossQ, QVals::I8(&q));
-        let tokens = s.humans.iter().take(n).chain(core::iter::once(&s.dummy));
+        let tokens = s.humans.iter().take(n).chain(core::iter::once(dummy_kv));
         let mut a = [0i16; D];
         attention(&q, tokens, w.cross.score, &w.exp, &mut a);
         let mut x = [0i16; GRU_IN];
