@@ -298,3 +298,34 @@ fn rescale_i32_edges() {
         }
     }
 }
+
+/// Two million random (acc, m, shift) per shift band against the i64 formula: the SMMULR
+/// path (shift 16..=32, where a blob's rows almost all fall) and the two 64-bit paths either
+/// side of it, with the multipliers a blob holds ([2^14, 2^15)) and any i16.
+#[test]
+fn rescale_i32_random_per_shift() {
+    use cisense_runtime::policy::kernels::linear::{rescale, rescale_i32};
+    use cisense_runtime::policy::kernels::sat_i32;
+    let mut x = 0x9e37_79b9_7f4a_7c15u64;
+    let mut next = move || {
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        x
+    };
+    for _ in 0..2_000_000 {
+        let r = next();
+        let acc = r as i32 >> (r >> 59); // every magnitude, not only huge ones
+        let m = if r & (1 << 32) == 0 {
+            (16384 + (r >> 33) % 16384) as i16
+        } else {
+            (r >> 40) as i16
+        };
+        let shift = (1 + (r >> 48) % 62) as u8;
+        assert_eq!(
+            rescale_i32(acc, m, shift),
+            sat_i32(rescale(acc, m, shift)),
+            "acc {acc} m {m} shift {shift}"
+        );
+    }
+}

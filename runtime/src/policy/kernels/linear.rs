@@ -75,15 +75,21 @@ pub fn rescale_i32(acc: i32, m: i16, shift: u8) -> i32 {
 #[inline]
 fn rescale_i32_in_range(acc: i32, m: i16, shift: u8) -> i32 {
     let s = u32::from(shift);
-    let p = i64::from(acc) * i64::from(m); // |p| < 2^46
+    let p = i64::from(acc) * i64::from(m); // |p| ≤ 2^46
+    if s.wrapping_sub(16) <= 16 {
+        // 16 ≤ s ≤ 32, the shifts of almost every row: scaling numerator and divisor by
+        // 2^(32−s) keeps the floor, so round(p / 2^s) = round(acc · m' / 2^32) with
+        // m' = m · 2^(32−s), |m'| ≤ 2^31 — one SMMULR on a DSP core — and |result| ≤ 2^30
+        // needs no saturation.
+        let m2 = i32::from(m).wrapping_shl(32 - s);
+        return ((i64::from(acc) * i64::from(m2) + (1i64 << 31)) >> 32) as i32;
+    }
     let lo = p as u32;
     let hi = (p >> 32) as i32;
     if s > 32 {
         // 2^(s−1) only touches the high word, and the low word cannot carry into the result.
         hi.wrapping_add(1i32.wrapping_shl(s - 33))
             .wrapping_shr(s - 32)
-    } else if s == 32 {
-        hi + (lo >> 31) as i32
     } else {
         let (lo2, carry) = lo.overflowing_add(1u32.wrapping_shl(s.wrapping_sub(1)));
         let hi2 = hi + i32::from(carry);
