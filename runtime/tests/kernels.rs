@@ -321,7 +321,7 @@ fn rescale_i32_random_per_shift() {
         } else {
             (r >> 40) as i16
         };
-        let shift = (1 + (r >> 48) % 62) as u8;
+        let shift = (1 + next() % 62) as u8;
         assert_eq!(
             rescale_i32(acc, m, shift),
             sat_i32(rescale(acc, m, shift)),
