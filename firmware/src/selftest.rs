@@ -367,9 +367,11 @@ fn swap_first(req: &mut Request, r: usize) {
 }
 
 /// The dispatching dense kernel (SMLAD on DSP cores) against the portable one, on random
-/// shapes (1–24 rows × 1–200 columns), weight alignments (offset 0–3), weights, int16 and int8
-/// inputs (x shorter than a row too), biases and requantisers: every output equal. The
-/// token kernel (`linear_tokens`, 3 and 2 inputs) too, on different inputs, one maybe short.
+/// shapes (1–24 rows × 1–200 columns; every second case 64 or 128 columns, the widths of the
+/// unrolled kernels, one in four with 60–80 rows, past a block of sums), weight alignments
+/// (offset 0–3), weights, int16 and int8 inputs (x shorter than a row too), biases and
+/// requantisers: every output equal. The token kernel (`linear_tokens`, 3 and 2 inputs) too,
+/// on different inputs, one maybe short.
 #[inline(never)]
 fn check_kernels() -> Check {
     use cisense_runtime::policy::kernels::linear::{
@@ -382,15 +384,24 @@ fn check_kernels() -> Check {
         seed ^= seed << 17;
         seed
     };
-    let mut wbuf = [0u8; 24 * 200 + 3];
-    let mut bias = [0u8; 24 * 4];
-    let mut mult = [0u8; 24 * 2];
-    let mut shift = [0u8; 24];
+    const ROWS: usize = 80;
+    let mut wbuf = [0u8; ROWS * 200 + 3];
+    let mut bias = [0u8; ROWS * 4];
+    let mut mult = [0u8; ROWS * 2];
+    let mut shift = [0u8; ROWS];
     let mut x16 = [0i16; 200];
     let mut x8 = [0i8; 200];
     for case in 0..200u32 {
-        let rows = 1 + (next() % 24) as usize;
-        let cols = 1 + (next() % 200) as usize;
+        let rows = if case % 4 == 1 {
+            60 + (next() % 21) as usize
+        } else {
+            1 + (next() % 24) as usize
+        };
+        let cols = if case % 2 == 1 {
+            64 << (next() % 2)
+        } else {
+            1 + (next() % 200) as usize
+        };
         let off = (next() % 4) as usize;
         let xlen = if case % 5 == 0 { cols / 2 } else { cols };
         wbuf.iter_mut().for_each(|b| *b = next() as u8);
@@ -416,7 +427,7 @@ fn check_kernels() -> Check {
             shift.get(..rows).ok_or("kernels: shift")?,
         )
         .ok_or("kernels: layer rejected")?;
-        let (mut a, mut b) = ([0i64; 24], [0i64; 24]);
+        let (mut a, mut b) = ([0i64; ROWS], [0i64; ROWS]);
         let id = |v: i64| v;
         linear(&l, x16.get(..xlen).unwrap_or(&[]), &mut a, id);
         linear_portable(&l, x16.get(..xlen).unwrap_or(&[]), &mut b, id);
@@ -431,7 +442,7 @@ fn check_kernels() -> Check {
             x16.get(200 - cols..).unwrap_or(&[]),
             xb.get(..cols).unwrap_or(&[]),
         ];
-        let (mut c0, mut c1, mut c2) = ([0i64; 24], [0i64; 24], [0i64; 24]);
+        let (mut c0, mut c1, mut c2) = ([0i64; ROWS], [0i64; ROWS], [0i64; ROWS]);
         linear_tokens(&l, xs, [&mut c0, &mut c1, &mut c2], id);
         for (x, c) in xs.iter().zip([&c0, &c1, &c2]) {
             linear_portable(&l, x, &mut b, id);

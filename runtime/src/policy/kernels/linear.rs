@@ -76,12 +76,13 @@ pub fn rescale_i32(acc: i32, m: i16, shift: u8) -> i32 {
 fn rescale_i32_in_range(acc: i32, m: i16, shift: u8) -> i32 {
     let s = u32::from(shift);
     let p = i64::from(acc) * i64::from(m); // |p| ≤ 2^46
-    if s.wrapping_sub(16) <= 16 {
+    let k = 32u32.wrapping_sub(s);
+    if k <= 16 {
         // 16 ≤ s ≤ 32, the shifts of almost every row: scaling numerator and divisor by
-        // 2^(32−s) keeps the floor, so round(p / 2^s) = round(acc · m' / 2^32) with
-        // m' = m · 2^(32−s), |m'| ≤ 2^31 — one SMMULR on a DSP core — and |result| ≤ 2^30
-        // needs no saturation.
-        let m2 = i32::from(m).wrapping_shl(32 - s);
+        // 2^k = 2^(32−s) keeps the floor, so round(p / 2^s) = round(acc · m' / 2^32) with
+        // m' = m · 2^k, |m'| ≤ 2^31 — one SMMULR on a DSP core — and |result| ≤ 2^30 needs
+        // no saturation.
+        let m2 = i32::from(m) << k;
         return ((i64::from(acc) * i64::from(m2) + (1i64 << 31)) >> 32) as i32;
     }
     let lo = p as u32;
@@ -252,6 +253,38 @@ pub fn linear_tokens<const T: usize, I, O>(
     }
 }
 
+/// Rows per block of accumulators in the DSP kernels (a 256-byte stack buffer).
+#[cfg(cisense_dsp)]
+const BLOCK_ROWS: usize = 64;
+
+/// `out[r0 + k] = conv(rescale(acc[k] + bias, m, shift))` for the rows `r0..r0 + acc.len()`:
+/// the requantisation of a block of dot products, each row's parameters read from the blob.
+/// Nothing is written if the block is not inside the layer and `out`.
+#[cfg(cisense_dsp)]
+#[inline(always)]
+fn finish<O>(l: &QLinear<'_>, r0: usize, acc: &[i32], out: &mut [O], conv: impl Fn(i64) -> O) {
+    let n = acc.len();
+    let (Some(bias), Some(mult), Some(shift), Some(out)) = (
+        l.bias.get(4 * r0..4 * (r0 + n)),
+        l.mult.get(2 * r0..2 * (r0 + n)),
+        l.shift.get(r0..r0 + n),
+        out.get_mut(r0..r0 + n),
+    ) else {
+        return;
+    };
+    let (pb, pm) = (bias.as_ptr(), mult.as_ptr());
+    for (k, ((o, a), s)) in out.iter_mut().zip(acc).zip(shift).enumerate() {
+        // SAFETY: k < n, and `bias` / `mult` hold n rows' entries (4 and 2 bytes each).
+        let (b, m) = unsafe {
+            (
+                i32::from_le(pb.add(4 * k).cast::<i32>().read_unaligned()),
+                i16::from_le(pm.add(2 * k).cast::<i16>().read_unaligned()),
+            )
+        };
+        *o = conv(i64::from(rescale_i32_in_range(a.saturating_add(b), m, *s)));
+    }
+}
+
 /// The portable kernel: one i8 × i16 → i32 multiply-accumulate per term (what [`linear`] runs
 /// on cores without the DSP extension, and the reference of the SMLAD path).
 #[inline]
@@ -292,7 +325,7 @@ fn dot_portable<I: Copy + Into<i32>>(w: &[u8], x: &[I]) -> i32 {
 /// `wrapping_add` (it only sets the Q flag), so the sums equal the portable kernel's.
 #[cfg(cisense_dsp)]
 pub mod dsp {
-    use super::{dot_portable, QLinear};
+    use super::{dot_portable, QLinear, BLOCK_ROWS};
 
     /// Four terms of two rows: the next two packed input words (`x0`, `x1`: inputs `i, i+2`
     /// and `i+1, i+3`) once, then for each row its weight word unpacked by two SXTB16s and
@@ -408,6 +441,38 @@ pub mod dsp {
         let head_of = |r: usize| unsafe { core::slice::from_raw_parts(w.add(r * cols), head) };
         let rest_of =
             |r: usize| unsafe { core::slice::from_raw_parts(w.add(r * cols + head), cols - head) };
+        // Layers 64 or 128 wide (every one but the first ego and human layers): each block of
+        // rows runs its row pairs in one assembly loop into a buffer of sums, then the block's
+        // requantisation in a tight loop of its own.
+        if head == cols && (cols == 64 || cols == 128) {
+            let mut acc = [0i32; BLOCK_ROWS];
+            let mut r0 = 0;
+            while r0 < rows {
+                let n = (rows - r0).min(BLOCK_ROWS);
+                let pairs = n / 2;
+                if pairs > 0 {
+                    // SAFETY: rows r0..r0 + 2·pairs are inside `w` (≤ rows ≤ w.len() / cols);
+                    // the packed input holds cols / 2 words; `acc` has room for 2·pairs ≤ n.
+                    unsafe {
+                        let wp = w.add(r0 * cols);
+                        if cols == 64 {
+                            rows_fixed::<64>(wp, base, acc.as_mut_ptr(), pairs);
+                        } else {
+                            rows_fixed::<128>(wp, base, acc.as_mut_ptr(), pairs);
+                        }
+                    }
+                }
+                if n % 2 == 1 {
+                    if let Some(a) = acc.get_mut(n - 1) {
+                        // SAFETY: `dot_packed` reads cols / 2 packed words, all written above.
+                        *a = unsafe { dot_packed(head_of(r0 + n - 1), base) };
+                    }
+                }
+                super::finish(l, r0, acc.get(..n).unwrap_or(&[]), out, &conv);
+                r0 += n;
+            }
+            return;
+        }
         let mut r = 0;
         // Two rows per pass share every load of the packed input; an odd last row runs alone.
         while r + 1 < rows {
@@ -622,6 +687,65 @@ pub mod dsp {
         }
         let all = [a, b, c];
         core::array::from_fn(|j| all.get(j).copied().unwrap_or(0))
+    }
+
+    /// The sums of `2·pairs` consecutive rows of `COLS` weights from `w` into `acc`, two rows
+    /// per pass: per weight word of each row, the row-pair step of [`rows2!`] with the second
+    /// row at the immediate offset `COLS` (so one pointer walks both), each row fully unrolled
+    /// (`.rept`), and per pair one store of both sums — 11 instructions per 8 MACs plus 7 per
+    /// pair (1.43 per MAC at 64 columns), with no per-row work left to the compiler.
+    ///
+    /// # Safety
+    /// `w` must hold `2·pairs·COLS` bytes, `xp` ≥ `COLS / 2` packed input words (8-byte
+    /// aligned), `acc` room for `2·pairs` sums; `pairs ≥ 1`.
+    // Out of line: one copy per width, not per layer type (each is 1–2 kB of unrolled code).
+    #[inline(never)]
+    unsafe fn rows_fixed<const COLS: usize>(
+        w: *const u8,
+        xp: *const u32,
+        acc: *mut i32,
+        pairs: usize,
+    ) {
+        // SAFETY: the caller's bounds; reads `w` and `xp`, writes `acc`; registers otherwise.
+        unsafe {
+            core::arch::asm!(
+                "3:",
+                "movs {a}, #0",
+                "movs {b}, #0",
+                ".rept {words}",
+                "ldrd {x0}, {x1}, [{xq}], #8",
+                "ldr {w}, [{pa}, #{cols}]",
+                "sxtb16 {t}, {w}, ror #8",
+                "sxtb16 {w}, {w}",
+                "smlad {b}, {w}, {x0}, {b}",
+                "smlad {b}, {t}, {x1}, {b}",
+                "ldr {w}, [{pa}], #4",
+                "sxtb16 {t}, {w}, ror #8",
+                "sxtb16 {w}, {w}",
+                "smlad {a}, {w}, {x0}, {a}",
+                "smlad {a}, {t}, {x1}, {a}",
+                ".endr",
+                "strd {a}, {b}, [{acc}], #8",
+                "sub {xq}, {xq}, #{xbytes}",
+                "add {pa}, {pa}, #{cols}",
+                "subs {np}, {np}, #1",
+                "bne 3b",
+                words = const COLS / 4,
+                cols = const COLS,
+                xbytes = const COLS * 2,
+                pa = inout(reg) w => _,
+                xq = inout(reg) xp => _,
+                acc = inout(reg) acc => _,
+                np = inout(reg) pairs => _,
+                a = out(reg) _,
+                b = out(reg) _,
+                w = out(reg) _,
+                t = out(reg) _,
+                x0 = out(reg) _,
+                x1 = out(reg) _,
+                options(nostack),
+            );
+        }
     }
 
     /// `(Σ wa[i] · x[i], Σ wb[i] · x[i])` for `wa.len() / 8` blocks of 8 terms: two rows in one
