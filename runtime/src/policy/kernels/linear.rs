@@ -581,6 +581,23 @@ pub mod dsp {
         .min()
         .unwrap_or(0);
         let head = (8 * blocks).min(cols);
+        // 64-column layers (the token MLP's second layer, the keys and values): each block of
+        // rows in one assembly loop into T buffers of sums, then each token's requantisation.
+        if head == cols && cols == 64 {
+            let mut acc = [[0i32; BLOCK_ROWS]; T];
+            let mut r0 = 0;
+            while r0 < rows {
+                let n = (rows - r0).min(BLOCK_ROWS);
+                // SAFETY: rows r0..r0 + n are inside `w` (≤ rows ≤ w.len() / cols); the packed
+                // inputs hold 2T·(cols / 4) words; each buffer has room for n ≤ BLOCK_ROWS sums.
+                unsafe { tokens_fixed::<T, 64>(l.w.as_ptr().add(r0 * cols), base, &mut acc, n) };
+                for (out, acc) in outs.iter_mut().zip(&acc) {
+                    super::finish(l, r0, acc.get(..n).unwrap_or(&[]), out, &conv);
+                }
+                r0 += n;
+            }
+            return;
+        }
         let tails = xs.map(|x| x.get(head..).unwrap_or(&[]));
         let (w, bias, mult, shift) = (
             l.w.as_ptr(),
@@ -615,6 +632,101 @@ pub mod dsp {
                         s,
                     )));
                 }
+            }
+        }
+    }
+
+    /// The sums of `n` consecutive rows of `COLS` weights from `w` against `T` (2 or 3) packed
+    /// inputs, into `acc[j][0..n]`: per weight word one load and two SXTB16s, then per input
+    /// one LDRD and two SMLADs (12 instructions per 12 MACs for 3 inputs), each row fully
+    /// unrolled (`.rept`), per row the T stores and a counter kept on the stack (the loop needs
+    /// every other register) — ≈ 1.05 instructions per MAC at 64 columns × 3 inputs.
+    ///
+    /// # Safety
+    /// `w` must hold `n·COLS` bytes, `xp` ≥ `T·COLS / 2` packed words in [`PackedTokens`]'
+    /// order (8-byte aligned); `1 ≤ n ≤ BLOCK_ROWS`.
+    // Out of line: one copy per (T, width).
+    #[inline(never)]
+    unsafe fn tokens_fixed<const T: usize, const COLS: usize>(
+        w: *const u8,
+        xp: *const u32,
+        acc: &mut [[i32; BLOCK_ROWS]; T],
+        n: usize,
+    ) {
+        let accp = acc.as_mut_ptr().cast::<i32>();
+        if T == 3 {
+            // SAFETY: the caller's bounds; reads `w` and `xp`, writes `acc`, one word of stack.
+            unsafe {
+                core::arch::asm!(
+                    "push {{{n}}}",
+                    "3:",
+                    "movs {a}, #0",
+                    "movs {b}, #0",
+                    "movs {c}, #0",
+                    ".rept {words}",
+                    unpack!(),
+                    token!("a"),
+                    token!("b"),
+                    token!("c"),
+                    ".endr",
+                    "str {b}, [{acc}, #{o1}]",
+                    "str {c}, [{acc}, #{o2}]",
+                    "str {a}, [{acc}], #4",
+                    "sub {xq}, {xq}, #{xbytes}",
+                    "ldr {w}, [sp]",
+                    "subs {w}, {w}, #1",
+                    "str {w}, [sp]",
+                    "bne 3b",
+                    "add sp, sp, #4",
+                    words = const COLS / 4,
+                    xbytes = const 3 * COLS * 2,
+                    o1 = const 4 * BLOCK_ROWS,
+                    o2 = const 8 * BLOCK_ROWS,
+                    n = in(reg) n,
+                    pw = inout(reg) w => _,
+                    xq = inout(reg) xp => _,
+                    acc = inout(reg) accp => _,
+                    a = out(reg) _,
+                    b = out(reg) _,
+                    c = out(reg) _,
+                    w = lateout(reg) _,
+                    t = out(reg) _,
+                    x0 = out(reg) _,
+                    x1 = out(reg) _,
+                );
+            }
+        } else if T == 2 {
+            // SAFETY: as above, registers only.
+            unsafe {
+                core::arch::asm!(
+                    "3:",
+                    "movs {a}, #0",
+                    "movs {b}, #0",
+                    ".rept {words}",
+                    unpack!(),
+                    token!("a"),
+                    token!("b"),
+                    ".endr",
+                    "str {b}, [{acc}, #{o1}]",
+                    "str {a}, [{acc}], #4",
+                    "sub {xq}, {xq}, #{xbytes}",
+                    "subs {n}, {n}, #1",
+                    "bne 3b",
+                    words = const COLS / 4,
+                    xbytes = const 2 * COLS * 2,
+                    o1 = const 4 * BLOCK_ROWS,
+                    n = inout(reg) n => _,
+                    pw = inout(reg) w => _,
+                    xq = inout(reg) xp => _,
+                    acc = inout(reg) accp => _,
+                    a = out(reg) _,
+                    b = out(reg) _,
+                    w = out(reg) _,
+                    t = out(reg) _,
+                    x0 = out(reg) _,
+                    x1 = out(reg) _,
+                    options(nostack),
+                );
             }
         }
     }
