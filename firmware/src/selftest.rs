@@ -367,8 +367,8 @@ fn swap_first(req: &mut Request, r: usize) {
 }
 
 /// The dispatching dense kernel (SMLAD on DSP cores) against the portable one, on random
-/// shapes (1–24 rows × 1–200 columns; every second case 64 or 128 columns, the widths of the
-/// unrolled kernels, one in four with 60–80 rows, past a block of sums), weight alignments
+/// shapes (1–24 rows × 1–200 columns; every second case one of the architecture's widths,
+/// which run the unrolled kernels, one in four with 60–80 rows, past a block of sums), weight alignments
 /// (offset 0–3), weights, int16 and int8 inputs (x shorter than a row too), biases and
 /// requantisers: every output equal. The token kernel (`linear_tokens`, 3 and 2 inputs) too,
 /// on different inputs, one maybe short.
@@ -398,7 +398,8 @@ fn check_kernels() -> Check {
             1 + (next() % 24) as usize
         };
         let cols = if case % 2 == 1 {
-            64 << (next() % 2)
+            use cisense_runtime::policy::arch::{D, EGO_IN, GRU_IN, HUM_IN};
+            [HUM_IN, EGO_IN, D, GRU_IN][(next() % 4) as usize]
         } else {
             1 + (next() % 200) as usize
         };

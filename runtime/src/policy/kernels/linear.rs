@@ -326,6 +326,7 @@ fn dot_portable<I: Copy + Into<i32>>(w: &[u8], x: &[I]) -> i32 {
 #[cfg(cisense_dsp)]
 pub mod dsp {
     use super::{dot_portable, QLinear, BLOCK_ROWS};
+    use crate::policy::arch::{D, EGO_IN, GRU_IN, HUM_IN};
 
     /// Four terms of two rows: the next two packed input words (`x0`, `x1`: inputs `i, i+2`
     /// and `i+1, i+3`) once, then for each row its weight word unpacked by two SXTB16s and
@@ -354,6 +355,18 @@ pub mod dsp {
         () => {
             concat!(
                 "ldr {w}, [{pw}], #4\n",
+                "sxtb16 {t}, {w}, ror #8\n",
+                "sxtb16 {w}, {w}\n",
+            )
+        };
+    }
+
+    /// The row's last two weights (`{pw}`, a halfword), unpacked like [`unpack!`] with the
+    /// upper lanes zero.
+    macro_rules! tail_unpack {
+        () => {
+            concat!(
+                "ldrh {w}, [{pw}], #2\n",
                 "sxtb16 {t}, {w}, ror #8\n",
                 "sxtb16 {w}, {w}\n",
             )
@@ -394,11 +407,15 @@ pub mod dsp {
         I: Copy + Into<i32>,
     {
         let blocks = l.cols.min(MAX_COLS) / 8; // 8-term blocks through SMLAD
-                                               // Only the 4·blocks words the SMLAD loops read are written (no memset of the rest).
+        // The architecture's widths run unrolled kernels (`rows_fixed`), which read every
+        // group of four inputs (the last maybe half empty); other widths 8-term blocks and a
+        // portable tail. Only the words the kernels read are written (no memset of the rest).
+        let fixed = matches!(l.cols, EGO_IN | D | GRU_IN);
+        let groups = if fixed { l.cols.div_ceil(4) } else { 2 * blocks };
         let mut xp = core::mem::MaybeUninit::<Packed>::uninit();
         let base = xp.as_mut_ptr().cast::<u32>();
-        // SAFETY: 2·blocks ≤ MAX_COLS / 4 groups of two words, contiguous: inside `Packed`.
-        unsafe { pack(x, 2 * blocks, base, 2) };
+        // SAFETY: groups ≤ MAX_COLS / 4 groups of two words, contiguous: inside `Packed`.
+        unsafe { pack(x, groups, base, 2) };
         let tail = x.get(8 * blocks..).unwrap_or(&[]);
         // Raw pointers from here: the zipped slice iterators cost ~40 instructions per row pair
         // on the M4 (chunk bounds, spills), as much as a 16-column block of MACs. Every length
@@ -441,34 +458,41 @@ pub mod dsp {
         let head_of = |r: usize| unsafe { core::slice::from_raw_parts(w.add(r * cols), head) };
         let rest_of =
             |r: usize| unsafe { core::slice::from_raw_parts(w.add(r * cols + head), cols - head) };
-        // Layers 64 or 128 wide (every one but the first ego and human layers): each block of
-        // rows runs its row pairs in one assembly loop into a buffer of sums, then the block's
-        // requantisation in a tight loop of its own.
-        if head == cols && (cols == 64 || cols == 128) {
-            let mut acc = [0i32; BLOCK_ROWS];
+        // The architecture's widths: each block of rows runs its row pairs in one assembly
+        // loop into a buffer of sums, then the block's requantisation in a loop of its own.
+        if fixed {
+            // Written before read (the asm's pairs, then the odd row): no memset.
+            let mut acc = core::mem::MaybeUninit::<[i32; BLOCK_ROWS]>::uninit();
+            let accp = acc.as_mut_ptr().cast::<i32>();
             let mut r0 = 0;
             while r0 < rows {
                 let n = (rows - r0).min(BLOCK_ROWS);
                 let pairs = n / 2;
                 if pairs > 0 {
                     // SAFETY: rows r0..r0 + 2·pairs are inside `w` (≤ rows ≤ w.len() / cols);
-                    // the packed input holds cols / 2 words; `acc` has room for 2·pairs ≤ n.
+                    // the packed input holds ⌈cols / 4⌉ groups; `acc` has room for 2·pairs ≤ n.
                     unsafe {
                         let wp = w.add(r0 * cols);
-                        if cols == 64 {
-                            rows_fixed::<64>(wp, base, acc.as_mut_ptr(), pairs);
-                        } else {
-                            rows_fixed::<128>(wp, base, acc.as_mut_ptr(), pairs);
+                        match cols {
+                            EGO_IN => rows_fixed::<EGO_IN>(wp, base, accp, pairs),
+                            D => rows_fixed::<D>(wp, base, accp, pairs),
+                            _ => rows_fixed::<GRU_IN>(wp, base, accp, pairs),
                         }
                     }
                 }
                 if n % 2 == 1 {
-                    if let Some(a) = acc.get_mut(n - 1) {
-                        // SAFETY: `dot_packed` reads cols / 2 packed words, all written above.
-                        *a = unsafe { dot_packed(head_of(r0 + n - 1), base) };
+                    let r = r0 + n - 1;
+                    // SAFETY: `dot_packed` reads the first 2·blocks groups, written above.
+                    let mut a = unsafe { dot_packed(head_of(r), base) };
+                    if head < cols {
+                        a = a.wrapping_add(dot_portable(rest_of(r), tail));
                     }
+                    // SAFETY: n − 1 < BLOCK_ROWS.
+                    unsafe { accp.add(n - 1).write(a) };
                 }
-                super::finish(l, r0, acc.get(..n).unwrap_or(&[]), out, &conv);
+                // SAFETY: the first n sums were all written just above.
+                let sums = unsafe { core::slice::from_raw_parts(accp, n) };
+                super::finish(l, r0, sums, out, &conv);
                 r0 += n;
             }
             return;
@@ -560,12 +584,15 @@ pub mod dsp {
             return;
         }
         let blocks = l.cols.min(MAX_COLS) / 8;
+        // As in `linear`: the architecture's token widths run the unrolled `tokens_fixed`.
+        let fixed = matches!(l.cols, HUM_IN | D);
+        let groups = if fixed { l.cols.div_ceil(4) } else { 2 * blocks };
         let mut xp = core::mem::MaybeUninit::<PackedTokens>::uninit();
         let base = xp.as_mut_ptr().cast::<u32>();
         for (j, x) in xs.iter().enumerate() {
-            // SAFETY: 2·blocks ≤ MAX_COLS / 4 groups; the last word written is
-            // 2j + 2T·(2·blocks − 1) + 1 < 3·MAX_COLS / 2 for T ≤ 3.
-            unsafe { pack(x, 2 * blocks, base.add(2 * j), 2 * T) };
+            // SAFETY: groups ≤ MAX_COLS / 4; the last word written is
+            // 2j + 2T·(groups − 1) + 1 < 3·MAX_COLS / 2 for T ≤ 3.
+            unsafe { pack(x, groups, base.add(2 * j), 2 * T) };
         }
         let cols = l.cols.max(1);
         let out_rows = outs.iter().map(|o| o.len()).min().unwrap_or(0);
@@ -581,18 +608,29 @@ pub mod dsp {
         .min()
         .unwrap_or(0);
         let head = (8 * blocks).min(cols);
-        // 64-column layers (the token MLP's second layer, the keys and values): each block of
-        // rows in one assembly loop into T buffers of sums, then each token's requantisation.
-        if head == cols && cols == 64 {
-            let mut acc = [[0i32; BLOCK_ROWS]; T];
+        // The token MLP and the keys and values: each block of rows in one assembly loop into
+        // T buffers of sums, then each token's requantisation.
+        if fixed {
+            // Written before read (every row of the block, by the asm): no memset.
+            let mut acc = core::mem::MaybeUninit::<[[i32; BLOCK_ROWS]; T]>::uninit();
+            let accp = acc.as_mut_ptr().cast::<i32>();
             let mut r0 = 0;
             while r0 < rows {
                 let n = (rows - r0).min(BLOCK_ROWS);
                 // SAFETY: rows r0..r0 + n are inside `w` (≤ rows ≤ w.len() / cols); the packed
-                // inputs hold 2T·(cols / 4) words; each buffer has room for n ≤ BLOCK_ROWS sums.
-                unsafe { tokens_fixed::<T, 64>(l.w.as_ptr().add(r0 * cols), base, &mut acc, n) };
-                for (out, acc) in outs.iter_mut().zip(&acc) {
-                    super::finish(l, r0, acc.get(..n).unwrap_or(&[]), out, &conv);
+                // inputs hold ⌈cols / 4⌉ groups each; each buffer has room for n ≤ BLOCK_ROWS.
+                unsafe {
+                    let wp = l.w.as_ptr().add(r0 * cols);
+                    if cols == HUM_IN {
+                        tokens_fixed::<T, HUM_IN>(wp, base, accp, n);
+                    } else {
+                        tokens_fixed::<T, D>(wp, base, accp, n);
+                    }
+                }
+                for (j, out) in outs.iter_mut().enumerate() {
+                    // SAFETY: token j's first n sums were written by `tokens_fixed`.
+                    let sums = unsafe { core::slice::from_raw_parts(accp.add(j * BLOCK_ROWS), n) };
+                    super::finish(l, r0, sums, out, &conv);
                 }
                 r0 += n;
             }
@@ -644,16 +682,17 @@ pub mod dsp {
     ///
     /// # Safety
     /// `w` must hold `n·COLS` bytes, `xp` ≥ `T·COLS / 2` packed words in [`PackedTokens`]'
-    /// order (8-byte aligned); `1 ≤ n ≤ BLOCK_ROWS`.
+    /// order (8-byte aligned), `accp` T buffers of `BLOCK_ROWS` sums one after the other;
+    /// `1 ≤ n ≤ BLOCK_ROWS`.
     // Out of line: one copy per (T, width).
     #[inline(never)]
     unsafe fn tokens_fixed<const T: usize, const COLS: usize>(
         w: *const u8,
         xp: *const u32,
-        acc: &mut [[i32; BLOCK_ROWS]; T],
+        accp: *mut i32,
         n: usize,
     ) {
-        let accp = acc.as_mut_ptr().cast::<i32>();
+        const { assert!(COLS % 4 == 0 || COLS % 4 == 2) };
         if T == 3 {
             // SAFETY: the caller's bounds; reads `w` and `xp`, writes `acc`, one word of stack.
             unsafe {
@@ -669,6 +708,12 @@ pub mod dsp {
                     token!("b"),
                     token!("c"),
                     ".endr",
+                    ".if {tail}",
+                    tail_unpack!(),
+                    token!("a"),
+                    token!("b"),
+                    token!("c"),
+                    ".endif",
                     "str {b}, [{acc}, #{o1}]",
                     "str {c}, [{acc}, #{o2}]",
                     "str {a}, [{acc}], #4",
@@ -679,7 +724,8 @@ pub mod dsp {
                     "bne 3b",
                     "add sp, sp, #4",
                     words = const COLS / 4,
-                    xbytes = const 3 * COLS * 2,
+                    tail = const COLS % 4 / 2,
+                    xbytes = const 3 * COLS.div_ceil(4) * 8,
                     o1 = const 4 * BLOCK_ROWS,
                     o2 = const 8 * BLOCK_ROWS,
                     n = in(reg) n,
@@ -707,13 +753,19 @@ pub mod dsp {
                     token!("a"),
                     token!("b"),
                     ".endr",
+                    ".if {tail}",
+                    tail_unpack!(),
+                    token!("a"),
+                    token!("b"),
+                    ".endif",
                     "str {b}, [{acc}, #{o1}]",
                     "str {a}, [{acc}], #4",
                     "sub {xq}, {xq}, #{xbytes}",
                     "subs {n}, {n}, #1",
                     "bne 3b",
                     words = const COLS / 4,
-                    xbytes = const 2 * COLS * 2,
+                    tail = const COLS % 4 / 2,
+                    xbytes = const 2 * COLS.div_ceil(4) * 8,
                     o1 = const 4 * BLOCK_ROWS,
                     n = inout(reg) n => _,
                     pw = inout(reg) w => _,
@@ -818,6 +870,7 @@ pub mod dsp {
         acc: *mut i32,
         pairs: usize,
     ) {
+        const { assert!(COLS % 4 == 0 || COLS % 4 == 2) };
         // SAFETY: the caller's bounds; reads `w` and `xp`, writes `acc`; registers otherwise.
         unsafe {
             core::arch::asm!(
@@ -837,14 +890,29 @@ pub mod dsp {
                 "smlad {a}, {w}, {x0}, {a}",
                 "smlad {a}, {t}, {x1}, {a}",
                 ".endr",
+                // Two columns left: a halfword per row, its upper lanes zero.
+                ".if {tail}",
+                "ldrd {x0}, {x1}, [{xq}], #8",
+                "ldrh {w}, [{pa}, #{cols}]",
+                "sxtb16 {t}, {w}, ror #8",
+                "sxtb16 {w}, {w}",
+                "smlad {b}, {w}, {x0}, {b}",
+                "smlad {b}, {t}, {x1}, {b}",
+                "ldrh {w}, [{pa}], #2",
+                "sxtb16 {t}, {w}, ror #8",
+                "sxtb16 {w}, {w}",
+                "smlad {a}, {w}, {x0}, {a}",
+                "smlad {a}, {t}, {x1}, {a}",
+                ".endif",
                 "strd {a}, {b}, [{acc}], #8",
                 "sub {xq}, {xq}, #{xbytes}",
                 "add {pa}, {pa}, #{cols}",
                 "subs {np}, {np}, #1",
                 "bne 3b",
                 words = const COLS / 4,
+                tail = const COLS % 4 / 2,
                 cols = const COLS,
-                xbytes = const COLS * 2,
+                xbytes = const COLS.div_ceil(4) * 8,
                 pa = inout(reg) w => _,
                 xq = inout(reg) xp => _,
                 acc = inout(reg) acc => _,
