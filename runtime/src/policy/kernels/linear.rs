@@ -350,6 +350,27 @@ pub mod dsp {
         };
     }
 
+    /// One row of a four-row pass: its weight word (`$ld`: `ldr`, or `ldrh` for the last two
+    /// columns) at offset `$off` from `{pa}`, then [`quad_mac!`].
+    macro_rules! quad_row {
+        ($acc:literal, $ld:literal, $off:literal) => {
+            concat!($ld, " {w}, [{pa}, ", $off, "]\n", quad_mac!($acc))
+        };
+    }
+
+    /// The weight word in `{w}` unpacked by two SXTB16s against the packed inputs `{x0}`,
+    /// `{x1}`, into sum `$acc`.
+    macro_rules! quad_mac {
+        ($acc:literal) => {
+            concat!(
+                "sxtb16 {t}, {w}, ror #8\n",
+                "sxtb16 {w}, {w}\n",
+                "smlad {", $acc, "}, {w}, {x0}, {", $acc, "}\n",
+                "smlad {", $acc, "}, {t}, {x1}, {", $acc, "}\n",
+            )
+        };
+    }
+
     /// The row's next weight word (`{pw}`), unpacked into `{w}` = (w0, w2), `{t}` = (w1, w3).
     macro_rules! unpack {
         () => {
@@ -467,17 +488,14 @@ pub mod dsp {
             let mut r0 = 0;
             while r0 < rows {
                 let n = (rows - r0).min(BLOCK_ROWS);
-                let pairs = n / 2;
-                if pairs > 0 {
-                    // SAFETY: rows r0..r0 + 2·pairs are inside `w` (≤ rows ≤ w.len() / cols);
-                    // the packed input holds ⌈cols / 4⌉ groups; `acc` has room for 2·pairs ≤ n.
-                    unsafe {
-                        let wp = w.add(r0 * cols);
-                        match cols {
-                            EGO_IN => rows_fixed::<EGO_IN>(wp, base, accp, pairs),
-                            D => rows_fixed::<D>(wp, base, accp, pairs),
-                            _ => rows_fixed::<GRU_IN>(wp, base, accp, pairs),
-                        }
+                // SAFETY: rows r0..r0 + n − n % 2 are inside `w` (≤ rows ≤ w.len() / cols);
+                // the packed input holds ⌈cols / 4⌉ groups; `acc` has room for n sums.
+                unsafe {
+                    let wp = w.add(r0 * cols);
+                    match cols {
+                        EGO_IN => rows_block::<EGO_IN>(wp, base, accp, n),
+                        D => rows_block::<D>(wp, base, accp, n),
+                        _ => rows_block::<GRU_IN>(wp, base, accp, n),
                     }
                 }
                 if n % 2 == 1 {
@@ -851,6 +869,98 @@ pub mod dsp {
         }
         let all = [a, b, c];
         core::array::from_fn(|j| all.get(j).copied().unwrap_or(0))
+    }
+
+    /// The sums of the first `n − n % 2` of `n` consecutive rows of `COLS` weights into `acc`:
+    /// four rows per pass ([`rows_quads`]), then a last pair ([`rows_fixed`]).
+    ///
+    /// # Safety
+    /// As [`rows_fixed`] for `n / 2` pairs.
+    #[inline(always)]
+    unsafe fn rows_block<const COLS: usize>(w: *const u8, xp: *const u32, acc: *mut i32, n: usize) {
+        let quads = n / 4;
+        // SAFETY: the caller's bounds cover the 4·quads + 2 rows and sums used here.
+        unsafe {
+            if quads > 0 {
+                rows_quads::<COLS>(w, xp, acc, quads);
+            }
+            if n % 4 >= 2 {
+                rows_fixed::<COLS>(w.add(4 * quads * COLS), xp, acc.add(4 * quads), 1);
+            }
+        }
+    }
+
+    /// The sums of `4·quads` consecutive rows of `COLS` weights into `acc`, four rows per pass:
+    /// each pair of packed input words is loaded once for the four rows (the others at
+    /// immediate offsets from one pointer) — 21 instructions per 16 MACs, plus 14 per pass with
+    /// the pass counter on the stack (the loop takes every other register): 1.34 per MAC at
+    /// 64 columns, against 1.43 for two rows.
+    ///
+    /// # Safety
+    /// `w` must hold `4·quads·COLS` bytes, `xp` ≥ `⌈COLS / 4⌉` packed groups (8-byte
+    /// aligned), `acc` room for `4·quads` sums; `quads ≥ 1`.
+    #[inline(never)]
+    unsafe fn rows_quads<const COLS: usize>(
+        w: *const u8,
+        xp: *const u32,
+        acc: *mut i32,
+        quads: usize,
+    ) {
+        const { assert!(COLS % 4 == 0 || COLS % 4 == 2) };
+        // SAFETY: the caller's bounds; reads `w` and `xp`, writes `acc`, one word of stack.
+        unsafe {
+            core::arch::asm!(
+                "push {{{n}}}",
+                "3:",
+                "movs {a}, #0",
+                "movs {b}, #0",
+                "movs {c}, #0",
+                "movs {d}, #0",
+                ".rept {words}",
+                "ldrd {x0}, {x1}, [{xq}], #8",
+                quad_row!("d", "ldr", "#{c3}"),
+                quad_row!("c", "ldr", "#{c2}"),
+                quad_row!("b", "ldr", "#{c1}"),
+                "ldr {w}, [{pa}], #4",
+                quad_mac!("a"),
+                ".endr",
+                ".if {tail}",
+                "ldrd {x0}, {x1}, [{xq}], #8",
+                quad_row!("d", "ldrh", "#{c3}"),
+                quad_row!("c", "ldrh", "#{c2}"),
+                quad_row!("b", "ldrh", "#{c1}"),
+                "ldrh {w}, [{pa}], #2",
+                quad_mac!("a"),
+                ".endif",
+                "strd {a}, {b}, [{acc}], #8",
+                "strd {c}, {d}, [{acc}], #8",
+                "sub {xq}, {xq}, #{xbytes}",
+                "add {pa}, {pa}, #{c3}",
+                "ldr {w}, [sp]",
+                "subs {w}, {w}, #1",
+                "str {w}, [sp]",
+                "bne 3b",
+                "add sp, sp, #4",
+                words = const COLS / 4,
+                tail = const COLS % 4 / 2,
+                c1 = const COLS,
+                c2 = const 2 * COLS,
+                c3 = const 3 * COLS,
+                xbytes = const COLS.div_ceil(4) * 8,
+                n = in(reg) quads,
+                pa = inout(reg) w => _,
+                xq = inout(reg) xp => _,
+                acc = inout(reg) acc => _,
+                a = out(reg) _,
+                b = out(reg) _,
+                c = out(reg) _,
+                d = out(reg) _,
+                w = lateout(reg) _,
+                t = out(reg) _,
+                x0 = out(reg) _,
+                x1 = out(reg) _,
+            );
+        }
     }
 
     /// The sums of `2·pairs` consecutive rows of `COLS` weights from `w` into `acc`, two rows
