@@ -370,8 +370,8 @@ fn swap_first(req: &mut Request, r: usize) {
 /// shapes (1–24 rows × 1–200 columns; every second case one of the architecture's widths,
 /// which run the unrolled kernels, one in four with 60–80 rows, past a block of sums), weight alignments
 /// (offset 0–3), weights, int16 and int8 inputs (x shorter than a row too), biases and
-/// requantisers: every output equal. The token kernel (`linear_tokens`, 3 and 2 inputs) too,
-/// on different inputs, one maybe short.
+/// requantisers: every output equal. The token kernel (`linear_tokens`, 2 to 5 inputs) too,
+/// on different inputs, some maybe short.
 #[inline(never)]
 fn check_kernels() -> Check {
     use cisense_runtime::policy::kernels::linear::{
@@ -449,11 +449,35 @@ fn check_kernels() -> Check {
             linear_portable(&l, x, &mut b, id);
             ensure(*c == b, "kernels: linear_tokens (3) ≠ portable")?;
         }
-        let [xa, xb2, _] = xs;
+        let [xa, xb2, xc] = xs;
         linear_tokens(&l, [xb2, xa], [&mut c0, &mut c1], id);
         for (x, c) in [xb2, xa].iter().zip([&c0, &c1]) {
             linear_portable(&l, x, &mut b, id);
             ensure(*c == b, "kernels: linear_tokens (2) ≠ portable")?;
+        }
+        // Four and five inputs (the unrolled kernel's widest groups): two more views.
+        let xd = x16.get(cols / 3..).unwrap_or(&[]);
+        let xe = xb.get(200 - cols..).unwrap_or(&[]);
+        let (mut c3, mut c4) = ([0i64; ROWS], [0i64; ROWS]);
+        linear_tokens(
+            &l,
+            [xd, xa, xc, xb2, xe],
+            [&mut c0, &mut c1, &mut c2, &mut c3, &mut c4],
+            id,
+        );
+        for (x, c) in [xd, xa, xc, xb2, xe].iter().zip([&c0, &c1, &c2, &c3, &c4]) {
+            linear_portable(&l, x, &mut b, id);
+            ensure(*c == b, "kernels: linear_tokens (5) ≠ portable")?;
+        }
+        linear_tokens(
+            &l,
+            [xe, xd, xb2, xa],
+            [&mut c0, &mut c1, &mut c2, &mut c3],
+            id,
+        );
+        for (x, c) in [xe, xd, xb2, xa].iter().zip([&c0, &c1, &c2, &c3]) {
+            linear_portable(&l, x, &mut b, id);
+            ensure(*c == b, "kernels: linear_tokens (4) ≠ portable")?;
         }
     }
     Ok(())

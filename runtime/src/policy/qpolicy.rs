@@ -122,12 +122,13 @@ impl QProbe for NoQProbe {
     fn record(&mut self, _: Tensor, _: QVals<'_>) {}
 }
 
-/// Runs `group(i, g)` over `0..n` in groups of `g` = 3 (the last of 1 or 2), from `i`; each
-/// call returns how many it consumed (a short one is not repeated).
+/// Runs `group(i, g)` over `0..n` in groups of `g` = 5 (the last of 1 to 4: the most inputs
+/// `linear_tokens` shares weight loads between), from `i`; each call returns how many it
+/// consumed (a short one is not repeated).
 fn in_groups(n: usize, mut group: impl FnMut(usize, usize) -> usize) {
     let mut i = 0;
     while i < n {
-        i += group(i, (n - i).min(3)).max(1);
+        i += group(i, (n - i).min(5)).max(1);
     }
 }
 
@@ -361,7 +362,7 @@ impl<'w, const H: usize, const R: usize> Policy<'w, H, R> {
         p.record(Tensor::HRob, QVals::I16(&h_rob));
 
         // The tokens' features first, then the token MLP and the keys/values in groups of up to
-        // three tokens (`linear_tokens`: one weight load for the group on DSP cores).
+        // five tokens (`linear_tokens`: one weight load for the group on DSP cores).
         let mut xs = [[0i8; HUM_IN]; H];
         let mut n = 0usize;
         human_tokens(f, belief, w.obs, &w.norm, |x| {
@@ -378,7 +379,9 @@ impl<'w, const H: usize, const R: usize> Policy<'w, H, R> {
             match g {
                 1 => human_group::<1>(w, xs, kvs, p),
                 2 => human_group::<2>(w, xs, kvs, p),
-                _ => human_group::<3>(w, xs, kvs, p),
+                3 => human_group::<3>(w, xs, kvs, p),
+                4 => human_group::<4>(w, xs, kvs, p),
+                _ => human_group::<5>(w, xs, kvs, p),
             }
         });
         let (dummy, dummy_kv) = &self.dummy;
@@ -470,7 +473,7 @@ impl<'w, const H: usize, const R: usize> Policy<'w, H, R> {
             n += 1;
         }
         // The first message of each robot fills its row, in team_ids order; the keys and
-        // values are then computed in groups of up to three rows (`linear_tokens`).
+        // values are then computed in groups of up to five rows (`linear_tokens`).
         let mut states: [&[i16; D]; R] = [&own.h_ego; R];
         let mut seen = 0usize;
         for m in core::iter::once(&own).chain(msgs) {
@@ -491,7 +494,9 @@ impl<'w, const H: usize, const R: usize> Policy<'w, H, R> {
             match g {
                 1 => team_group::<1>(w, xs, kvs, p),
                 2 => team_group::<2>(w, xs, kvs, p),
-                _ => team_group::<3>(w, xs, kvs, p),
+                3 => team_group::<3>(w, xs, kvs, p),
+                4 => team_group::<4>(w, xs, kvs, p),
+                _ => team_group::<5>(w, xs, kvs, p),
             }
         });
         let h_ego = &self.state.h_ego;

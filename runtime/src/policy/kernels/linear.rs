@@ -243,7 +243,7 @@ pub fn linear_tokens<const T: usize, I, O>(
 {
     #[cfg(cisense_dsp)]
     {
-        if l.cols <= dsp::MAX_COLS && (T == 2 || T == 3) {
+        if l.cols <= dsp::MAX_COLS && (2..=dsp::MAX_TOKENS).contains(&T) {
             dsp::linear_tokens(l, xs, outs, conv);
             return;
         }
@@ -365,8 +365,16 @@ pub mod dsp {
             concat!(
                 "sxtb16 {t}, {w}, ror #8\n",
                 "sxtb16 {w}, {w}\n",
-                "smlad {", $acc, "}, {w}, {x0}, {", $acc, "}\n",
-                "smlad {", $acc, "}, {t}, {x1}, {", $acc, "}\n",
+                "smlad {",
+                $acc,
+                "}, {w}, {x0}, {",
+                $acc,
+                "}\n",
+                "smlad {",
+                $acc,
+                "}, {t}, {x1}, {",
+                $acc,
+                "}\n",
             )
         };
     }
@@ -413,6 +421,26 @@ pub mod dsp {
         };
     }
 
+    /// Every input of a [`tokens_fixed`] row against the unpacked weight word: `{nt}` (the
+    /// count, an operand) chooses how many of the sums `a`…`e` take part.
+    macro_rules! tokens {
+        () => {
+            concat!(
+                token!("a"),
+                token!("b"),
+                ".if {nt} >= 3\n",
+                token!("c"),
+                ".endif\n",
+                ".if {nt} >= 4\n",
+                token!("d"),
+                ".endif\n",
+                ".if {nt} >= 5\n",
+                token!("e"),
+                ".endif\n",
+            )
+        };
+    }
+
     /// Widest layer the packed input buffer (on the stack) holds.
     pub const MAX_COLS: usize = 256;
 
@@ -428,11 +456,15 @@ pub mod dsp {
         I: Copy + Into<i32>,
     {
         let blocks = l.cols.min(MAX_COLS) / 8; // 8-term blocks through SMLAD
-        // The architecture's widths run unrolled kernels (`rows_fixed`), which read every
-        // group of four inputs (the last maybe half empty); other widths 8-term blocks and a
-        // portable tail. Only the words the kernels read are written (no memset of the rest).
+                                               // The architecture's widths run unrolled kernels (`rows_fixed`), which read every
+                                               // group of four inputs (the last maybe half empty); other widths 8-term blocks and a
+                                               // portable tail. Only the words the kernels read are written (no memset of the rest).
         let fixed = matches!(l.cols, EGO_IN | D | GRU_IN);
-        let groups = if fixed { l.cols.div_ceil(4) } else { 2 * blocks };
+        let groups = if fixed {
+            l.cols.div_ceil(4)
+        } else {
+            2 * blocks
+        };
         let mut xp = core::mem::MaybeUninit::<Packed>::uninit();
         let base = xp.as_mut_ptr().cast::<u32>();
         // SAFETY: groups ≤ MAX_COLS / 4 groups of two words, contiguous: inside `Packed`.
@@ -583,12 +615,17 @@ pub mod dsp {
         }
     }
 
-    /// Up to three packed inputs interleaved per group of four (A A B B C C), 8-byte aligned.
+    /// Most inputs one [`linear_tokens`] call shares its weight loads between: five at the
+    /// architecture's widths (`tokens_fixed`: 12 registers), three at others.
+    pub const MAX_TOKENS: usize = 5;
+
+    /// Packed inputs interleaved per group of four (A A B B C C …), 8-byte aligned: three of
+    /// `MAX_COLS`, or up to five of the architecture's token widths (≤ 64 columns).
     #[repr(C, align(8))]
     struct PackedTokens([u32; 3 * MAX_COLS / 2]);
 
-    /// See [`super::linear_tokens`]; `T` is 2 or 3 (others compute nothing: the dispatcher
-    /// never sends them).
+    /// See [`super::linear_tokens`]; `T` is 2 to [`MAX_TOKENS`] (others compute nothing: the
+    /// dispatcher never sends them).
     #[inline(never)]
     pub fn linear_tokens<const T: usize, I, O>(
         l: &QLinear<'_>,
@@ -598,18 +635,29 @@ pub mod dsp {
     ) where
         I: Copy + Into<i32>,
     {
-        if !(T == 2 || T == 3) {
+        if !(2..=MAX_TOKENS).contains(&T) {
             return;
         }
         let blocks = l.cols.min(MAX_COLS) / 8;
-        // As in `linear`: the architecture's token widths run the unrolled `tokens_fixed`.
+        // As in `linear`: the architecture's token widths run the unrolled `tokens_fixed`, for
+        // up to five inputs; other widths the 8-term loop, for up to three.
         let fixed = matches!(l.cols, HUM_IN | D);
-        let groups = if fixed { l.cols.div_ceil(4) } else { 2 * blocks };
+        if !fixed && T > 3 {
+            for (x, out) in xs.into_iter().zip(outs) {
+                super::linear(l, x, out, &conv);
+            }
+            return;
+        }
+        let groups = if fixed {
+            l.cols.div_ceil(4)
+        } else {
+            2 * blocks
+        };
         let mut xp = core::mem::MaybeUninit::<PackedTokens>::uninit();
         let base = xp.as_mut_ptr().cast::<u32>();
         for (j, x) in xs.iter().enumerate() {
-            // SAFETY: groups ≤ MAX_COLS / 4; the last word written is
-            // 2j + 2T·(groups − 1) + 1 < 3·MAX_COLS / 2 for T ≤ 3.
+            // SAFETY: the last word written is 2j + 2T·(groups − 1) + 1, below 3·MAX_COLS / 2
+            // for T ≤ 3 and groups ≤ MAX_COLS / 4, and for T ≤ 5 and groups ≤ 16 (64 columns).
             unsafe { pack(x, groups, base.add(2 * j), 2 * T) };
         }
         let cols = l.cols.max(1);
@@ -692,16 +740,17 @@ pub mod dsp {
         }
     }
 
-    /// The sums of `n` consecutive rows of `COLS` weights from `w` against `T` (2 or 3) packed
+    /// The sums of `n` consecutive rows of `COLS` weights from `w` against `T` (2 to 5) packed
     /// inputs, into `acc[j][0..n]`: per weight word one load and two SXTB16s, then per input
-    /// one LDRD and two SMLADs (12 instructions per 12 MACs for 3 inputs), each row fully
-    /// unrolled (`.rept`), per row the T stores and a counter kept on the stack (the loop needs
-    /// every other register) — ≈ 1.05 instructions per MAC at 64 columns × 3 inputs.
+    /// one LDRD and two SMLADs (3 + 3T instructions per 4T MACs: 0.9 per MAC for five inputs),
+    /// each row fully unrolled (`.rept`), per row the T stores and a counter kept on the stack
+    /// (the loop takes every other register). The asm is one template; `.if` keeps the sums
+    /// past `T` out.
     ///
     /// # Safety
-    /// `w` must hold `n·COLS` bytes, `xp` ≥ `T·COLS / 2` packed words in [`PackedTokens`]'
-    /// order (8-byte aligned), `accp` T buffers of `BLOCK_ROWS` sums one after the other;
-    /// `1 ≤ n ≤ BLOCK_ROWS`.
+    /// `w` must hold `n·COLS` bytes, `xp` ≥ `⌈COLS / 4⌉` packed groups per input in
+    /// [`PackedTokens`]' order (8-byte aligned), `accp` T buffers of `BLOCK_ROWS` sums one after
+    /// the other; `1 ≤ n ≤ BLOCK_ROWS`.
     // Out of line: one copy per (T, width).
     #[inline(never)]
     unsafe fn tokens_fixed<const T: usize, const COLS: usize>(
@@ -710,94 +759,61 @@ pub mod dsp {
         accp: *mut i32,
         n: usize,
     ) {
-        const { assert!(COLS % 4 == 0 || COLS % 4 == 2) };
-        if T == 3 {
-            // SAFETY: the caller's bounds; reads `w` and `xp`, writes `acc`, one word of stack.
-            unsafe {
-                core::arch::asm!(
-                    "push {{{n}}}",
-                    "3:",
-                    "movs {a}, #0",
-                    "movs {b}, #0",
-                    "movs {c}, #0",
-                    ".rept {words}",
-                    unpack!(),
-                    token!("a"),
-                    token!("b"),
-                    token!("c"),
-                    ".endr",
-                    ".if {tail}",
-                    tail_unpack!(),
-                    token!("a"),
-                    token!("b"),
-                    token!("c"),
-                    ".endif",
-                    "str {b}, [{acc}, #{o1}]",
-                    "str {c}, [{acc}, #{o2}]",
-                    "str {a}, [{acc}], #4",
-                    "sub {xq}, {xq}, #{xbytes}",
-                    "ldr {w}, [sp]",
-                    "subs {w}, {w}, #1",
-                    "str {w}, [sp]",
-                    "bne 3b",
-                    "add sp, sp, #4",
-                    words = const COLS / 4,
-                    tail = const COLS % 4 / 2,
-                    xbytes = const 3 * COLS.div_ceil(4) * 8,
-                    o1 = const 4 * BLOCK_ROWS,
-                    o2 = const 8 * BLOCK_ROWS,
-                    n = in(reg) n,
-                    pw = inout(reg) w => _,
-                    xq = inout(reg) xp => _,
-                    acc = inout(reg) accp => _,
-                    a = out(reg) _,
-                    b = out(reg) _,
-                    c = out(reg) _,
-                    w = lateout(reg) _,
-                    t = out(reg) _,
-                    x0 = out(reg) _,
-                    x1 = out(reg) _,
-                );
-            }
-        } else if T == 2 {
-            // SAFETY: as above, registers only.
-            unsafe {
-                core::arch::asm!(
-                    "3:",
-                    "movs {a}, #0",
-                    "movs {b}, #0",
-                    ".rept {words}",
-                    unpack!(),
-                    token!("a"),
-                    token!("b"),
-                    ".endr",
-                    ".if {tail}",
-                    tail_unpack!(),
-                    token!("a"),
-                    token!("b"),
-                    ".endif",
-                    "str {b}, [{acc}, #{o1}]",
-                    "str {a}, [{acc}], #4",
-                    "sub {xq}, {xq}, #{xbytes}",
-                    "subs {n}, {n}, #1",
-                    "bne 3b",
-                    words = const COLS / 4,
-                    tail = const COLS % 4 / 2,
-                    xbytes = const 2 * COLS.div_ceil(4) * 8,
-                    o1 = const 4 * BLOCK_ROWS,
-                    n = inout(reg) n => _,
-                    pw = inout(reg) w => _,
-                    xq = inout(reg) xp => _,
-                    acc = inout(reg) accp => _,
-                    a = out(reg) _,
-                    b = out(reg) _,
-                    w = out(reg) _,
-                    t = out(reg) _,
-                    x0 = out(reg) _,
-                    x1 = out(reg) _,
-                    options(nostack),
-                );
-            }
+        const { assert!(COLS % 4 != 1 && COLS % 4 != 3) };
+        if !(2..=MAX_TOKENS).contains(&T) {
+            return; // never sent (see `linear_tokens`); the template holds 2 to 5 sums
+        }
+        // SAFETY: the caller's bounds; reads `w` and `xp`, writes `acc`, one word of stack.
+        unsafe {
+            core::arch::asm!(
+                "push {{{n}}}",
+                "3:",
+                "movs {a}, #0",
+                "movs {b}, #0",
+                ".if {nt} >= 3\n movs {c}, #0\n .endif",
+                ".if {nt} >= 4\n movs {d}, #0\n .endif",
+                ".if {nt} >= 5\n movs {e}, #0\n .endif",
+                ".rept {words}",
+                unpack!(),
+                tokens!(),
+                ".endr",
+                ".if {tail}",
+                tail_unpack!(),
+                tokens!(),
+                ".endif",
+                ".if {nt} >= 5\n str {e}, [{acc}, #{o4}]\n .endif",
+                ".if {nt} >= 4\n str {d}, [{acc}, #{o3}]\n .endif",
+                ".if {nt} >= 3\n str {c}, [{acc}, #{o2}]\n .endif",
+                "str {b}, [{acc}, #{o1}]",
+                "str {a}, [{acc}], #4",
+                "sub {xq}, {xq}, #{xbytes}",
+                "ldr {w}, [sp]",
+                "subs {w}, {w}, #1",
+                "str {w}, [sp]",
+                "bne 3b",
+                "add sp, sp, #4",
+                nt = const T,
+                words = const COLS / 4,
+                tail = const COLS % 4 / 2,
+                xbytes = const T * COLS.div_ceil(4) * 8,
+                o1 = const 4 * BLOCK_ROWS,
+                o2 = const 8 * BLOCK_ROWS,
+                o3 = const 12 * BLOCK_ROWS,
+                o4 = const 16 * BLOCK_ROWS,
+                n = in(reg) n,
+                pw = inout(reg) w => _,
+                xq = inout(reg) xp => _,
+                acc = inout(reg) accp => _,
+                a = out(reg) _,
+                b = out(reg) _,
+                c = out(reg) _,
+                d = out(reg) _,
+                e = out(reg) _,
+                w = lateout(reg) _,
+                t = out(reg) _,
+                x0 = out(reg) _,
+                x1 = out(reg) _,
+            );
         }
     }
 
@@ -906,7 +922,7 @@ pub mod dsp {
         acc: *mut i32,
         quads: usize,
     ) {
-        const { assert!(COLS % 4 == 0 || COLS % 4 == 2) };
+        const { assert!(COLS % 4 != 1 && COLS % 4 != 3) };
         // SAFETY: the caller's bounds; reads `w` and `xp`, writes `acc`, one word of stack.
         unsafe {
             core::arch::asm!(
@@ -980,7 +996,7 @@ pub mod dsp {
         acc: *mut i32,
         pairs: usize,
     ) {
-        const { assert!(COLS % 4 == 0 || COLS % 4 == 2) };
+        const { assert!(COLS % 4 != 1 && COLS % 4 != 3) };
         // SAFETY: the caller's bounds; reads `w` and `xp`, writes `acc`; registers otherwise.
         unsafe {
             core::arch::asm!(
