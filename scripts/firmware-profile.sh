@@ -22,7 +22,7 @@ read -r LO LEN < <("$SIZE" -A -x "$ELF" | awk '$1==".text" {print $3, $2}')
 HI="$(printf '%x' $((LO + LEN)))"; LO="$(printf '%x' $((LO)))"
 PLUGIN="$PWD/firmware/target/insn-count.so"
 gcc -shared -fPIC -O2 -Wall -o "$PLUGIN" scripts/qemu-insn-count.c
-PROF="$(mktemp)"; trap 'rm -f "$PROF" "$PROF.sym"' EXIT
+PROF="$(mktemp)"; trap 'rm -f "$PROF" "$PROF.sym" "$PROF.err"' EXIT
 case "$B" in
   mps2-an386) Q="qemu-system-arm -machine mps2-an386 -cpu cortex-m4" ;;
   mps2-an500) Q="qemu-system-arm -machine mps2-an500 -cpu cortex-m7" ;;
@@ -33,7 +33,11 @@ case "$B" in
 esac
 # shellcheck disable=SC2086
 $Q -display none -monitor none -serial null -semihosting-config enable=on,target=native \
-  -kernel "$ELF" -append bench -plugin "$PLUGIN,prof=$LO:$HI:$PROF" -d plugin -D /dev/null 2>/dev/null
+  -kernel "$ELF" -append bench -plugin "$PLUGIN,prof=$LO:$HI:$PROF" -d plugin -D /dev/null 2>"$PROF.err"
+# The bench's robot-steps (belief steps × robots) and the dense layers' MACs per robot-step.
+STEPS="$(sed -n 's/.*belief_steps=\([0-9]*\).*policy_robots=\([0-9]*\).*/\1 * \2/p' "$PROF.err")"
+STEPS=$((STEPS))
+DENSE="$(sed -n 's/.*dense_macs=\([0-9]*\).*/\1/p' "$PROF.err")"
 awk '{print "0x"$1}' "$PROF" | "$A2L" -e "$ELF" -f -i -a > "$PROF.sym"
 # addr2line -a -f -i: "0xADDR" then (function, file:line) pairs, innermost first.
 awk -v prof="$PROF" -v lines="$LINES" '
@@ -57,5 +61,9 @@ awk -v prof="$PROF" -v lines="$LINES" '
     by[pick] += c
     addr = ""
   }
-  END { flush(); for (k in by) printf "%12d %5.1f%%  %s\n", by[k], 100 * by[k] / total, k; printf "%12d total\n", total > "/dev/stderr" }
-' "$PROF.sym" | sort -rn | head -n "${PROF_TOP:-25}"
+  END {
+    flush(); for (k in by) { printf "%12d %5.1f%%  %s\n", by[k], 100 * by[k] / total, k; if (k ~ /^runtime\/policy\/kernels\/(linear|mod)\.rs/) dense += by[k] }
+    printf "%12d total\n", total > "/dev/stderr"
+    if (steps > 0 && macs > 0) printf "dense layers (kernels/linear.rs + the output conversions of kernels/mod.rs): %d instructions per robot-step, %.3f per MAC (%d MACs)\n", dense / steps, dense / steps / macs, macs > "/dev/stderr"
+  }
+' steps="$STEPS" macs="$DENSE" "$PROF.sym" | sort -rn | head -n "${PROF_TOP:-25}"

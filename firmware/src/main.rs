@@ -294,12 +294,13 @@ fn bench(node: &mut TeamNode) {
         }
     }
     heprintln!(
-        "cisense-fw: bench: belief_steps={} detections={} policy_robots={} policy_humans={} policy_macs={}",
+        "cisense-fw: bench: belief_steps={} detections={} policy_robots={} policy_humans={} policy_macs={} dense_macs={}",
         golden::GOLDEN_STEPS,
         detections,
         BENCH_ROBOTS,
         BENCH_HUMANS,
-        arch::macs(BENCH_HUMANS, usize::from(BENCH_ROBOTS))
+        arch::macs(BENCH_HUMANS, usize::from(BENCH_ROBOTS)),
+        arch::dense_macs(BENCH_HUMANS, usize::from(BENCH_ROBOTS))
     );
 }
 

@@ -164,20 +164,25 @@ impl Tensor {
 
 /// Multiply-accumulates of one robot-step (observe + act) with `humans` human tokens — in
 /// [`Obs::Belief`] every human of the belief, in [`Obs::Paper`] the visible detections — and
-/// `team` robots attending (own included). Counts every weight × activation product, the
+/// `team` robots attending (own included): the dense layers' ([`dense_macs`]) plus the
 /// attention dot products (twice: the kernel's max pass and weight pass recompute them rather
 /// than buffer scores) and the attention-weighted sums; not the table look-ups or requants
-/// nor the feature computation (a few hundred float operations per token). The dummy token's
-/// key and value are constants of the weights (computed once when the policy is built), so
-/// only its attention terms count.
+/// nor the feature computation (a few hundred float operations per token).
 pub const fn macs(humans: usize, team: usize) -> u64 {
     let tokens = humans + 1; // + dummy
+    let attention = tokens * 3 * D /* qk ×2, av */ + team * 3 * D;
+    dense_macs(humans, team) + attention as u64
+}
+
+/// The dense layers' share of [`macs`]: every weight × activation product. The dummy token's
+/// key and value are constants of the weights (computed once when the policy is built), so
+/// they do not count.
+pub const fn dense_macs(humans: usize, team: usize) -> u64 {
     let ego = EGO_IN * D + D * D;
     let human = humans * (HUM_IN * D + D * D);
-    let cross =
-        D * D /* q */ + humans * 2 * D * D /* k, v */ + tokens * 3 * D /* qk ×2, av */ + D * D;
+    let cross = D * D /* q */ + humans * 2 * D * D /* k, v */ + D * D /* o */;
     let gru = GATES * GRU_IN + GATES * D;
-    let team_attn = D * D + team * 2 * D * D + team * 3 * D + D * D;
+    let team_attn = D * D + team * 2 * D * D + D * D;
     let heads = D * (N_SPEEDS + N_TURNS);
     (ego + human + cross + gru + team_attn + gru + heads) as u64
 }
