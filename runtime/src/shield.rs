@@ -384,10 +384,8 @@ impl<const B: usize> Shield<B> {
             0.0
         };
         let a = (s.x, s.y);
-        let b = (
-            s.x + v * libm::cosf(s.heading) * k.dt,
-            s.y + v * libm::sinf(s.heading) * k.dt,
-        );
+        let (sin, cos) = libm::sincosf(s.heading);
+        let b = (s.x + v * cos * k.dt, s.y + v * sin * k.dt);
         let dv = (v_cmd - v).clamp(-k.max_accel * k.dt, k.max_accel * k.dt);
         let clear = self.map.move_clear(a, b, k.radius);
         if clear {

@@ -449,3 +449,34 @@ fn every_truncation_and_many_corruptions_fail_cleanly() {
         }
     }
 }
+
+/// The features and the shield take sine and cosine from one `libm::sincosf` (one argument
+/// reduction); the simulator's world takes them from `sinf` and `cosf`. They must agree bit
+/// for bit, or the shield's prediction and the world's rule part: every f32 was checked once
+/// (docs/experiments.md); here every pattern of the headings' range at a stride and 4 M random
+/// patterns of the whole line.
+#[test]
+fn sincosf_is_sinf_and_cosf() {
+    let same = |x: f32| {
+        let (s, c) = libm::sincosf(x);
+        let (s2, c2) = (libm::sinf(x), libm::cosf(x));
+        (s.to_bits() == s2.to_bits() || (s.is_nan() && s2.is_nan()))
+            && (c.to_bits() == c2.to_bits() || (c.is_nan() && c2.is_nan()))
+    };
+    // |x| ≤ 4π (headings, their differences, and the shield's turned headings), stride 61.
+    let lim = (4.0 * core::f32::consts::PI).to_bits();
+    for sign in [0u32, 1 << 31] {
+        for b in (0..=lim).step_by(61) {
+            let x = f32::from_bits(b | sign);
+            assert!(same(x), "sincosf({x:e}) ≠ (sinf, cosf)");
+        }
+    }
+    let mut r = 0x2545_f491_4f6c_dd1du64;
+    for _ in 0..4_000_000 {
+        r ^= r << 13;
+        r ^= r >> 7;
+        r ^= r << 17;
+        let x = f32::from_bits(r as u32);
+        assert!(same(x), "sincosf({x:e}) ≠ (sinf, cosf)");
+    }
+}

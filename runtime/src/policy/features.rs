@@ -5,7 +5,7 @@
 //! so inputs need no calibration). Every feature is normalised into [−1, 1] by constants stored
 //! in the blob ([`Norm`]), so a blob trained for one building size carries its own scaling.
 //!
-//! Determinism: only IEEE-754 `+ − × ÷`, comparisons and `libm` (`sinf`, `cosf`, `sqrtf`) —
+//! Determinism: only IEEE-754 `+ − × ÷`, comparisons and `libm` (`sincosf`, `sqrtf`) —
 //! `libm` is software, so the bits are the same on every target; NaN inputs map to 0 at the
 //! door (`as i8` saturates and sends NaN to 0), so no input can make inference fail.
 //!
@@ -104,11 +104,12 @@ fn clamp1(v: f32) -> f32 {
 /// The ego feature vector of a frame.
 pub fn ego_features<const H: usize>(f: &Frame<H>, n: &Norm) -> [f32; EGO_IN] {
     let mut out = [0.0f32; EGO_IN];
+    let (sin, cos) = libm::sincosf(f.heading);
     let head = [
         2.0 * f.x / n.width - 1.0,
         2.0 * f.y / n.height - 1.0,
-        libm::sinf(f.heading),
-        libm::cosf(f.heading),
+        sin,
+        cos,
         f.speed / n.max_robot_speed,
     ];
     let count = f.detections.len() as f32 / COUNT_SATURATION;
@@ -151,7 +152,7 @@ impl HumanView {
 
 /// What every human token of one frame shares: the robot's heading as sine and cosine and
 /// the map's diagonal. Computed once per frame by [`human_tokens`] — each is a `libm` call
-/// (~1 k instructions on a Cortex-M4F, whose FPU is single-precision) that the tokens would
+/// (~1–2 k instructions on a Cortex-M4F, whose FPU is single-precision) that the tokens would
 /// otherwise repeat; the same calls on the same inputs, so the same bits.
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct TokenFrame {
@@ -162,9 +163,10 @@ struct TokenFrame {
 
 impl TokenFrame {
     fn of<const H: usize>(f: &Frame<H>, n: &Norm) -> Self {
+        let (s, c) = libm::sincosf(f.heading);
         TokenFrame {
-            s: libm::sinf(f.heading),
-            c: libm::cosf(f.heading),
+            s,
+            c,
             diag: libm::sqrtf(n.width * n.width + n.height * n.height),
         }
     }
@@ -188,13 +190,8 @@ fn human_token_at<const H: usize>(
     let dist = libm::sqrtf(dx * dx + dy * dy);
     let (sin_rel, cos_rel, speed, seen) = match h.motion {
         Some((heading, speed)) => {
-            let rel = heading - f.heading;
-            (
-                libm::sinf(rel),
-                libm::cosf(rel),
-                speed / n.max_human_speed,
-                1.0,
-            )
+            let (sin, cos) = libm::sincosf(heading - f.heading);
+            (sin, cos, speed / n.max_human_speed, 1.0)
         }
         None => (0.0, 0.0, 0.0, 0.0),
     };
