@@ -406,7 +406,8 @@ fn compare_finds_the_first_flipped_bit() {
     let want = run();
     assert_eq!(compare(&want, &run()), None);
     let mut got = run();
-    got[12].messages[1].h_ego[7] ^= 1;
+    let h = &mut got[12].messages[1].h_ego[7];
+    *h = cisense_runtime::q::Q15::from_bits(h.to_bits() ^ 1);
     let d = compare(&want, &got).unwrap();
     assert_eq!((d.step, d.robot, d.what.as_str()), (12, Some(1), "message"));
     let mut got = run();

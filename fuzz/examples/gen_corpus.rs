@@ -5,6 +5,7 @@
 use cisense_runtime::action::{DEFAULT_SPEEDS, DEFAULT_TURNS};
 use cisense_runtime::config::{HIDDEN, LIDAR_RAYS};
 use cisense_runtime::message::wire_detections;
+use cisense_runtime::q::Q15;
 use cisense_runtime::shield::{Kinematics, Shield, WallMap};
 use cisense_runtime::wire::node::Node;
 use cisense_runtime::wire::{golden, Act, Request, Response, ShieldChunk, MAX_FRAME};
@@ -67,7 +68,7 @@ fn main() {
     let mut m = Message {
         robot: 3,
         step: 77,
-        h_ego: [0; HIDDEN],
+        h_ego: [Q15::ZERO; HIDDEN],
         ..Message::default()
     };
     write(
@@ -76,7 +77,7 @@ fn main() {
         postcard::to_slice(&m, &mut buf).unwrap(),
     );
     for (i, h) in m.h_ego.iter_mut().enumerate() {
-        *h = (i as i16 - 32) * 1000;
+        *h = Q15::from_bits((i as i16 - 32) * 1000);
     }
     write(
         "message_decode",
@@ -119,7 +120,7 @@ fn main() {
         let _ = act.messages.push(Message {
             robot: r,
             step: 5,
-            h_ego: [7; HIDDEN],
+            h_ego: [Q15::from_bits(7); HIDDEN],
             detections: wire_detections(&frame(u16::from(r)).detections),
         });
     }

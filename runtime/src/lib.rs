@@ -60,6 +60,7 @@ pub mod frame;
 pub mod message;
 pub mod metrics;
 pub mod policy;
+pub mod q;
 mod serde_array;
 pub mod shield;
 pub mod wire;

@@ -22,6 +22,7 @@
 //! types; the measured sizes are in `docs/wire.md`.
 use crate::config::{HIDDEN, MAX_HUMANS};
 use crate::frame::Detection;
+use crate::q::Q15;
 use heapless::Vec;
 use serde::{Deserialize, Serialize};
 
@@ -225,9 +226,9 @@ pub struct Message {
     pub robot: u8,
     /// Step the state belongs to.
     pub step: u32,
-    /// Ego GRU hidden state, Q0.15.
+    /// Ego GRU hidden state, Q0.15 (on the wire: its `i16` bits).
     #[serde(with = "crate::serde_array")]
-    pub h_ego: [i16; HIDDEN],
+    pub h_ego: [Q15; HIDDEN],
     /// The sender's detections of this step, in its frame's order. A message claiming more
     /// than [`MAX_HUMANS`] does not decode (postcard's `SerdeDeCustom`, on the wire
     /// `DecodeError::Refused`).
@@ -239,7 +240,7 @@ impl Default for Message {
         Message {
             robot: 0,
             step: 0,
-            h_ego: [0; HIDDEN],
+            h_ego: [Q15::ZERO; HIDDEN],
             detections: Vec::new(),
         }
     }
@@ -357,7 +358,7 @@ mod tests {
             ..Message::default()
         };
         for (i, h) in m.h_ego.iter_mut().enumerate() {
-            *h = (i as i16 - 32) * 1000;
+            *h = Q15::from_bits((i as i16 - 32) * 1000);
         }
         for i in 0..MAX_HUMANS as u16 {
             m.detections
@@ -391,7 +392,7 @@ mod tests {
     fn largest_message_fits_the_bound() {
         let mut m = full();
         m.step = u32::MAX;
-        m.h_ego = [i16::MIN; HIDDEN];
+        m.h_ego = [Q15::MIN; HIDDEN];
         for d in m.detections.iter_mut() {
             *d = WireDetection {
                 id: u16::MAX,
@@ -404,6 +405,32 @@ mod tests {
         let mut buf = [0u8; MESSAGE_MAX_BYTES];
         let n = postcard::to_slice(&m, &mut buf).unwrap().len();
         assert_eq!(n, MESSAGE_MAX_BYTES);
+    }
+
+    /// `h_ego` as `Q15` is on the wire exactly the `i16` bits it replaced: the same bytes as a
+    /// message type with plain `i16`s, and those bytes decode to the same message.
+    #[test]
+    fn q15_state_is_its_i16_bits_on_the_wire() {
+        #[derive(Serialize, Deserialize)]
+        struct Plain {
+            robot: u8,
+            step: u32,
+            #[serde(with = "crate::serde_array")]
+            h_ego: [i16; HIDDEN],
+            detections: Vec<WireDetection, MAX_HUMANS>,
+        }
+        let m = full();
+        let plain = Plain {
+            robot: m.robot,
+            step: m.step,
+            h_ego: *crate::q::bits(&m.h_ego),
+            detections: m.detections.clone(),
+        };
+        let (mut a, mut b) = ([0u8; MESSAGE_MAX_BYTES], [0u8; MESSAGE_MAX_BYTES]);
+        let a = postcard::to_slice(&m, &mut a).unwrap();
+        let b = postcard::to_slice(&plain, &mut b).unwrap();
+        assert_eq!(a, b);
+        assert_eq!(postcard::from_bytes::<Message>(b).unwrap(), m);
     }
 
     /// A message claiming one detection more than capacity does not decode: the bytes of a
@@ -422,7 +449,7 @@ mod tests {
         let mut big = Bigger {
             robot: m.robot,
             step: m.step,
-            h_ego: m.h_ego,
+            h_ego: *crate::q::bits(&m.h_ego),
             detections: m.detections.iter().copied().collect(),
         };
         let mut buf = [0u8; 2 * MESSAGE_MAX_BYTES];

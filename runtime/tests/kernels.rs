@@ -134,12 +134,12 @@ proptest! {
         let xlen = cols.saturating_sub(short * cols / 3);
         let x16: Vec<i16> = (0..xlen).map(|_| next() as i16).collect();
         let x8: Vec<i8> = (0..xlen).map(|_| next() as i8).collect();
-        let rq: Vec<Requant> = (0..rows).map(|_| Requant { m, shift }).collect();
+        let rq: Vec<Requant> = (0..rows).map(|_| Requant { m: cisense_runtime::q::Q15::from_bits(m), shift }).collect();
         let o = Owned::new(&w, &bias, &rq, cols);
         fn reference<I: Copy + Into<i32>>(w: &[i8], bias: &[i32], rq: Requant, cols: usize, x: &[I], r: usize) -> i64 {
             let acc = (0..cols.min(x.len()))
                 .fold(0i32, |a, c| a.wrapping_add(i32::from(w[r * cols + c]) * x[c].into()));
-            i64::from(sat_i32(rescale(acc.saturating_add(bias[r]), rq.m, rq.shift)))
+            i64::from(sat_i32(rescale(acc.saturating_add(bias[r]), rq.m.to_bits(), rq.shift)))
         }
         let (mut a, mut b) = (vec![0i64; rows], vec![0i64; rows]);
         linear(&o.view(), &x16, &mut a, |v| v);

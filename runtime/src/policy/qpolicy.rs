@@ -10,6 +10,7 @@ use crate::belief::TeamBelief;
 use crate::config::{MAX_HUMANS, MAX_ROBOTS};
 use crate::frame::Frame;
 use crate::message::Message;
+use crate::q::{bits, bits_mut, Q15};
 use core::fmt;
 use rand_core::RngCore;
 
@@ -244,9 +245,9 @@ pub struct RecurrentState {
     /// Step of the last observed frame.
     pub step: u32,
     /// Ego GRU state, Q0.15.
-    pub h_ego: [i16; D],
+    pub h_ego: [Q15; D],
     /// Interaction GRU state, Q0.15.
-    pub h_int: [i16; D],
+    pub h_int: [Q15; D],
 }
 
 impl Default for RecurrentState {
@@ -254,8 +255,8 @@ impl Default for RecurrentState {
         RecurrentState {
             robot: 0,
             step: 0,
-            h_ego: [0; D],
-            h_int: [0; D],
+            h_ego: [Q15::ZERO; D],
+            h_int: [Q15::ZERO; D],
         }
     }
 }
@@ -401,7 +402,7 @@ impl<'w, const H: usize, const R: usize> Policy<'w, H, R> {
         linear(&w.cross.o, &a, x1, sat_i16);
         p.record(Tensor::CHum, QVals::I16(x1));
 
-        let h = &mut self.state.h_ego;
+        let h = bits_mut(&mut self.state.h_ego);
         gru_cell(
             &w.gru_ego.ih,
             &w.gru_ego.hh,
@@ -417,7 +418,7 @@ impl<'w, const H: usize, const R: usize> Policy<'w, H, R> {
         Message {
             robot: f.robot,
             step: f.step,
-            h_ego: *h,
+            h_ego: self.state.h_ego,
             detections: crate::message::wire_detections(&f.detections),
         }
     }
@@ -474,7 +475,7 @@ impl<'w, const H: usize, const R: usize> Policy<'w, H, R> {
         }
         // The first message of each robot fills its row, in team_ids order; the keys and
         // values are then computed in groups of up to five rows (`linear_tokens`).
-        let mut states: [&[i16; D]; R] = [&own.h_ego; R];
+        let mut states: [&[i16; D]; R] = [bits(&own.h_ego); R];
         let mut seen = 0usize;
         for m in core::iter::once(&own).chain(msgs) {
             let first = s.team_ids.iter().take(n).position(|r| *r == m.robot);
@@ -482,7 +483,7 @@ impl<'w, const H: usize, const R: usize> Policy<'w, H, R> {
                 continue;
             }
             if let Some(st) = states.get_mut(seen) {
-                *st = &m.h_ego;
+                *st = bits(&m.h_ego);
             }
             seen += 1;
         }
@@ -499,7 +500,7 @@ impl<'w, const H: usize, const R: usize> Policy<'w, H, R> {
                 _ => team_group::<5>(w, xs, kvs, p),
             }
         });
-        let h_ego = &self.state.h_ego;
+        let h_ego = bits(&self.state.h_ego);
         let mut q = [0i8; D];
         linear(&w.team.q, h_ego, &mut q, sat_i8);
         p.record(Tensor::TeamQ, QVals::I8(&q));
@@ -512,7 +513,7 @@ impl<'w, const H: usize, const R: usize> Policy<'w, H, R> {
         }
         linear(&w.team.o, &a, x1, sat_i16);
         p.record(Tensor::CEgo, QVals::I16(x1));
-        let h = &mut self.state.h_int;
+        let h = bits_mut(&mut self.state.h_int);
         gru_cell(
             &w.gru_int.ih,
             &w.gru_int.hh,

@@ -40,7 +40,7 @@ fn samples() -> StdVec<Request> {
             ..Message::default()
         };
         for (i, h) in m.h_ego.iter_mut().enumerate() {
-            *h = (i as i16 - 32) * 997 + i16::from(r);
+            *h = crate::q::Q15::from_bits((i as i16 - 32) * 997 + i16::from(r));
         }
         for id in 0..r {
             m.detections
@@ -91,7 +91,7 @@ fn responses() -> StdVec<Response> {
         Response::Message(Message {
             robot: 4,
             step: 9,
-            h_ego: [-32768; HIDDEN],
+            h_ego: [crate::q::Q15::MIN; HIDDEN],
             detections: Vec::from_slice(&[crate::message::WireDetection {
                 id: 2,
                 x_mm: -7,
@@ -328,7 +328,7 @@ fn largest_messages_fit() {
     let mut worst = Message {
         robot: u8::MAX,
         step: u32::MAX,
-        h_ego: [i16::MIN; HIDDEN],
+        h_ego: [crate::q::Q15::MIN; HIDDEN],
         detections: Vec::new(),
     };
     while worst

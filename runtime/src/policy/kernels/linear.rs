@@ -1,37 +1,43 @@
 //! Dense layer: int8 weights × int8/int16 activations → int32 accumulator → one requant.
+use crate::q::Q15;
 use serde::{Deserialize, Serialize};
 
-/// A fixed-point multiplier: `x ↦ round(x · m / 2^shift)`.
+/// A fixed-point multiplier: `x ↦ round(x · m / 2^(shift − 15))`, i.e. `m`'s bits over
+/// `2^shift`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 pub struct Requant {
-    /// Q15 multiplier, `0 ≤ m < 2^15` (normalised to `[2^14, 2^15)` by the writer).
-    pub m: i16,
-    /// Total right shift, `1..=62`.
+    /// Q0.15 multiplier in `[0, 1)` (normalised to `[½, 1)` by the writer); the kernels read
+    /// its bits.
+    pub m: Q15,
+    /// Total right shift of `acc · m.to_bits()`, `1..=62`.
     pub shift: u8,
 }
 
 impl Requant {
     /// What the blob parser requires.
     pub const fn is_valid(self) -> bool {
-        self.m >= 0 && self.shift >= 1 && self.shift <= 62
+        self.m.to_bits() >= 0 && self.shift >= 1 && self.shift <= 62
     }
 
     /// Applies the multiplier with round-half-up.
     #[inline]
     pub fn apply(self, acc: i32) -> i64 {
-        rescale(acc, self.m, self.shift)
+        rescale(acc, self.m.to_bits(), self.shift)
     }
 
     /// The multiplier as a real number (host tooling and tests only).
     pub fn real(self) -> f64 {
-        f64::from(self.m) / libm::pow(2.0, f64::from(self.shift))
+        f64::from(self.m.to_bits()) / libm::pow(2.0, f64::from(self.shift))
     }
 
     /// The closest `Requant` to a positive real multiplier (host tooling). Multipliers too
     /// large for a shift of 1 saturate; zero or negative gives `m = 0`.
     pub fn from_real(x: f64) -> Requant {
         if !(x > 0.0) || !x.is_finite() {
-            return Requant { m: 0, shift: 15 };
+            return Requant {
+                m: Q15::ZERO,
+                shift: 15,
+            };
         }
         let mut shift: i32 = 15;
         let mut v = x * 32768.0;
@@ -45,7 +51,7 @@ impl Requant {
         }
         let m = libm::round(v).clamp(0.0, 32767.0) as i16;
         Requant {
-            m,
+            m: Q15::from_bits(m),
             shift: shift as u8,
         }
     }
@@ -179,7 +185,7 @@ impl<'a> QLinear<'a> {
             .chunks_exact(2)
             .zip(self.shift.iter())
             .map(|(m, s)| Requant {
-                m: i16::from_le_bytes([
+                m: Q15::from_le_bytes([
                     m.first().copied().unwrap_or(0),
                     m.get(1).copied().unwrap_or(0),
                 ]),
@@ -307,7 +313,11 @@ where
             .zip(l.requants());
     for (o, ((row, bias), rq)) in out.iter_mut().zip(rows) {
         let acc = dot_portable(row, x).saturating_add(bias);
-        *o = conv(i64::from(rescale_i32_in_range(acc, rq.m, rq.shift)));
+        *o = conv(i64::from(rescale_i32_in_range(
+            acc,
+            rq.m.to_bits(),
+            rq.shift,
+        )));
     }
 }
 
