@@ -81,7 +81,6 @@ pub fn rescale_i32(acc: i32, m: i16, shift: u8) -> i32 {
 #[inline]
 fn rescale_i32_in_range(acc: i32, m: i16, shift: u8) -> i32 {
     let s = u32::from(shift);
-    let p = i64::from(acc) * i64::from(m); // |p| ≤ 2^46
     let k = 32u32.wrapping_sub(s);
     if k <= 16 {
         // 16 ≤ s ≤ 32, the shifts of almost every row: scaling numerator and divisor by
@@ -100,6 +99,7 @@ fn rescale_i32_in_range(acc: i32, m: i16, shift: u8) -> i32 {
         let hi = ((i64::from(acc) * i64::from(m2)) >> 32) as i32;
         return (hi + (1 << 15)) >> 16;
     }
+    let p = i64::from(acc) * i64::from(m); // |p| ≤ 2^46
     let lo = p as u32;
     let hi = (p >> 32) as i32;
     if s > 32 {
