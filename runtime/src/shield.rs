@@ -385,7 +385,8 @@ impl<const B: usize> Shield<B> {
         };
         let a = (s.x, s.y);
         let (sin, cos) = libm::sincosf(s.heading);
-        let b = (s.x + v * cos * k.dt, s.y + v * sin * k.dt);
+        let p = nalgebra::Point2::new(s.x, s.y) + nalgebra::Vector2::new(cos, sin) * v * k.dt;
+        let b = (p.x, p.y);
         let dv = (v_cmd - v).clamp(-k.max_accel * k.dt, k.max_accel * k.dt);
         let clear = self.map.move_clear(a, b, k.radius);
         if clear {

@@ -480,3 +480,48 @@ fn sincosf_is_sinf_and_cosf() {
         assert!(same(x), "sincosf({x:e}) ≠ (sinf, cosf)");
     }
 }
+
+/// The human token's ego-frame position (nalgebra's `Rotation2`, inverse-applied) is the
+/// explicit `c·dx + s·dy`, `−s·dx + c·dy`, `√(dx² + dy²)` to the bit — what the trainer's
+/// features and every recorded frame were computed with — on 200 000 random poses.
+#[test]
+fn token_ego_frame_is_the_explicit_rotation() {
+    use cisense_runtime::policy::features::{human_token, HumanView, Norm};
+    let mut r = 0x9e37_79b9_7f4a_7c15u64;
+    let mut u = move || {
+        r ^= r << 13;
+        r ^= r >> 7;
+        r ^= r << 17;
+        (r >> 40) as f32 / (1u64 << 24) as f32
+    };
+    let n = Norm::DEFAULT;
+    let diag = libm::sqrtf(n.width * n.width + n.height * n.height);
+    for _ in 0..200_000 {
+        let f: Frame = Frame {
+            x: u() * 80.0,
+            y: u() * 40.0,
+            heading: (u() - 0.5) * 7.0,
+            ..Frame::default()
+        };
+        let h = HumanView {
+            x: u() * 80.0,
+            y: u() * 40.0,
+            motion: None,
+            age: 0,
+        };
+        let (s, c) = libm::sincosf(f.heading);
+        let (dx, dy) = (h.x - f.x, h.y - f.y);
+        let (fwd, left) = (c * dx + s * dy, -s * dx + c * dy);
+        let dist = libm::sqrtf(dx * dx + dy * dy);
+        let t = human_token(&f, &h, &n);
+        let want = [
+            (fwd / n.camera_range).clamp(-1.0, 1.0),
+            (left / n.camera_range).clamp(-1.0, 1.0),
+            (dist / n.camera_range).clamp(-1.0, 1.0),
+            (fwd / diag).clamp(-1.0, 1.0),
+            (left / diag).clamp(-1.0, 1.0),
+        ];
+        let got = [t[0], t[1], t[2], t[6], t[7]];
+        assert_eq!(got.map(f32::to_bits), want.map(f32::to_bits), "{f:?} {h:?}");
+    }
+}

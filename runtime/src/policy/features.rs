@@ -5,7 +5,8 @@
 //! so inputs need no calibration). Every feature is normalised into [−1, 1] by constants stored
 //! in the blob ([`Norm`]), so a blob trained for one building size carries its own scaling.
 //!
-//! Determinism: only IEEE-754 `+ − × ÷`, comparisons and `libm` (`sincosf`, `sqrtf`) —
+//! Determinism: only IEEE-754 `+ − × ÷`, comparisons and `libm` (`sincosf`, `sqrtf`; the ego
+//! frame is nalgebra's `Rotation2`, whose `libm-force` feature keeps it on `libm`) —
 //! `libm` is software, so the bits are the same on every target; NaN inputs map to 0 at the
 //! door (`as i8` saturates and sends NaN to 0), so no input can make inference fail.
 //!
@@ -150,23 +151,20 @@ impl HumanView {
     }
 }
 
-/// What every human token of one frame shares: the robot's heading as sine and cosine and
-/// the map's diagonal. Computed once per frame by [`human_tokens`] — each is a `libm` call
+/// What every human token of one frame shares: the robot's heading as a rotation (its sine
+/// and cosine) and the map's diagonal. Computed once per frame by [`human_tokens`] — each is a `libm` call
 /// (~1–2 k instructions on a Cortex-M4F, whose FPU is single-precision) that the tokens would
 /// otherwise repeat; the same calls on the same inputs, so the same bits.
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct TokenFrame {
-    s: f32,
-    c: f32,
+    rot: nalgebra::Rotation2<f32>,
     diag: f32,
 }
 
 impl TokenFrame {
     fn of<const H: usize>(f: &Frame<H>, n: &Norm) -> Self {
-        let (s, c) = libm::sincosf(f.heading);
         TokenFrame {
-            s,
-            c,
+            rot: nalgebra::Rotation2::new(f.heading),
             diag: libm::sqrtf(n.width * n.width + n.height * n.height),
         }
     }
@@ -183,11 +181,11 @@ fn human_token_at<const H: usize>(
     h: &HumanView,
     n: &Norm,
 ) -> [f32; HUM_IN] {
-    let (s, c, diag) = (t.s, t.c, t.diag);
-    let (dx, dy) = (h.x - f.x, h.y - f.y);
-    let fwd = c * dx + s * dy;
-    let left = -s * dx + c * dy;
-    let dist = libm::sqrtf(dx * dx + dy * dy);
+    let diag = t.diag;
+    let rel = nalgebra::Vector2::new(h.x - f.x, h.y - f.y);
+    let ego = t.rot.inverse_transform_vector(&rel);
+    let (fwd, left) = (ego.x, ego.y);
+    let dist = rel.norm();
     let (sin_rel, cos_rel, speed, seen) = match h.motion {
         Some((heading, speed)) => {
             let (sin, cos) = libm::sincosf(heading - f.heading);
