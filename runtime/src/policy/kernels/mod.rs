@@ -7,7 +7,9 @@
 //!   accumulators int32, biases int32 at the accumulator's scale;
 //! * one requantisation per output: `round(acc · m / 2^shift)` with a Q15 multiplier
 //!   `m ∈ [2^14, 2^15)` (an `i16`, the operand of the Cortex-M4's `SMULWB`-class multiplies)
-//!   and a right shift in `1..=62`, computed in i64 — pure integer, so bit-exact everywhere;
+//!   and a right shift in `1..=62`, exactly the i64 formula (computed in 32-bit halves, one
+//!   SMMULR for the usual shifts: [`linear::rescale_i32`]) — pure integer, so bit-exact
+//!   everywhere;
 //! * sigmoid / tanh / exp from 257-entry int16 tables with linear interpolation, generated on
 //!   the host (from `libm` in f64) and stored in the blob.
 //!
@@ -19,8 +21,8 @@
 //!
 //! Kernel layout for the target: each output row is a contiguous run of int8 weights over a
 //! contiguous activation run, the shape CMSIS-NN's `arm_nn_vec_mat_mult_t_s8` consumes with
-//! `SXTB16` + `SMLAD` (two 16-bit MACs per cycle), so an on-target port can approach the
-//! MACs / 2 cycles floor without changing the blob.
+//! `SXTB16` + `SMLAD` (two 16-bit MACs per cycle): the DSP kernels of [`linear`] run it at
+//! ≈ 1.5 instructions per MAC on a Cortex-M4 without changing the blob.
 pub mod attention;
 pub mod gru;
 pub mod linear;
