@@ -245,7 +245,7 @@ where
 
 /// [`linear`] for `T` inputs through the same layer (tokens of one set: human tokens, team
 /// messages), each output exactly `linear`'s. On DSP cores, for `T` = 2 to
-/// [`dsp::MAX_TOKENS`] (5) at the architecture's token widths, 2 or 3 at others, every weight
+/// `dsp::MAX_TOKENS` (5) at the architecture's token widths, 2 or 3 at others, every weight
 /// word is loaded and unpacked once for all inputs (0.95 instructions per MAC in the loop for
 /// five, against 1.34 for one input); otherwise it is `T` [`linear`] calls.
 #[inline]
