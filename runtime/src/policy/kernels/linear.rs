@@ -339,10 +339,11 @@ fn dot_portable<I: Copy + Into<i32>>(w: &[u8], x: &[I]) -> i32 {
 /// i16 in the order SXTB16 unpacks weights: for each 4 inputs `x0 x1 x2 x3`, the words
 /// `x0 | x2 << 16` and `x1 | x3 << 16`. A weight word `w0 w1 w2 w3` (one unaligned LDR) then
 /// gives `SXTB16 w = (w0, w2)` and `SXTB16 w, ROR #8 = (w1, w3)`, and two SMLADs add the four
-/// products. The loop runs 16 MACs per iteration: 24 instructions (1.5 per MAC) where a row's
-/// weights are word-aligned (one LDRD per 8 weights), 26 (1.625) where not (two LDRs); a
-/// remaining block of 8 runs a 14-instruction loop, the last `cols % 8` terms the portable one. SMLAD wraps like
-/// `wrapping_add` (it only sets the Q flag), so the sums equal the portable kernel's.
+/// products. At the architecture's widths the unrolled kernels (`rows_quads`, `tokens_fixed`)
+/// share each load between four rows or up to five inputs; other widths run 8-term blocks
+/// (`dot2_packed`, `dot_packed`, `dot_tokens_packed`) and the last `cols % 8` terms portably.
+/// SMLAD wraps like `wrapping_add` (it only sets the Q flag), so the sums equal the portable
+/// kernel's.
 #[cfg(cisense_dsp)]
 pub mod dsp {
     use super::{dot_portable, QLinear, BLOCK_ROWS};
@@ -848,50 +849,30 @@ pub mod dsp {
     unsafe fn dot_tokens_packed<const T: usize>(w: &[u8], xp: *const u32) -> [i32; T] {
         let blocks = w.len() / 8;
         let (mut a, mut b, mut c) = (0i32, 0i32, 0i32);
-        if blocks > 0 && T == 3 {
-            // SAFETY: reads 8·blocks bytes of `w` (LDR: any alignment) and 12·blocks packed
-            // words; registers only.
+        if blocks > 0 && (T == 2 || T == 3) {
+            // SAFETY: reads 8·blocks bytes of `w` (LDR: any alignment) and 4T·blocks packed
+            // words; registers only. `.if` keeps the third sum out for two inputs.
             unsafe {
                 core::arch::asm!(
                     "2:",
                     unpack!(),
                     token!("a"),
                     token!("b"),
+                    ".if {nt} >= 3",
                     token!("c"),
+                    ".endif",
                     unpack!(),
                     token!("a"),
                     token!("b"),
+                    ".if {nt} >= 3",
                     token!("c"),
+                    ".endif",
                     "subs {n}, {n}, #1",
                     "bne 2b",
+                    nt = const T,
                     a = inout(reg) a,
                     b = inout(reg) b,
                     c = inout(reg) c,
-                    pw = inout(reg) w.as_ptr() => _,
-                    xq = inout(reg) xp => _,
-                    n = inout(reg) blocks => _,
-                    w = out(reg) _,
-                    t = out(reg) _,
-                    x0 = out(reg) _,
-                    x1 = out(reg) _,
-                    options(nostack, readonly),
-                );
-            }
-        } else if blocks > 0 && T == 2 {
-            // SAFETY: reads 8·blocks bytes of `w` and 8·blocks packed words; registers only.
-            unsafe {
-                core::arch::asm!(
-                    "2:",
-                    unpack!(),
-                    token!("a"),
-                    token!("b"),
-                    unpack!(),
-                    token!("a"),
-                    token!("b"),
-                    "subs {n}, {n}, #1",
-                    "bne 2b",
-                    a = inout(reg) a,
-                    b = inout(reg) b,
                     pw = inout(reg) w.as_ptr() => _,
                     xq = inout(reg) xp => _,
                     n = inout(reg) blocks => _,
@@ -1149,50 +1130,9 @@ pub mod dsp {
         let mut xq = xp;
         let n16 = blocks / 2;
         let blocks8 = blocks % 2;
-        if n16 > 0 && (wp as usize) & 3 == 0 {
-            // SAFETY: reads 16·n16 ≤ w.len() bytes from `w` (word-aligned: LDRD) and 8·n16 ≤
-            // MAX_COLS / 2 words from `xp` (8-byte aligned); writes registers only.
-            unsafe {
-                core::arch::asm!(
-                    "2:",
-                    "ldrd {w0}, {w1}, [{wp}], #8",
-                    "ldrd {x0}, {x1}, [{xq}], #8",
-                    "sxtb16 {t}, {w0}, ror #8",
-                    "sxtb16 {w0}, {w0}",
-                    "smlad {acc}, {w0}, {x0}, {acc}",
-                    "smlad {acc}, {t}, {x1}, {acc}",
-                    "ldrd {x0}, {x1}, [{xq}], #8",
-                    "sxtb16 {t}, {w1}, ror #8",
-                    "sxtb16 {w1}, {w1}",
-                    "smlad {acc}, {w1}, {x0}, {acc}",
-                    "smlad {acc}, {t}, {x1}, {acc}",
-                    "ldrd {w0}, {w1}, [{wp}], #8",
-                    "ldrd {x0}, {x1}, [{xq}], #8",
-                    "sxtb16 {t}, {w0}, ror #8",
-                    "sxtb16 {w0}, {w0}",
-                    "smlad {acc}, {w0}, {x0}, {acc}",
-                    "smlad {acc}, {t}, {x1}, {acc}",
-                    "ldrd {x0}, {x1}, [{xq}], #8",
-                    "sxtb16 {t}, {w1}, ror #8",
-                    "sxtb16 {w1}, {w1}",
-                    "smlad {acc}, {w1}, {x0}, {acc}",
-                    "smlad {acc}, {t}, {x1}, {acc}",
-                    "subs {n}, {n}, #1",
-                    "bne 2b",
-                    acc = inout(reg) acc,
-                    wp = inout(reg) wp,
-                    xq = inout(reg) xq,
-                    n = inout(reg) n16 => _,
-                    w0 = out(reg) _,
-                    w1 = out(reg) _,
-                    t = out(reg) _,
-                    x0 = out(reg) _,
-                    x1 = out(reg) _,
-                    options(nostack, readonly),
-                );
-            }
-        } else if n16 > 0 {
-            // SAFETY: as above, the weights with LDR (any alignment).
+        if n16 > 0 {
+            // SAFETY: reads 16·n16 ≤ w.len() bytes of `w` (LDR: any alignment) and 8·n16 ≤
+            // MAX_COLS / 2 words of `xp` (8-byte aligned); writes registers only.
             unsafe {
                 core::arch::asm!(
                     "2:",
