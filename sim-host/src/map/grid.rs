@@ -15,7 +15,14 @@ pub struct Grid {
     /// Cell size, metres.
     pub cell: f64,
     free: Vec<u8>,
+    /// The free mask framed by one wall cell on every side (`(nx + 2) × (ny + 2)`, row-major),
+    /// one bit per cell (bit `i % 64` of word `i / 64`): a ray walk needs no bounds check (the
+    /// frame stops it) and the default map's mask is 6.5 kB, at home in L1.
+    framed: Vec<u64>,
     wall_dist: Vec<f32>,
+    /// `1 / cell` when the cell is a power of two (then `v · inv_cell` is `v / cell` bit for
+    /// bit: both are the correctly rounded `v · 2⁻ᵏ`), else 0.
+    inv_cell: f64,
 }
 
 /// The 8 neighbour offsets, in the order every grid search visits them.
@@ -36,12 +43,19 @@ impl Grid {
         assert_eq!(free.len(), nx * ny, "free mask size");
         let free: Vec<u8> = free.into_iter().map(u8::from).collect();
         let wall_dist = distance_field(nx, ny, cell, &free);
+        let mut framed = vec![0u64; ((nx + 2) * (ny + 2)).div_ceil(64)];
+        for (i, _) in free.iter().enumerate().filter(|(_, &f)| f != 0) {
+            let at = (i / nx + 1) * (nx + 2) + i % nx + 1;
+            framed[at / 64] |= 1 << (at % 64);
+        }
         Grid {
             nx,
             ny,
             cell,
             free,
+            framed,
             wall_dist,
+            inv_cell: if is_pow2(cell) { 1.0 / cell } else { 0.0 },
         }
     }
 
@@ -51,9 +65,20 @@ impl Grid {
         if !(x >= 0.0 && y >= 0.0) {
             return None;
         }
-        let ix = (x / self.cell) as usize;
-        let iy = (y / self.cell) as usize;
+        let ix = self.in_cells(x) as usize;
+        let iy = self.in_cells(y) as usize;
         (ix < self.nx && iy < self.ny).then_some((ix, iy))
+    }
+
+    /// `v / cell`, by a multiplication where that is exact (a power-of-two cell, as the
+    /// default 0.25 m): the grid's lookups run on every sample of every sensor.
+    #[inline]
+    pub fn in_cells(&self, v: f64) -> f64 {
+        if self.inv_cell != 0.0 {
+            v * self.inv_cell
+        } else {
+            v / self.cell
+        }
     }
 
     /// Linear index of a point's cell.
@@ -93,6 +118,12 @@ impl Grid {
             }
             Some((at(jx, jy), diagonal))
         })
+    }
+
+    /// Whether a cell of the framed mask is free.
+    #[inline]
+    fn framed_free(&self, i: usize) -> bool {
+        self.framed[i / 64] >> (i % 64) & 1 != 0
     }
 
     /// Whether a cell (by index) is free.
@@ -193,6 +224,22 @@ impl Grid {
         }
         let c = self.cell;
         let r = radius.max(0.0);
+        // Far from walls no cell can be touched: every wall square lies at least `D − c√2` from
+        // `a` (`D` the wall distance of `a`'s cell, centre to centre; each centre within `c/√2`
+        // of its square's points) and the move stays within `|d|` of `a`. The margin covers
+        // the field's `f32` rounding and the interval arithmetic's.
+        let clear = self.wall_distance(a.0, a.1) - std::f64::consts::SQRT_2 * c;
+        if clear - (d.0 * d.0 + d.1 * d.1).sqrt() > r + 1e-4 {
+            return None;
+        }
+        self.disc_contact_cells(a, b, r)
+    }
+
+    /// [`Grid::disc_contact`] by testing every wall cell in the move's box grown by `r`
+    /// (`a` on the grid, `b` finite, `a ≠ b`, `r ≥ 0`).
+    fn disc_contact_cells(&self, a: (f64, f64), b: (f64, f64), r: f64) -> Option<f64> {
+        let c = self.cell;
+        let d = (b.0 - a.0, b.1 - a.1);
         let lim = |v: f64, n: usize| (v / c).floor().clamp(-1.0, n as f64) as i64;
         let (ix0, ix1) = (
             lim(a.0.min(b.0) - r, self.nx),
@@ -253,68 +300,66 @@ impl Grid {
 
     /// [`Grid::raycast`] along a unit direction vector `(dx, dy)` (the LiDAR rotates its beam
     /// directions once per scan instead of calling `sin`/`cos` per beam).
+    ///
+    /// The cell walk (Amanatides–Woo) keeps its two crossing times in 24.40 fixed point (cell
+    /// units) and picks each step's axis by selects, not a branch: an oblique ray's x/y pattern
+    /// defeats the branch predictor, and an integer compare-select-add chain is three cycles.
+    /// It runs on the framed bit mask, so no bounds checks: the frame of wall cells ends every
+    /// ray that leaves the grid. The fixed point is exact arithmetic on rounded increments:
+    /// the distance returned is within `steps · 2⁻⁴¹` cells of the exact crossing (< 10⁻¹⁰ m
+    /// on any walk within the range validation allows).
     #[inline]
     pub fn raycast_dir(&self, x: f64, y: f64, dx: f64, dy: f64, max_range: f64) -> f64 {
+        /// One cell in fixed point.
+        const ONE: f64 = (1u64 << 40) as f64;
+        /// Times beyond this many cells saturate (far past any grid's diagonal).
+        const FAR: f64 = (1u64 << 20) as f64;
         let c = self.cell;
         let Some((ix0, iy0)) = self.cell_of(x, y) else {
             return 0.0;
         };
-        let (mut ix, mut iy) = (ix0 as i64, iy0 as i64);
-        if !self.free_cell(ix, iy) {
+        let stride = self.nx as isize + 2;
+        let mut idx = (iy0 as isize + 1) * stride + ix0 as isize + 1;
+        if !self.framed_free(idx as usize) {
             return 0.0;
         }
-        let step_x: i64 = if dx > 0.0 { 1 } else { -1 };
-        let step_y: i64 = if dy > 0.0 { 1 } else { -1 };
-        let t_delta_x = if dx != 0.0 {
-            c / dx.abs()
-        } else {
-            f64::INFINITY
+        // Per axis: the step in the framed mask, the first crossing and the time between
+        // crossings, in fixed-point cells, rounded to nearest.
+        let axis = |d: f64, i: usize, p: f64, step: isize| -> (isize, i64, i64) {
+            if d == 0.0 {
+                return (step, (FAR * ONE) as i64, 0);
+            }
+            let next = if d > 0.0 { (i + 1) as f64 } else { i as f64 };
+            let first = ((next - self.in_cells(p)) / d).clamp(0.0, FAR);
+            let delta = (1.0 / d.abs()).min(FAR);
+            let step = if d > 0.0 { step } else { -step };
+            let fixed = |v: f64| (v * ONE + 0.5) as i64;
+            (step, fixed(first), fixed(delta))
         };
-        let t_delta_y = if dy != 0.0 {
-            c / dy.abs()
-        } else {
-            f64::INFINITY
-        };
-        let next_x = if dx > 0.0 {
-            (ix + 1) as f64 * c
-        } else {
-            ix as f64 * c
-        };
-        let next_y = if dy > 0.0 {
-            (iy + 1) as f64 * c
-        } else {
-            iy as f64 * c
-        };
-        let mut t_max_x = if dx != 0.0 {
-            (next_x - x) / dx
-        } else {
-            f64::INFINITY
-        };
-        let mut t_max_y = if dy != 0.0 {
-            (next_y - y) / dy
-        } else {
-            f64::INFINITY
-        };
-        loop {
-            let t = if t_max_x < t_max_y {
-                ix += step_x;
-                let t = t_max_x;
-                t_max_x += t_delta_x;
-                t
-            } else {
-                iy += step_y;
-                let t = t_max_y;
-                t_max_y += t_delta_y;
-                t
-            };
-            if t >= max_range {
+        let (step_x, mut t_x, delta_x) = axis(dx, ix0, x, 1);
+        let (step_y, mut t_y, delta_y) = axis(dy, iy0, y, stride);
+        let stop = ((self.in_cells(max_range)).min(FAR) * ONE) as i64;
+        let t = loop {
+            let along_x = t_x < t_y;
+            let t = if along_x { t_x } else { t_y };
+            idx += if along_x { step_x } else { step_y };
+            t_x += if along_x { delta_x } else { 0 };
+            t_y += if along_x { 0 } else { delta_y };
+            if t >= stop {
                 return max_range;
             }
-            if !self.free_cell(ix, iy) {
-                return t.max(0.0);
+            // The frame keeps `idx` inside: the walk stops at the first frame cell it enters.
+            if !self.framed_free(idx as usize) {
+                break t;
             }
-        }
+        };
+        (t as f64 * (c / ONE)).min(max_range)
     }
+}
+
+/// Whether `v` is a (normal) power of two: its significand bits are all zero.
+fn is_pow2(v: f64) -> bool {
+    v.is_normal() && v.to_bits() & ((1u64 << 52) - 1) == 0
 }
 
 /// The contact time of a point moving `a + t·d` with the square `sq = (x0, y0, x1, y1)` grown
@@ -533,6 +578,134 @@ mod tests {
         // interior wall (x ∈ [5,5.25), y < 4) is in the way.
         let a = 1.2f64;
         assert!((g.raycast(x, y, a, 10.0) - 4.0 / math::sin(a)).abs() < 1e-9);
+    }
+
+    /// The textbook Amanatides–Woo walk in `f64` with bounds checks: the reference the
+    /// fixed-point walk of [`Grid::raycast_dir`] is held to.
+    fn textbook_raycast(g: &Grid, x: f64, y: f64, dx: f64, dy: f64, max_range: f64) -> f64 {
+        let c = g.cell;
+        let Some((ix0, iy0)) = g.cell_of(x, y) else {
+            return 0.0;
+        };
+        let (mut ix, mut iy) = (ix0 as i64, iy0 as i64);
+        if !g.free_cell(ix, iy) {
+            return 0.0;
+        }
+        let axis = |d: f64, i: i64, p: f64| {
+            if d == 0.0 {
+                return (f64::INFINITY, f64::INFINITY);
+            }
+            let next = if d > 0.0 {
+                (i + 1) as f64 * c
+            } else {
+                i as f64 * c
+            };
+            ((next - p) / d, c / d.abs())
+        };
+        let (mut t_max_x, t_delta_x) = axis(dx, ix, x);
+        let (mut t_max_y, t_delta_y) = axis(dy, iy, y);
+        loop {
+            let t = if t_max_x < t_max_y {
+                ix += if dx > 0.0 { 1 } else { -1 };
+                t_max_x += t_delta_x;
+                t_max_x - t_delta_x
+            } else {
+                iy += if dy > 0.0 { 1 } else { -1 };
+                t_max_y += t_delta_y;
+                t_max_y - t_delta_y
+            };
+            if t >= max_range {
+                return max_range;
+            }
+            if !g.free_cell(ix, iy) {
+                return t.max(0.0);
+            }
+        }
+    }
+
+    /// The fixed-point walk against the textbook one and against brute force, on random rays
+    /// of the default map (and of a map with a non-power-of-two cell): within 10⁻⁹ m of the
+    /// textbook distance, the segment before the hit free (sampled every 1/64 cell) and the
+    /// point just past it in a wall.
+    #[test]
+    fn raycast_is_the_textbook_walk() {
+        let mut s = crate::scenario::Scenario::default();
+        for cell in [0.25, 0.3] {
+            s.map.cell = cell;
+            let g = crate::map::generate(&s.map).unwrap().grid;
+            let mut rng = crate::scenario::rng::stream(7, "test.raycast");
+            let mut n = 0;
+            while n < 20_000 {
+                let (x, y) = (
+                    crate::humans::chain::uniform(&mut rng, 0.0, s.map.width),
+                    crate::humans::chain::uniform(&mut rng, 0.0, s.map.height),
+                );
+                if !g.is_free(x, y) {
+                    continue;
+                }
+                n += 1;
+                let a = crate::humans::chain::uniform(&mut rng, -4.0, 4.0);
+                // Every 16th ray exactly along an axis.
+                let a = if n % 16 == 0 {
+                    (n / 16 % 4) as f64 * std::f64::consts::FRAC_PI_2
+                } else {
+                    a
+                };
+                let (dx, dy) = (math::cos(a), math::sin(a));
+                let range = crate::humans::chain::uniform(&mut rng, 0.5, 30.0);
+                let t = g.raycast_dir(x, y, dx, dy, range);
+                let want = textbook_raycast(&g, x, y, dx, dy, range);
+                assert!((t - want).abs() < 1e-9, "({x}, {y}) at {a}: {t} vs {want}");
+                let k = (t / (g.cell / 64.0)) as usize;
+                for i in 0..k {
+                    let u = i as f64 * g.cell / 64.0;
+                    assert!(
+                        g.is_free(x + u * dx, y + u * dy),
+                        "({x}, {y}) at {a}: wall at {u} < {t}"
+                    );
+                }
+                if t < range {
+                    let u = t + 1e-6;
+                    assert!(
+                        !g.is_free(x + u * dx, y + u * dy),
+                        "({x}, {y}) at {a}: free past {t}"
+                    );
+                }
+            }
+        }
+    }
+
+    /// The wall-distance early-out of `disc_contact` never changes its answer: random moves
+    /// on the default map, most near walls, against the cell-by-cell test alone.
+    #[test]
+    fn disc_contact_early_out_is_exact() {
+        let s = crate::scenario::Scenario::default();
+        let g = crate::map::generate(&s.map).unwrap().grid;
+        let mut rng = crate::scenario::rng::stream(5, "test.disc_contact");
+        let (mut skipped, mut hits) = (0, 0);
+        for _ in 0..200_000 {
+            let a = (
+                crate::humans::chain::uniform(&mut rng, 0.0, s.map.width),
+                crate::humans::chain::uniform(&mut rng, 0.0, s.map.height),
+            );
+            if !g.is_free(a.0, a.1) {
+                continue;
+            }
+            let ang = crate::humans::chain::uniform(&mut rng, -3.2, 3.2);
+            let len = crate::humans::chain::uniform(&mut rng, 0.0, 0.4);
+            let b = (a.0 + len * math::cos(ang), a.1 + len * math::sin(ang));
+            let r = crate::humans::chain::uniform(&mut rng, 0.0, 0.6);
+            let fast = g.disc_contact(a, b, r);
+            let full = g.disc_contact_cells(a, b, r);
+            assert_eq!(
+                fast.map(f64::to_bits),
+                full.map(f64::to_bits),
+                "{a:?} → {b:?}, r {r}"
+            );
+            hits += usize::from(full.is_some());
+            skipped += usize::from(g.wall_distance(a.0, a.1) > r + len + 0.4);
+        }
+        assert!(hits > 1000 && skipped > 1000, "{hits} hits, {skipped} far");
     }
 
     #[test]

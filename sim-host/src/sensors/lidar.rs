@@ -221,6 +221,18 @@ mod tests {
             }
         }
         let fast = t.elapsed().as_secs_f64() / 1e5;
+        let mut steps = 0.0;
+        for p in &poses {
+            l.scan(g, p, &mut out);
+            for (k, r) in out.iter().enumerate() {
+                let a = l.beam_angle(p, k);
+                steps += f64::from(*r) * (a.cos().abs() + a.sin().abs()) / g.cell;
+            }
+        }
+        eprintln!(
+            "cells per beam {:.1}",
+            steps / (poses.len() * LIDAR_RAYS) as f64
+        );
         let t = std::time::Instant::now();
         for _ in 0..100 {
             for p in &poses {
