@@ -52,6 +52,11 @@ pub struct HumanModel {
     pub routes: RouteCache,
     /// Largest connected region of cells with wall distance ≥ `wall_buffer`.
     pub region: Vec<bool>,
+    /// The clearance a pure-pursuit chord keeps: `min(wall_buffer, 1.5 cells)`.
+    pub chord_clearance: f64,
+    /// The cells a chord may cross (free, wall distance ≥ `chord_clearance`), one bit each
+    /// (bit `i % 64` of word `i / 64`): the chord test reads one bit per sample.
+    chord_cells: Vec<u64>,
 }
 
 impl HumanModel {
@@ -60,7 +65,17 @@ impl HumanModel {
         let region = routes::main_region(&map.grid, cfg.wall_buffer);
         let goals = routes::goal_points(map, map_seed, &region, cfg.goals_per_room)?;
         let flat: Vec<(f64, f64)> = goals.iter().flatten().copied().collect();
+        let grid = &map.grid;
+        let chord_clearance = cfg.wall_buffer.min(1.5 * grid.cell);
+        let mut chord_cells = vec![0u64; (grid.nx * grid.ny).div_ceil(64)];
+        for i in 0..grid.nx * grid.ny {
+            if grid.free_at(i) && grid.wall_distance_at(i) >= chord_clearance {
+                chord_cells[i / 64] |= 1 << (i % 64);
+            }
+        }
         Ok(HumanModel {
+            chord_clearance,
+            chord_cells,
             chain: RoomChain::new(map, map_seed, cfg),
             per_room: cfg.goals_per_room,
             routes: RouteCache::new(flat, cfg.wall_buffer),
@@ -121,12 +136,11 @@ pub struct Humans {
     dwell: Dwell,
     speed: [f64; 2],
     lookahead: f64,
-    chord_clearance: f64,
 }
 
 impl Humans {
     /// `cfg.count` humans for episode `seed`.
-    pub fn new(model: &HumanModel, grid: &Grid, cfg: &HumanConfig, seed: u64) -> Humans {
+    pub fn new(model: &HumanModel, cfg: &HumanConfig, seed: u64) -> Humans {
         let dwell = Dwell::new(cfg);
         let humans = (0..cfg.count)
             .map(|j| {
@@ -158,7 +172,6 @@ impl Humans {
             dwell,
             speed: cfg.speed,
             lookahead: cfg.lookahead,
-            chord_clearance: cfg.wall_buffer.min(1.5 * grid.cell),
         }
     }
 
@@ -183,14 +196,7 @@ impl Humans {
                 }
             }
             if matches!(h.phase, Phase::Walk { .. }) {
-                walk(
-                    h,
-                    grid,
-                    dt,
-                    self.lookahead,
-                    self.chord_clearance,
-                    &self.dwell,
-                );
+                walk(h, model, grid, dt, self.lookahead, &self.dwell);
             }
             let (dx, dy) = (h.x - x0, h.y - y0);
             let d2 = dx * dx + dy * dy;
@@ -225,22 +231,31 @@ fn start_leg(h: &mut Human, model: &HumanModel, grid: &Grid, speed: [f64; 2]) {
 }
 
 /// Whether the chord a → b is clear: samples every half cell (b included) in cells with wall
-/// distance ≥ `clearance`.
+/// distance ≥ the model's `chord_clearance`.
 #[inline]
-fn chord_clear(grid: &Grid, a: (f64, f64), b: (f64, f64), clearance: f64) -> bool {
+fn chord_clear(model: &HumanModel, grid: &Grid, a: (f64, f64), b: (f64, f64)) -> bool {
     let (dx, dy) = (b.0 - a.0, b.1 - a.1);
     let len = (dx * dx + dy * dy).sqrt();
-    let n = ((len / (0.5 * grid.cell)).ceil() as usize).max(1);
+    let n = ceil_count(len / (0.5 * grid.cell)).max(1);
     let inv = 1.0 / n as f64;
     (1..=n).all(|i| {
         let t = i as f64 * inv;
         let (x, y) = (a.0 + t * dx, a.1 + t * dy);
         grid.index_of(x, y)
-            .is_some_and(|c| grid.free_at(c) && grid.wall_distance_at(c) >= clearance)
+            .is_some_and(|c| model.chord_cells[c / 64] >> (c % 64) & 1 != 0)
     })
 }
 
-fn walk(h: &mut Human, grid: &Grid, dt: f64, lookahead: f64, clearance: f64, dwell: &Dwell) {
+/// `⌈v⌉` as a count for a finite `v ≥ 0` (0 for NaN): `f64::ceil` is a libm call on the
+/// baseline x86_64 target, and chords take one per test.
+#[inline]
+fn ceil_count(v: f64) -> usize {
+    let i = v as usize;
+    i.saturating_add(usize::from((i as f64) < v))
+}
+
+fn walk(h: &mut Human, model: &HumanModel, grid: &Grid, dt: f64, lookahead: f64, dwell: &Dwell) {
+    let clearance = model.chord_clearance;
     let Phase::Walk {
         route,
         target,
@@ -279,7 +294,7 @@ fn walk(h: &mut Human, grid: &Grid, dt: f64, lookahead: f64, clearance: f64, dwe
         let mut chosen = (open && j > last).then_some(j);
         let mut c = if chosen.is_some() { last } else { j };
         while c > last {
-            if chord_clear(grid, pos, route[c], clearance) {
+            if chord_clear(model, grid, pos, route[c]) {
                 chosen = Some(c);
                 break;
             }

@@ -37,7 +37,7 @@ fn simulate(steps: u32, seed: u64) -> (Vec<f64>, Vec<(usize, usize)>, Humans) {
     let site = default_site();
     let grid = &site.map.grid;
     let model = &site.humans;
-    let mut hs = Humans::new(model, grid, &s.humans, seed);
+    let mut hs = Humans::new(model, &s.humans, seed);
     let mut dwells = Vec::new();
     let mut legs = Vec::new();
     let mut walking_since = vec![None; hs.len()];

@@ -55,7 +55,7 @@ impl DriveLimits {
 
 const UNREACHED: f32 = f32::INFINITY;
 
-#[derive(Clone, Copy, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 struct Item {
     d: f32,
     idx: u32,
@@ -95,36 +95,9 @@ fn wall_penalty(grid: &Grid, idx: usize) -> f32 {
 impl Field {
     /// Dijkstra from `sources` (cell indices; impassable ones are kept as sources anyway).
     pub fn new(grid: &Grid, sources: &[usize], clearance: f64) -> Field {
-        let n = grid.nx * grid.ny;
-        let mut dist = vec![UNREACHED; n];
-        let mut heap = BinaryHeap::new();
-        for &s in sources {
-            if s < n && dist[s] > 0.0 {
-                dist[s] = 0.0;
-                heap.push(Item {
-                    d: 0.0,
-                    idx: s as u32,
-                });
-            }
-        }
-        while let Some(Item { d, idx }) = heap.pop() {
-            let i = idx as usize;
-            if d > dist[i] {
-                continue;
-            }
-            for (j, diag) in grid.neighbours(i, |j| passable(grid, j, clearance)) {
-                let step = if diag { std::f32::consts::SQRT_2 } else { 1.0 };
-                let nd = d + step * grid.cell as f32 * wall_penalty(grid, j);
-                if nd < dist[j] {
-                    dist[j] = nd;
-                    heap.push(Item {
-                        d: nd,
-                        idx: j as u32,
-                    });
-                }
-            }
-        }
-        Field { dist, clearance }
+        let mut lazy = LazyField::new(grid, sources, clearance);
+        lazy.settle(grid, UNREACHED);
+        lazy.field
     }
 
     /// Field value (weighted metres) of a cell; infinite when unreachable.
@@ -194,6 +167,135 @@ impl Field {
     /// The clearance the field was built with.
     pub fn clearance(&self) -> f64 {
         self.clearance
+    }
+}
+
+/// A [`Field`] computed only as far as its queries need: the Dijkstra of [`Field::new`],
+/// paused once every cell up to the value asked for is settled, resumed by the next query.
+///
+/// Exact: a query's answer is the full field's. Dijkstra settles cells in order of their
+/// final value, so after every heap item of value ≤ `b` is popped, every cell whose final
+/// value is ≤ `b` holds it, and every other cell holds a tentative value > `b`. A point's value
+/// is its entry cell's, settled by one such pause at the cell's tentative value (all of the
+/// field when the cell is unreached); a descent only visits cells below its entry's value,
+/// and a settled cell's neighbours were relaxed when it was popped, so the finiteness test of
+/// the descent's corner rule reads as on the full field. SF, whose robots mostly chase an
+/// estimate near themselves, pays for the disc around the robot instead of the building.
+#[derive(Clone, Debug)]
+pub struct LazyField {
+    field: Field,
+    heap: BinaryHeap<Item>,
+}
+
+impl LazyField {
+    /// The sources seeded, nothing expanded yet.
+    pub fn new(grid: &Grid, sources: &[usize], clearance: f64) -> LazyField {
+        let n = grid.nx * grid.ny;
+        let mut dist = vec![UNREACHED; n];
+        let mut heap = BinaryHeap::new();
+        for &s in sources {
+            if s < n && dist[s] > 0.0 {
+                dist[s] = 0.0;
+                heap.push(Item {
+                    d: 0.0,
+                    idx: s as u32,
+                });
+            }
+        }
+        LazyField {
+            field: Field { dist, clearance },
+            heap,
+        }
+    }
+
+    /// Pops every heap item of value ≤ `bound` (all of them for an infinite bound).
+    fn settle(&mut self, grid: &Grid, bound: f32) {
+        while self.heap.peek().is_some_and(|top| top.d <= bound) {
+            self.pop(grid);
+        }
+    }
+
+    /// Pops the least heap item and relaxes its cell's neighbours (nothing for a stale item);
+    /// the cell popped, `None` when the field is complete.
+    fn pop(&mut self, grid: &Grid) -> Option<usize> {
+        let Item { d, idx } = self.heap.pop()?;
+        let i = idx as usize;
+        let dist = &mut self.field.dist;
+        if d > dist[i] {
+            return Some(i);
+        }
+        let clearance = self.field.clearance;
+        for (j, diag) in grid.neighbours(i, |j| passable(grid, j, clearance)) {
+            let step = if diag { std::f32::consts::SQRT_2 } else { 1.0 };
+            let nd = d + step * grid.cell as f32 * wall_penalty(grid, j);
+            if nd < dist[j] {
+                dist[j] = nd;
+                self.heap.push(Item {
+                    d: nd,
+                    idx: j as u32,
+                });
+            }
+        }
+        Some(i)
+    }
+
+    /// Settles what [`Field::entry`] reads at `p`: its own cell, or when that cannot be
+    /// reached, the cells within 1 m.
+    fn settle_at(&mut self, grid: &Grid, p: (f64, f64)) {
+        let Some((cx, cy)) = grid.cell_of(p.0, p.1) else {
+            return;
+        };
+        let own = cy * grid.nx + cx;
+        if passable(grid, own, self.field.clearance) || self.field.dist[own] == 0.0 {
+            self.reach(grid, (cx, cy), 0);
+            if self.field.dist[own].is_finite() {
+                return;
+            }
+        }
+        self.reach(grid, (cx, cy), (1.0 / grid.cell).ceil() as i64);
+    }
+
+    /// Expands until a free cell within `k` cells (Chebyshev) of `c` holds a value, then settles
+    /// up to the least such value — from then on the box's least value and the cells that hold
+    /// it are final. The whole field when none can be reached.
+    fn reach(&mut self, grid: &Grid, c: (usize, usize), k: i64) {
+        let (cx, cy) = (c.0 as i64, c.1 as i64);
+        loop {
+            let mut m = UNREACHED;
+            for y in cy - k..=cy + k {
+                for x in cx - k..=cx + k {
+                    if grid.free_cell(x, y) {
+                        m = m.min(self.field.dist[y as usize * grid.nx + x as usize]);
+                    }
+                }
+            }
+            if m.is_finite() {
+                self.settle(grid, m);
+                return;
+            }
+            // Only a cell next to the box can give the box a value.
+            loop {
+                let Some(i) = self.pop(grid) else {
+                    return;
+                };
+                let (ix, iy) = ((i % grid.nx) as i64, (i / grid.nx) as i64);
+                if (ix - cx).abs() <= k + 1 && (iy - cy).abs() <= k + 1 {
+                    break;
+                }
+            }
+        }
+    }
+
+    /// [`Field::at_point`] of the full field.
+    pub fn at_point(&mut self, grid: &Grid, p: (f64, f64)) -> f32 {
+        self.settle_at(grid, p);
+        self.field.at_point(grid, p)
+    }
+
+    /// [`Field::descend`] of the full field.
+    pub fn descend(&mut self, grid: &Grid, p: (f64, f64)) -> Option<Vec<(f64, f64)>> {
+        self.settle_at(grid, p);
+        self.field.descend(grid, p)
     }
 }
 

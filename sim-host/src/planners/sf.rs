@@ -38,7 +38,7 @@
 //!
 //! Everything is a function of the observation sequence (no randomness): the planner is
 //! deterministic.
-use super::nav::{self, simplify, DriveLimits, Field, Follower, Kin, Track};
+use super::nav::{self, simplify, DriveLimits, Follower, Kin, LazyField, Track};
 use super::{Command, EpisodeContext, Observation, Planner};
 use crate::map::Map;
 use cisense_runtime::belief::NEVER;
@@ -89,7 +89,7 @@ struct Leg {
 /// An estimate's route field, for the grid cell the estimate was in.
 struct Goal {
     cell: usize,
-    field: Field,
+    field: LazyField,
 }
 
 /// A finished target: `(robot, estimate, its age in steps when assigned, how it ended)`.
@@ -270,7 +270,7 @@ impl Planner for SfPlanner {
 
 impl SfPlanner {
     /// The route field of estimate `j` at `e` (cached while the estimate stays in its cell).
-    fn goal(&mut self, j: usize, e: (f64, f64)) -> Option<&Field> {
+    fn goal(&mut self, j: usize, e: (f64, f64)) -> Option<&mut LazyField> {
         let grid = &self.map.grid;
         let cell = grid.index_of(e.0, e.1)?;
         if self.goals.len() <= j {
@@ -293,10 +293,10 @@ impl SfPlanner {
                     }
                 }
             }
-            let field = Field::new(grid, &src, c);
+            let field = LazyField::new(grid, &src, c);
             self.goals[j] = Some(Goal { cell, field });
         }
-        self.goals[j].as_ref().map(|g| &g.field)
+        self.goals[j].as_mut().map(|g| &mut g.field)
     }
 
     /// Robot `r`'s exact score for estimate `j` (module docs), `None` if `j` was seen at this

@@ -176,11 +176,10 @@ impl World {
         {
             return Err(WorldError::FixedCamera(i));
         }
-        let grid = &site.map.grid;
         let limits = scenario.frame_limits();
         let kinematics = Kinematics::new(&scenario.robots, scenario.episode.dt);
         let robots = start_poses(&site, scenario, seed)?;
-        let humans = Humans::new(&site.humans, grid, &scenario.humans, seed);
+        let humans = Humans::new(&site.humans, &scenario.humans, seed);
         let n = robots.len();
         let m = humans.len();
         let out = StepOutput {
