@@ -13,8 +13,8 @@
 use crate::map::Grid;
 use crate::math;
 use crate::sensors::camera::wrap_pi;
-use std::cmp::Ordering;
 use std::collections::BinaryHeap;
+use std::sync::Arc;
 
 /// The robot limits the baselines plan under (the learned policy's limits).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -55,20 +55,27 @@ impl DriveLimits {
 
 const UNREACHED: f32 = f32::INFINITY;
 
-#[derive(Clone, Copy, Debug, PartialEq)]
-struct Item {
-    d: f32,
-    idx: u32,
-}
-impl Eq for Item {}
-impl Ord for Item {
-    fn cmp(&self, o: &Self) -> Ordering {
-        o.d.total_cmp(&self.d).then(o.idx.cmp(&self.idx))
+/// A heap entry: the value in the high half, the cell in the low half, so that the integer
+/// order is the order Dijkstra pops in (least value, then least cell; values are ≥ 0, whose
+/// `f32` bit patterns order as the values do). One `u64` compare instead of a float
+/// `total_cmp` and a tie-break.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+struct Item(std::cmp::Reverse<u64>);
+
+impl Item {
+    #[inline]
+    fn new(d: f32, idx: usize) -> Item {
+        Item(std::cmp::Reverse(u64::from(d.to_bits()) << 32 | idx as u64))
     }
-}
-impl PartialOrd for Item {
-    fn partial_cmp(&self, o: &Self) -> Option<Ordering> {
-        Some(self.cmp(o))
+
+    #[inline]
+    fn d(self) -> f32 {
+        f32::from_bits((self.0 .0 >> 32) as u32)
+    }
+
+    #[inline]
+    fn idx(self) -> usize {
+        (self.0 .0 & 0xffff_ffff) as usize
     }
 }
 
@@ -95,7 +102,7 @@ fn wall_penalty(grid: &Grid, idx: usize) -> f32 {
 impl Field {
     /// Dijkstra from `sources` (cell indices; impassable ones are kept as sources anyway).
     pub fn new(grid: &Grid, sources: &[usize], clearance: f64) -> Field {
-        let mut lazy = LazyField::new(grid, sources, clearance);
+        let mut lazy = LazyField::new(grid, Arc::new(NavCosts::new(grid, clearance)), sources);
         lazy.settle(grid, UNREACHED);
         lazy.field
     }
@@ -185,32 +192,65 @@ impl Field {
 pub struct LazyField {
     field: Field,
     heap: BinaryHeap<Item>,
+    costs: Arc<NavCosts>,
+}
+
+/// What a Dijkstra step reads of a cell at one clearance, read once per map instead of per
+/// relaxation: passability as a bit mask, and the wall penalty.
+#[derive(Debug)]
+pub struct NavCosts {
+    clearance: f64,
+    passable: Vec<u64>,
+    penalty: Vec<f32>,
+}
+
+impl NavCosts {
+    /// The costs of `grid` at `clearance`.
+    pub fn new(grid: &Grid, clearance: f64) -> NavCosts {
+        let n = grid.nx * grid.ny;
+        let mut passable_bits = vec![0u64; n.div_ceil(64)];
+        for i in (0..n).filter(|&i| passable(grid, i, clearance)) {
+            passable_bits[i / 64] |= 1 << (i % 64);
+        }
+        NavCosts {
+            clearance,
+            passable: passable_bits,
+            penalty: (0..n).map(|i| wall_penalty(grid, i)).collect(),
+        }
+    }
+
+    /// [`passable`] at the costs' clearance (false off the grid).
+    #[inline]
+    fn passable(&self, i: usize) -> bool {
+        self.passable
+            .get(i / 64)
+            .is_some_and(|w| w >> (i % 64) & 1 != 0)
+    }
 }
 
 impl LazyField {
-    /// The sources seeded, nothing expanded yet.
-    pub fn new(grid: &Grid, sources: &[usize], clearance: f64) -> LazyField {
+    /// The sources seeded, nothing expanded yet; `costs` must be of `grid`.
+    pub fn new(grid: &Grid, costs: Arc<NavCosts>, sources: &[usize]) -> LazyField {
+        let clearance = costs.clearance;
         let n = grid.nx * grid.ny;
         let mut dist = vec![UNREACHED; n];
         let mut heap = BinaryHeap::new();
         for &s in sources {
             if s < n && dist[s] > 0.0 {
                 dist[s] = 0.0;
-                heap.push(Item {
-                    d: 0.0,
-                    idx: s as u32,
-                });
+                heap.push(Item::new(0.0, s));
             }
         }
         LazyField {
             field: Field { dist, clearance },
             heap,
+            costs,
         }
     }
 
     /// Pops every heap item of value ≤ `bound` (all of them for an infinite bound).
     fn settle(&mut self, grid: &Grid, bound: f32) {
-        while self.heap.peek().is_some_and(|top| top.d <= bound) {
+        while self.heap.peek().is_some_and(|top| top.d() <= bound) {
             self.pop(grid);
         }
     }
@@ -218,22 +258,23 @@ impl LazyField {
     /// Pops the least heap item and relaxes its cell's neighbours (nothing for a stale item);
     /// the cell popped, `None` when the field is complete.
     fn pop(&mut self, grid: &Grid) -> Option<usize> {
-        let Item { d, idx } = self.heap.pop()?;
-        let i = idx as usize;
+        let item = self.heap.pop()?;
+        let (d, i) = (item.d(), item.idx());
         let dist = &mut self.field.dist;
         if d > dist[i] {
             return Some(i);
         }
-        let clearance = self.field.clearance;
-        for (j, diag) in grid.neighbours(i, |j| passable(grid, j, clearance)) {
-            let step = if diag { std::f32::consts::SQRT_2 } else { 1.0 };
-            let nd = d + step * grid.cell as f32 * wall_penalty(grid, j);
+        let costs = &*self.costs;
+        // `step · cell · penalty` as `Field` always evaluated it (left to right), bit for bit.
+        let scaled = [
+            grid.cell as f32,
+            std::f32::consts::SQRT_2 * grid.cell as f32,
+        ];
+        for (j, diag) in grid.neighbours(i, |j| costs.passable(j)) {
+            let nd = d + scaled[usize::from(diag)] * costs.penalty[j];
             if nd < dist[j] {
                 dist[j] = nd;
-                self.heap.push(Item {
-                    d: nd,
-                    idx: j as u32,
-                });
+                self.heap.push(Item::new(nd, j));
             }
         }
         Some(i)
@@ -246,7 +287,7 @@ impl LazyField {
             return;
         };
         let own = cy * grid.nx + cx;
-        if passable(grid, own, self.field.clearance) || self.field.dist[own] == 0.0 {
+        if self.costs.passable(own) || self.field.dist[own] == 0.0 {
             self.reach(grid, (cx, cy), 0);
             if self.field.dist[own].is_finite() {
                 return;
@@ -703,6 +744,72 @@ mod tests {
         for &(x, y) in &p[1..] {
             assert!(g.wall_distance(x, y) >= 0.5 - 1e-9);
         }
+    }
+
+    /// The lazy field answers every query as the full one, in any order of queries: random
+    /// source sets on the default map (near walls, in other components, off the grid), each
+    /// queried at many points (`at_point` and `descend`, interleaved).
+    #[test]
+    fn lazy_field_is_the_full_field() {
+        let s = crate::scenario::Scenario::default();
+        let g = crate::map::generate(&s.map).unwrap().grid;
+        let clearance = DriveLimits::from_scenario(&s).path_clearance();
+        let costs = Arc::new(NavCosts::new(&g, clearance));
+        let mut rng = crate::scenario::rng::stream(11, "test.lazy_field");
+        let mut point = |rng: &mut crate::scenario::rng::Rng| {
+            (
+                crate::humans::chain::uniform(rng, -1.0, s.map.width + 1.0),
+                crate::humans::chain::uniform(rng, -1.0, s.map.height + 1.0),
+            )
+        };
+        let mut partial = 0;
+        for _ in 0..40 {
+            let sources: Vec<usize> = (0..1 + crate::humans::chain::below(&mut rng, 4))
+                .filter_map(|_| {
+                    let p = point(&mut rng);
+                    g.index_of(p.0, p.1)
+                })
+                .collect();
+            // The first source a passable cell, as SF's are.
+            let Some(first) = (0..)
+                .map(|_| point(&mut rng))
+                .find_map(|p| g.index_of(p.0, p.1).filter(|&i| costs.passable(i)))
+            else {
+                continue;
+            };
+            let sources = [vec![first], sources].concat();
+            let full = Field::new(&g, &sources, clearance);
+            let mut lazy = LazyField::new(&g, costs.clone(), &sources);
+            let c = g.centre(first);
+            for k in 0..60 {
+                // Twenty queries within 1.5 m of a source first, then anywhere.
+                let p = if k < 20 {
+                    let r = crate::humans::chain::uniform(&mut rng, -1.5, 1.5);
+                    (
+                        c.0 + r,
+                        c.1 + crate::humans::chain::uniform(&mut rng, -1.5, 1.5),
+                    )
+                } else {
+                    point(&mut rng)
+                };
+                if k == 20 {
+                    partial += usize::from(!lazy.heap.is_empty());
+                }
+                if k % 2 == 0 {
+                    assert_eq!(
+                        lazy.at_point(&g, p).to_bits(),
+                        full.at_point(&g, p).to_bits(),
+                        "{p:?}"
+                    );
+                } else {
+                    assert_eq!(lazy.descend(&g, p), full.descend(&g, p), "{p:?}");
+                }
+            }
+        }
+        assert!(
+            partial > 10,
+            "{partial} fields partial after the near queries"
+        );
     }
 
     #[test]

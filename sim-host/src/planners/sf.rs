@@ -38,7 +38,7 @@
 //!
 //! Everything is a function of the observation sequence (no randomness): the planner is
 //! deterministic.
-use super::nav::{self, simplify, DriveLimits, Follower, Kin, LazyField, Track};
+use super::nav::{self, simplify, DriveLimits, Follower, Kin, LazyField, NavCosts, Track};
 use super::{Command, EpisodeContext, Observation, Planner};
 use crate::map::Map;
 use cisense_runtime::belief::NEVER;
@@ -99,6 +99,8 @@ pub type Finished = (usize, usize, u64, Outcome);
 pub struct SfPlanner {
     map: Arc<Map>,
     limits: DriveLimits,
+    /// The map's navigation costs at the path clearance, shared by every route field.
+    costs: Arc<NavCosts>,
     legs: Vec<Option<Leg>>,
     /// Per estimate, its route field (see the module docs), `None` until first needed.
     goals: Vec<Option<Goal>>,
@@ -112,6 +114,7 @@ impl SfPlanner {
     /// A planner on `map` under the robot limits `limits`.
     pub fn new(map: Arc<Map>, limits: DriveLimits) -> SfPlanner {
         SfPlanner {
+            costs: Arc::new(NavCosts::new(&map.grid, limits.path_clearance())),
             map,
             limits,
             legs: Vec::new(),
@@ -293,7 +296,7 @@ impl SfPlanner {
                     }
                 }
             }
-            let field = LazyField::new(grid, &src, c);
+            let field = LazyField::new(grid, self.costs.clone(), &src);
             self.goals[j] = Some(Goal { cell, field });
         }
         self.goals[j].as_mut().map(|g| &mut g.field)
