@@ -22,10 +22,13 @@ pub fn cos(x: f64) -> f64 {
     libm::cos(x)
 }
 
-/// (sin x, cos x), the same bits as [`sin`] and [`cos`] apart.
+/// (sin x, cos x), the same bits as [`sin`] and [`cos`] apart, with one argument reduction:
+/// musl's `sincos` runs the same kernels on the same reduced argument (its one difference,
+/// `k_sin` instead of `x` itself for 2⁻²⁷·√2 ≤ |x| < 2⁻²⁶, rounds to `x`: the cubic term is
+/// below half an ulp; test `sin_cos_is_sin_and_cos`).
 #[inline]
 pub fn sin_cos(x: f64) -> (f64, f64) {
-    (libm::sin(x), libm::cos(x))
+    libm::sincos(x)
 }
 
 /// tan x.
@@ -96,6 +99,60 @@ mod tests {
             }
             if x.abs() < 1.5 {
                 assert!(close(tan(x), x.tan()));
+            }
+        }
+    }
+
+    /// `sin_cos` is `(sin, cos)` bit for bit: every exponent's range (random significands),
+    /// the tiny band where `sincos` takes `k_sin`, multiples of π/4 and their neighbours,
+    /// huge arguments, and the non-finite ones.
+    #[test]
+    fn sin_cos_is_sin_and_cos() {
+        let mut rng = crate::scenario::rng::stream(13, "test.sin_cos");
+        let check = |x: f64| {
+            let (s, c) = sin_cos(x);
+            assert_eq!(
+                (s.to_bits(), c.to_bits()),
+                (sin(x).to_bits(), cos(x).to_bits()),
+                "{x:e}"
+            );
+        };
+        for exp in 0..2047u64 {
+            for _ in 0..500 {
+                let bits = exp << 52 | rand_core::RngCore::next_u64(&mut rng) >> 12;
+                check(f64::from_bits(bits));
+                check(-f64::from_bits(bits));
+            }
+        }
+        let (lo, hi) = (
+            (2f64.powi(-27) * 2f64.sqrt()).to_bits(),
+            2f64.powi(-26).to_bits(),
+        );
+        for _ in 0..1_000_000 {
+            check(f64::from_bits(
+                lo + rand_core::RngCore::next_u64(&mut rng) % (hi - lo),
+            ));
+        }
+        for k in -4000i32..4000 {
+            let x = f64::from(k) * std::f64::consts::FRAC_PI_4;
+            for d in -2i64..=2 {
+                check(f64::from_bits((x.to_bits() as i64 + d) as u64));
+            }
+        }
+        for x in [
+            0.0,
+            -0.0,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+            f64::MAX,
+            1e300,
+        ] {
+            let (s, c) = sin_cos(x);
+            assert_eq!(s.is_nan(), sin(x).is_nan());
+            assert_eq!(c.is_nan(), cos(x).is_nan());
+            if !s.is_nan() {
+                check(x);
             }
         }
     }
