@@ -87,6 +87,17 @@ impl Grid {
         self.cell_of(x, y).map(|(ix, iy)| iy * self.nx + ix)
     }
 
+    /// `(ix, iy)` of a cell by linear index, in 32-bit arithmetic where the grid allows (a
+    /// 64-bit division costs several times a 32-bit one, and every grid search divides per
+    /// cell it visits).
+    #[inline]
+    pub fn coords(&self, i: usize) -> (usize, usize) {
+        match (u32::try_from(i), u32::try_from(self.nx)) {
+            (Ok(i), Ok(nx)) if nx > 0 => ((i % nx) as usize, (i / nx) as usize),
+            _ => (i % self.nx, i / self.nx),
+        }
+    }
+
     /// Centre of a cell by linear index.
     #[inline]
     pub fn centre(&self, idx: usize) -> (f64, f64) {
@@ -105,7 +116,8 @@ impl Grid {
         passable: impl Fn(usize) -> bool + 'a,
     ) -> impl Iterator<Item = (usize, bool)> + 'a {
         let (nx, ny) = (self.nx as i64, self.ny as i64);
-        let (ix, iy) = ((i % self.nx) as i64, (i / self.nx) as i64);
+        let (ix, iy) = self.coords(i);
+        let (ix, iy) = (ix as i64, iy as i64);
         let at = move |x: i64, y: i64| (y * nx + x) as usize;
         NEIGHBOURS.into_iter().filter_map(move |(dx, dy)| {
             let (jx, jy) = (ix + dx, iy + dy);

@@ -4,7 +4,6 @@
 //! robots with their radius. The search is deterministic: ties on `f` are broken by `g` and
 //! then by cell index, so the same query gives the same path on every run and thread.
 use super::grid::Grid;
-use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
 const SQRT2: f64 = std::f64::consts::SQRT_2;
@@ -20,24 +19,30 @@ pub struct AStar {
     heap: BinaryHeap<Node>,
 }
 
-#[derive(Clone, Copy, Debug, PartialEq)]
-struct Node {
-    f: f64,
-    g: f64,
-    idx: u32,
-}
-impl Eq for Node {}
-impl Ord for Node {
-    fn cmp(&self, o: &Self) -> Ordering {
-        // Min-heap on f, then larger g first (deeper), then smaller index.
-        o.f.total_cmp(&self.f)
-            .then(self.g.total_cmp(&o.g))
-            .then(o.idx.cmp(&self.idx))
+/// A heap entry, ordered as the search pops: least `f`, then largest `g` (deeper), then least
+/// cell. `f` and `g` are ≥ 0, whose `f64` bit patterns order as the values do, so the order is
+/// one integer tuple compare instead of two float `total_cmp`s.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+struct Node(std::cmp::Reverse<(u64, std::cmp::Reverse<u64>, u32)>);
+
+impl Node {
+    #[inline]
+    fn new(f: f64, g: f64, idx: usize) -> Node {
+        Node(std::cmp::Reverse((
+            f.to_bits(),
+            std::cmp::Reverse(g.to_bits()),
+            idx as u32,
+        )))
     }
-}
-impl PartialOrd for Node {
-    fn partial_cmp(&self, o: &Self) -> Option<Ordering> {
-        Some(self.cmp(o))
+
+    #[inline]
+    fn g(self) -> f64 {
+        f64::from_bits(self.0 .0 .1 .0)
+    }
+
+    #[inline]
+    fn idx(self) -> usize {
+        self.0 .0 .2 as usize
     }
 }
 
@@ -74,8 +79,9 @@ impl AStar {
         let gen = self.generation;
         let (tx, ty) = ((t % grid.nx) as f64, (t / grid.nx) as f64);
         let h = |i: usize| {
-            let dx = ((i % grid.nx) as f64 - tx).abs();
-            let dy = ((i / grid.nx) as f64 - ty).abs();
+            let (ix, iy) = grid.coords(i);
+            let dx = (ix as f64 - tx).abs();
+            let dy = (iy as f64 - ty).abs();
             dx.max(dy) + (SQRT2 - 1.0) * dx.min(dy)
         };
         let passable =
@@ -84,13 +90,9 @@ impl AStar {
         self.g[s] = 0.0;
         self.stamp[s] = gen;
         self.parent[s] = s as u32;
-        self.heap.push(Node {
-            f: h(s),
-            g: 0.0,
-            idx: s as u32,
-        });
-        while let Some(Node { g, idx, .. }) = self.heap.pop() {
-            let i = idx as usize;
+        self.heap.push(Node::new(h(s), 0.0, s));
+        while let Some(node) = self.heap.pop() {
+            let (g, i) = (node.g(), node.idx());
             if self.closed[i] == gen {
                 continue;
             }
@@ -107,11 +109,7 @@ impl AStar {
                     self.stamp[j] = gen;
                     self.g[j] = ng;
                     self.parent[j] = i as u32;
-                    self.heap.push(Node {
-                        f: ng + h(j),
-                        g: ng,
-                        idx: j as u32,
-                    });
+                    self.heap.push(Node::new(ng + h(j), ng, j));
                 }
             }
         }

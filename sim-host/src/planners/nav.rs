@@ -319,7 +319,8 @@ impl LazyField {
                 let Some(i) = self.pop(grid) else {
                     return;
                 };
-                let (ix, iy) = ((i % grid.nx) as i64, (i / grid.nx) as i64);
+                let (ix, iy) = grid.coords(i);
+                let (ix, iy) = (ix as i64, iy as i64);
                 if (ix - cx).abs() <= k + 1 && (iy - cy).abs() <= k + 1 {
                     break;
                 }
