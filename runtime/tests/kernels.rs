@@ -111,8 +111,9 @@ proptest! {
         prop_assert_eq!(rescale_i32(acc, m, shift), sat_i32(rescale(acc, m, shift)));
     }
 
-    /// The dispatching kernel (SMLAD where the target has it, `cfg(cisense_dsp)`) and the
-    /// portable one both equal an exact integer reference (wrapping i32 sums, the requant in
+    /// The dispatching kernel (SMLAD where the target has it, `cfg(cisense_dsp)`; the AVX2
+    /// build of the portable kernel on x86-64 hosts that have AVX2, as this test's host
+    /// usually does) and the portable one both equal an exact integer reference (wrapping i32 sums, the requant in
     /// i64) bit for bit, for int16 and int8 inputs, on random shapes and values, x shorter
     /// than a row included. On the DSP boards the firmware self-test runs the same comparison
     /// of the two paths (`firmware/src/selftest.rs`, `check_kernels`).
