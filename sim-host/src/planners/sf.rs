@@ -19,9 +19,11 @@
 //!   the straight line bounds the route from below, so `age_j − λ · (‖p_r − e_j‖ − REACH −
 //!   [`ENTRY_SLACK`]) / v_max` bounds the score from above, and candidates are read in the
 //!   order of that bound until it falls below the best score found. The result is the exact
-//!   greedy assignment over every pair's route. Cost: a field (one Dijkstra over the grid)
-//!   for each estimate that moved and can still win, which is most humans just lost from view
-//!   near a robot: ≈ 1.2 s per 500-step episode at n = 3–5 against WS's 0.07 s.
+//!   greedy assignment over every pair's route. Cost: a field for each estimate that moved
+//!   and can still win, which is most humans just lost from view near a robot (≈ 300 per
+//!   500-step episode); each is a [`LazyField`], its Dijkstra expanded only as far as the
+//!   robots that read it (≈ 5 400 cells on average, a third of the building): ≈ 90 ms per
+//!   episode at n = 3–5 against WS's 14 ms (main suite, 2 cores).
 //! * **Assignment.** Greedy ([`greedy_assign`]): among the robots that need a target and the
 //!   estimates no robot holds, the pair with the highest score is assigned first, then the
 //!   next, … (ties: lower robot index, then lower estimate index), so no two robots ever hold
