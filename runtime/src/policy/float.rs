@@ -253,6 +253,7 @@ const LANES: usize = 8;
 /// order. The independent lanes let the compiler keep the sums in SIMD registers (a serial fold
 /// is bound by the add latency: the trainer's rollout spent a quarter of its time there), and
 /// since Rust never reassociates or fuses float operations, the bits are the same everywhere.
+#[inline(always)]
 pub fn dot_f32(w: &[f32], x: &[f32]) -> f32 {
     let n = w.len().min(x.len());
     let (w, x) = (w.get(..n).unwrap_or(&[]), x.get(..n).unwrap_or(&[]));
@@ -274,15 +275,47 @@ pub fn dot_f32(w: &[f32], x: &[f32]) -> f32 {
 
 /// y = W x + b over slices (lengths from the weights; short inputs read as missing terms).
 pub fn linear_f32<T: AsRef<[f32]>>(l: &Linear<T>, x: &[f32], y: &mut [f32], relu: bool) {
-    let cols = l.cols.max(1);
-    for ((o, row), b) in y
-        .iter_mut()
-        .zip(l.w.as_ref().chunks_exact(cols))
-        .zip(l.b.as_ref())
-    {
-        let s = *b + dot_f32(row, x);
-        *o = if relu { s.max(0.0) } else { s };
+    let written = affine_f32(l.w.as_ref(), l.cols, l.b.as_ref(), x, y);
+    if relu {
+        for o in y.iter_mut().take(written) {
+            *o = o.max(0.0);
+        }
     }
+}
+
+/// `y_o = b_o + dot_f32(W_o, x)` for the rows of `w` (`cols` wide), on x86-64 hosts with AVX2
+/// compiled for it: the eight lanes of [`dot_f32`] then fill one 256-bit register instead of
+/// two 128-bit ones. The same operations in the same order (Rust neither fuses nor
+/// reassociates), so the same bits; the trainer's rollouts and the `marl-float` methods run
+/// every robot-step through here. Returns the outputs written.
+#[inline]
+fn affine_f32(w: &[f32], cols: usize, b: &[f32], x: &[f32], y: &mut [f32]) -> usize {
+    #[cfg(all(feature = "std", target_arch = "x86_64"))]
+    {
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2 (checked just above).
+            return unsafe { affine_f32_avx2(w, cols, b, x, y) };
+        }
+    }
+    affine_f32_body(w, cols, b, x, y)
+}
+
+/// [`affine_f32`] with AVX2 enabled; callers check for it first.
+#[cfg(all(feature = "std", target_arch = "x86_64"))]
+#[target_feature(enable = "avx2")]
+fn affine_f32_avx2(w: &[f32], cols: usize, b: &[f32], x: &[f32], y: &mut [f32]) -> usize {
+    affine_f32_body(w, cols, b, x, y)
+}
+
+/// [`affine_f32`]'s body, always inlined (so the AVX2 caller compiles it with AVX2).
+#[inline(always)]
+fn affine_f32_body(w: &[f32], cols: usize, b: &[f32], x: &[f32], y: &mut [f32]) -> usize {
+    let mut written = 0;
+    for ((o, row), b) in y.iter_mut().zip(w.chunks_exact(cols.max(1))).zip(b) {
+        *o = *b + dot_f32(row, x);
+        written += 1;
+    }
+    written
 }
 
 fn sigmoid(x: f32) -> f32 {
@@ -293,21 +326,8 @@ fn sigmoid(x: f32) -> f32 {
 pub fn gru_f32<T: AsRef<[f32]>>(g: &Gru<T>, x: &[f32], h: &mut [f32; D]) {
     let mut gi = [0.0f32; GATES];
     let mut gh = [0.0f32; GATES];
-    let cols = g.input.max(1);
-    for ((o, row), b) in gi
-        .iter_mut()
-        .zip(g.w_ih.as_ref().chunks_exact(cols))
-        .zip(g.b_ih.as_ref())
-    {
-        *o = *b + dot_f32(row, x);
-    }
-    for ((o, row), b) in gh
-        .iter_mut()
-        .zip(g.w_hh.as_ref().chunks_exact(D))
-        .zip(g.b_hh.as_ref())
-    {
-        *o = *b + dot_f32(row, h);
-    }
+    affine_f32(g.w_ih.as_ref(), g.input, g.b_ih.as_ref(), x, &mut gi);
+    affine_f32(g.w_hh.as_ref(), D, g.b_hh.as_ref(), &h[..], &mut gh);
     let (gi_r, rest) = gi.split_at(D);
     let (gi_z, gi_n) = rest.split_at(D);
     let (gh_r, rest) = gh.split_at(D);
