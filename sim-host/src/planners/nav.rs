@@ -79,6 +79,12 @@ impl Item {
     }
 }
 
+/// How far (cells, Chebyshev) [`Field::entry`] looks for a reachable cell when the point's own
+/// is not: 1 m.
+fn entry_cells(grid: &Grid) -> i64 {
+    (1.0 / grid.cell).ceil() as i64
+}
+
 /// A distance field to a set of source cells.
 #[derive(Clone, Debug)]
 pub struct Field {
@@ -127,7 +133,7 @@ impl Field {
         if self.dist[own].is_finite() {
             return Some(own);
         }
-        let r = (1.0 / grid.cell).ceil() as i64;
+        let r = entry_cells(grid);
         let mut best: Option<(f32, usize)> = None;
         for dy in -r..=r {
             for dx in -r..=r {
@@ -293,7 +299,7 @@ impl LazyField {
                 return;
             }
         }
-        self.reach(grid, (cx, cy), (1.0 / grid.cell).ceil() as i64);
+        self.reach(grid, (cx, cy), entry_cells(grid));
     }
 
     /// Expands until a free cell within `k` cells (Chebyshev) of `c` holds a value, then settles
