@@ -32,6 +32,7 @@ pub mod routes;
 pub use chain::{Dwell, RoomChain};
 pub use routes::{Route, RouteCache};
 
+use crate::map::cells::{CellSet, Passage};
 use crate::map::{Grid, Map};
 use crate::math;
 use crate::scenario::rng::{substream, Rng};
@@ -54,31 +55,29 @@ pub struct HumanModel {
     pub region: Vec<bool>,
     /// The clearance a pure-pursuit chord keeps: `min(wall_buffer, 1.5 cells)`.
     pub chord_clearance: f64,
-    /// The cells a chord may cross (free, wall distance ≥ `chord_clearance`), one bit each
-    /// (bit `i % 64` of word `i / 64`): the chord test reads one bit per sample.
-    chord_cells: Vec<u64>,
+    /// The cells a chord may cross (free, wall distance ≥ `chord_clearance`): the chord test
+    /// reads one bit per sample.
+    chord_cells: CellSet,
 }
 
 impl HumanModel {
     /// Builds the model; `Err(room)` names a room without admissible goal cells.
     pub fn new(map: &Map, map_seed: u64, cfg: &HumanConfig) -> Result<HumanModel, usize> {
-        let region = routes::main_region(&map.grid, cfg.wall_buffer);
+        let passage = std::sync::Arc::new(Passage::new(&map.grid, cfg.wall_buffer));
+        let region = routes::main_region(&map.grid, &passage);
         let goals = routes::goal_points(map, map_seed, &region, cfg.goals_per_room)?;
         let flat: Vec<(f64, f64)> = goals.iter().flatten().copied().collect();
         let grid = &map.grid;
         let chord_clearance = cfg.wall_buffer.min(1.5 * grid.cell);
-        let mut chord_cells = vec![0u64; (grid.nx * grid.ny).div_ceil(64)];
-        for i in 0..grid.nx * grid.ny {
-            if grid.free_at(i) && grid.wall_distance_at(i) >= chord_clearance {
-                chord_cells[i / 64] |= 1 << (i % 64);
-            }
-        }
+        let chord_cells = CellSet::from_fn(grid.nx * grid.ny, |i| {
+            grid.free_at(i) && grid.wall_distance_at(i) >= chord_clearance
+        });
         Ok(HumanModel {
             chord_clearance,
             chord_cells,
             chain: RoomChain::new(map, map_seed, cfg),
             per_room: cfg.goals_per_room,
-            routes: RouteCache::new(flat, cfg.wall_buffer),
+            routes: RouteCache::new(flat, passage),
             goals,
             region,
         })
@@ -242,7 +241,7 @@ fn chord_clear(model: &HumanModel, grid: &Grid, a: (f64, f64), b: (f64, f64)) ->
         let t = i as f64 * inv;
         let (x, y) = (a.0 + t * dx, a.1 + t * dy);
         grid.index_of(x, y)
-            .is_some_and(|c| model.chord_cells[c / 64] >> (c % 64) & 1 != 0)
+            .is_some_and(|c| model.chord_cells.contains(c))
     })
 }
 

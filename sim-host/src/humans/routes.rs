@@ -8,6 +8,7 @@
 //! [`RouteCache`] holds one `OnceLock<Arc<[(f64, f64)]>>` per ordered goal pair: the first world
 //! that needs a route computes it (A* is deterministic, so whichever thread wins stores the same
 //! path), every later world on any thread reuses it. [`RouteCache::warm`] fills it in parallel.
+use crate::map::cells::Passage;
 use crate::map::path::AStar;
 use crate::map::{Grid, Map};
 use crate::scenario::rng::substream;
@@ -18,21 +19,16 @@ use std::sync::{Arc, OnceLock};
 /// A route: cell-centre waypoints from one goal point to another (both included).
 pub type Route = Arc<[(f64, f64)]>;
 
-/// Cells that a clearance-`c` walker may stand in: free with wall distance ≥ c.
-fn passable(grid: &Grid, i: usize, clearance: f64) -> bool {
-    grid.free_at(i) && grid.wall_distance_at(i) >= clearance
-}
-
 /// Labels the 8-connected (no corner cutting, as [`AStar`]) regions of passable cells and
 /// returns the mask of the largest one (ties: lowest first cell index).
-pub fn main_region(grid: &Grid, clearance: f64) -> Vec<bool> {
+pub fn main_region(grid: &Grid, passage: &Passage) -> Vec<bool> {
     let n = grid.nx * grid.ny;
     let mut label = vec![u32::MAX; n];
     let mut best = (0usize, u32::MAX);
     let mut next = 0u32;
     let mut queue = VecDeque::new();
     for s in 0..n {
-        if label[s] != u32::MAX || !passable(grid, s, clearance) {
+        if label[s] != u32::MAX || !passage.cells.contains(s) {
             continue;
         }
         let mut size = 0usize;
@@ -40,7 +36,7 @@ pub fn main_region(grid: &Grid, clearance: f64) -> Vec<bool> {
         queue.push_back(s);
         while let Some(i) = queue.pop_front() {
             size += 1;
-            for (j, _) in grid.neighbours(i, |j| passable(grid, j, clearance)) {
+            for (j, _) in passage.moves.from(i) {
                 if label[j] != u32::MAX {
                     continue;
                 }
@@ -106,17 +102,17 @@ thread_local! {
 #[derive(Clone, Debug)]
 pub struct RouteCache {
     goals: Vec<(f64, f64)>,
-    clearance: f64,
+    passage: Arc<Passage>,
     routes: std::sync::Arc<Vec<OnceLock<Route>>>,
 }
 
 impl RouteCache {
     /// An empty cache over the flattened goal list (`room * goals_per_room + k`).
-    pub fn new(goals: Vec<(f64, f64)>, clearance: f64) -> RouteCache {
+    pub fn new(goals: Vec<(f64, f64)>, passage: Arc<Passage>) -> RouteCache {
         let n = goals.len();
         RouteCache {
             goals,
-            clearance,
+            passage,
             routes: std::sync::Arc::new((0..n * n).map(|_| OnceLock::new()).collect()),
         }
     }
@@ -143,7 +139,7 @@ impl RouteCache {
         if a == b {
             return Arc::from(vec![pa]);
         }
-        let path = ASTAR.with(|s| s.borrow_mut().find(grid, pa, pb, self.clearance));
+        let path = ASTAR.with(|s| s.borrow_mut().find(grid, &self.passage, pa, pb));
         match path {
             Some(p) if !p.is_empty() => Arc::from(p),
             _ => Arc::from(vec![pa]),

@@ -3,6 +3,7 @@
 //!
 //! Cell `(ix, iy)` covers `[ix·c, (ix+1)·c) × [iy·c, (iy+1)·c)`; index `iy·nx + ix`. Everything
 //! outside the grid is wall.
+use super::cells::CellSet;
 use crate::math;
 
 /// Occupancy grid with a Euclidean wall-distance field.
@@ -16,17 +17,18 @@ pub struct Grid {
     pub cell: f64,
     free: Vec<u8>,
     /// The free mask framed by one wall cell on every side (`(nx + 2) × (ny + 2)`, row-major),
-    /// one bit per cell (bit `i % 64` of word `i / 64`): a ray walk needs no bounds check (the
-    /// frame stops it) and the default map's mask is 6.5 kB, at home in L1.
-    framed: Vec<u64>,
+    /// a bit per cell: a ray walk needs no bounds check of its own (the frame stops it) and
+    /// the default map's mask is 6.5 kB, at home in L1.
+    framed: CellSet,
     wall_dist: Vec<f32>,
     /// `1 / cell` when the cell is a power of two (then `v · inv_cell` is `v / cell` bit for
     /// bit: both are the correctly rounded `v · 2⁻ᵏ`), else 0.
     inv_cell: f64,
 }
 
-/// The 8 neighbour offsets, in the order every grid search visits them.
-const NEIGHBOURS: [(i64, i64); 8] = [
+/// The 8 neighbour offsets `(dx, dy)`, in the order every grid search visits them: the four
+/// straight moves, then the four diagonals.
+pub const NEIGHBOURS: [(i64, i64); 8] = [
     (1, 0),
     (-1, 0),
     (0, 1),
@@ -43,11 +45,10 @@ impl Grid {
         assert_eq!(free.len(), nx * ny, "free mask size");
         let free: Vec<u8> = free.into_iter().map(u8::from).collect();
         let wall_dist = distance_field(nx, ny, cell, &free);
-        let mut framed = vec![0u64; ((nx + 2) * (ny + 2)).div_ceil(64)];
-        for (i, _) in free.iter().enumerate().filter(|(_, &f)| f != 0) {
-            let at = (i / nx + 1) * (nx + 2) + i % nx + 1;
-            framed[at / 64] |= 1 << (at % 64);
-        }
+        let framed = CellSet::from_fn((nx + 2) * (ny + 2), |at| {
+            let (x, y) = (at % (nx + 2), at / (nx + 2));
+            (1..=nx).contains(&x) && (1..=ny).contains(&y) && free[(y - 1) * nx + x - 1] != 0
+        });
         Grid {
             nx,
             ny,
@@ -135,7 +136,7 @@ impl Grid {
     /// Whether a cell of the framed mask is free.
     #[inline]
     fn framed_free(&self, i: usize) -> bool {
-        self.framed[i / 64] >> (i % 64) & 1 != 0
+        self.framed.contains(i)
     }
 
     /// Whether a cell (by index) is free.

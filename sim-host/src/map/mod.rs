@@ -2,10 +2,12 @@
 //!
 //! * [`generate`] — carves rooms and corridors from a [`MapConfig`] and a seed;
 //! * [`grid`] — the occupancy grid, its wall-distance field, segment and ray queries;
+//! * [`cells`] — cell sets as bit masks and the moves a grid search makes, built once per map;
 //! * [`path`] — A* on the grid with a wall clearance;
 //! * [`isolation`] — grid-path distances between zones and the most isolated zone.
 //!
 //! A [`Map`] is immutable once built; worlds share it behind an `Arc`.
+pub mod cells;
 pub mod generate;
 pub mod grid;
 pub mod isolation;

@@ -32,6 +32,7 @@
 //!    with [`Follower`] (continuous commands within the robot limits).
 use super::nav::{dist, simplify, DriveLimits, Field, Follower, Kin, Steer, Track};
 use super::{Command, EpisodeContext, Observation, Planner};
+use crate::map::cells::Passage;
 use crate::map::path::{path_length, AStar};
 use crate::map::Map;
 use crate::math;
@@ -114,7 +115,7 @@ pub fn cell_size(scenario: &Scenario) -> f64 {
 }
 
 /// Builds the coarse graph and its minimum spanning tree.
-pub fn coarse(map: &Map, size: f64, clearance: f64) -> Result<Coarse, String> {
+pub fn coarse(map: &Map, size: f64, passage: &Passage) -> Result<Coarse, String> {
     let g = &map.grid;
     let ncx = (map.width / size).ceil() as usize;
     let ncy = (map.height / size).ceil() as usize;
@@ -134,10 +135,10 @@ pub fn coarse(map: &Map, size: f64, clearance: f64) -> Result<Coarse, String> {
             for iy in iy0..iy1 {
                 for ix in ix0..ix1 {
                     let i = iy * g.nx + ix;
-                    let wd = g.wall_distance_at(i);
-                    if !g.free_at(i) || wd < clearance {
+                    if !passage.cells.contains(i) {
                         continue;
                     }
+                    let wd = g.wall_distance_at(i);
                     count += 1;
                     let dc = dist(g.centre(i), centre);
                     let better = match best {
@@ -176,7 +177,7 @@ pub fn coarse(map: &Map, size: f64, clearance: f64) -> Result<Coarse, String> {
             if b == usize::MAX {
                 continue;
             }
-            if let Some(p) = astar.find(g, c.rep, cells[b].rep, clearance) {
+            if let Some(p) = astar.find(g, passage, c.rep, cells[b].rep) {
                 let l = path_length(&p);
                 if l <= 2.0 * dist(c.rep, cells[b].rep) + 1e-9 {
                     edges.push((a.min(b), a.max(b), l));
@@ -203,7 +204,7 @@ pub fn coarse(map: &Map, size: f64, clearance: f64) -> Result<Coarse, String> {
         pairs.sort_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)).then(x.2.cmp(&y.2)));
         let mut joined = false;
         for &(_, a, b) in pairs.iter().take(16) {
-            if let Some(p) = astar.find(g, cells[a].rep, cells[b].rep, clearance) {
+            if let Some(p) = astar.find(g, passage, cells[a].rep, cells[b].rep) {
                 edges.push((a.min(b), a.max(b), path_length(&p)));
                 joined = true;
                 break;
@@ -308,7 +309,7 @@ fn components(n: usize, edges: &[(usize, usize, f64)]) -> Vec<usize> {
 }
 
 /// The closed coverage route around the tree.
-pub fn route(map: &Map, coarse: &Coarse, clearance: f64) -> Result<Route, String> {
+pub fn route(map: &Map, coarse: &Coarse, passage: &Passage) -> Result<Route, String> {
     let n = coarse.cells.len();
     let mut adj = vec![Vec::new(); n];
     for &(a, b, _) in &coarse.tree {
@@ -355,7 +356,7 @@ pub fn route(map: &Map, coarse: &Coarse, clearance: f64) -> Result<Route, String
             vec![pos(a)]
         } else {
             astar
-                .find(&map.grid, pos(a), pos(b), clearance)
+                .find(&map.grid, passage, pos(a), pos(b))
                 .ok_or_else(|| format!("MCPP: no path between coarse cells {a} and {b}"))?
         };
         length += path_length(&leg);
@@ -492,8 +493,9 @@ pub const TRACK_STEP: f64 = 0.25;
 pub fn plan(map: &Map, scenario: &Scenario, robots: usize) -> Result<McppPlan, String> {
     let limits = DriveLimits::from_scenario(scenario);
     let clearance = limits.path_clearance();
-    let coarse = coarse(map, cell_size(scenario), clearance)?;
-    let route = route(map, &coarse, clearance)?;
+    let passage = Passage::new(&map.grid, clearance);
+    let coarse = coarse(map, cell_size(scenario), &passage)?;
+    let route = route(map, &coarse, &passage)?;
     let split = split(&coarse, &route, robots);
     let n = route.order.len();
     let mut astar = AStar::default();
@@ -512,7 +514,7 @@ pub fn plan(map: &Map, scenario: &Scenario, robots: usize) -> Result<McppPlan, S
         }
         if l >= 2 {
             let back = astar
-                .find(&map.grid, last, first, clearance)
+                .find(&map.grid, &passage, last, first)
                 .ok_or("MCPP: a loop cannot be closed")?;
             poly.extend_from_slice(&back[1..back.len().saturating_sub(1)]);
         }

@@ -10,9 +10,11 @@
 //!   limited to π/8 rad/s at Δt = 1 s turns slowly, so the follower slows for heading errors and
 //!   for sharp corners ahead, turns in place when the error is large, and never commands a speed
 //!   whose stopping distance along the next heading would reach a wall.
+use crate::map::cells::Passage;
 use crate::map::Grid;
 use crate::math;
 use crate::sensors::camera::wrap_pi;
+use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 use std::sync::Arc;
 
@@ -55,27 +57,46 @@ impl DriveLimits {
 
 const UNREACHED: f32 = f32::INFINITY;
 
-/// A heap entry: the value in the high half, the cell in the low half, so that the integer
-/// order is the order Dijkstra pops in (least value, then least cell; values are ≥ 0, whose
-/// `f32` bit patterns order as the values do). One `u64` compare instead of a float
-/// `total_cmp` and a tie-break.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
-struct Item(std::cmp::Reverse<u64>);
+/// The heap key of a cell at a value: the value in the high half, the cell in the low half,
+/// so that the integer order is the order Dijkstra pops in (least value, then least cell;
+/// values are ≥ 0, whose `f32` bit patterns order as the values do): one `u64` compare
+/// instead of a float `total_cmp` and a tie-break.
+#[inline]
+fn key(d: f32, idx: usize) -> u64 {
+    u64::from(d.to_bits()) << 32 | idx as u64
+}
 
-impl Item {
+/// The value and cell of a key.
+#[inline]
+fn unkey(k: u64) -> (f32, usize) {
+    (f32::from_bits((k >> 32) as u32), (k & 0xffff_ffff) as usize)
+}
+
+/// Dijkstra's queue: a binary heap on [`key`]s, least first. (A radix heap and a bucket queue
+/// with the same pop order were both slower here: docs/experiments.md.)
+#[derive(Clone, Debug, Default)]
+struct Queue(BinaryHeap<Reverse<u64>>);
+
+impl Queue {
     #[inline]
-    fn new(d: f32, idx: usize) -> Item {
-        Item(std::cmp::Reverse(u64::from(d.to_bits()) << 32 | idx as u64))
+    fn push(&mut self, d: f32, idx: usize) {
+        self.0.push(Reverse(key(d, idx)));
     }
 
+    /// The least item, if its value is ≤ `bound` (left in the queue otherwise).
     #[inline]
-    fn d(self) -> f32 {
-        f32::from_bits((self.0 .0 >> 32) as u32)
+    fn pop_upto(&mut self, bound: f32) -> Option<(f32, usize)> {
+        let (d, i) = unkey(self.0.peek()?.0);
+        if d > bound {
+            return None;
+        }
+        self.0.pop();
+        Some((d, i))
     }
 
-    #[inline]
-    fn idx(self) -> usize {
-        (self.0 .0 & 0xffff_ffff) as usize
+    #[cfg(test)]
+    fn is_empty(&self) -> bool {
+        self.0.is_empty()
     }
 }
 
@@ -92,11 +113,7 @@ pub struct Field {
     clearance: f64,
 }
 
-/// Whether a cell is passable at a clearance.
-#[inline]
-pub fn passable(grid: &Grid, idx: usize, clearance: f64) -> bool {
-    grid.free_at(idx) && grid.wall_distance_at(idx) >= clearance
-}
+pub use crate::map::cells::passable;
 
 /// Step cost multiplier for a cell: 1 + a mild penalty within 1.5 m of a wall.
 #[inline]
@@ -109,7 +126,7 @@ impl Field {
     /// Dijkstra from `sources` (cell indices; impassable ones are kept as sources anyway).
     pub fn new(grid: &Grid, sources: &[usize], clearance: f64) -> Field {
         let mut lazy = LazyField::new(grid, Arc::new(NavCosts::new(grid, clearance)), sources);
-        lazy.settle(grid, UNREACHED);
+        lazy.settle(UNREACHED);
         lazy.field
     }
 
@@ -197,90 +214,112 @@ impl Field {
 #[derive(Clone, Debug)]
 pub struct LazyField {
     field: Field,
-    heap: BinaryHeap<Item>,
+    heap: Queue,
     costs: Arc<NavCosts>,
+    /// Every cell given a value so far, so that [`LazyField::reseed`] resets those alone (a
+    /// third of the building on average, where a fresh field would fill all of it).
+    touched: Vec<u32>,
 }
 
 /// What a Dijkstra step reads of a cell at one clearance, read once per map instead of per
-/// relaxation: passability as a bit mask, and the wall penalty.
+/// relaxation: the passage (passable cells and the moves between them) and each cell's step
+/// costs.
 #[derive(Debug)]
 pub struct NavCosts {
-    clearance: f64,
-    passable: Vec<u64>,
-    penalty: Vec<f32>,
+    passage: Passage,
+    /// Per cell, the cost of stepping into it straight and diagonally: `step · cell · penalty`,
+    /// as `Field` always evaluated it (left to right), bit for bit.
+    step: Vec<[f32; 2]>,
 }
 
 impl NavCosts {
     /// The costs of `grid` at `clearance`.
     pub fn new(grid: &Grid, clearance: f64) -> NavCosts {
-        let n = grid.nx * grid.ny;
-        let mut passable_bits = vec![0u64; n.div_ceil(64)];
-        for i in (0..n).filter(|&i| passable(grid, i, clearance)) {
-            passable_bits[i / 64] |= 1 << (i % 64);
-        }
+        let scaled = [
+            grid.cell as f32,
+            std::f32::consts::SQRT_2 * grid.cell as f32,
+        ];
         NavCosts {
-            clearance,
-            passable: passable_bits,
-            penalty: (0..n).map(|i| wall_penalty(grid, i)).collect(),
+            passage: Passage::new(grid, clearance),
+            step: (0..grid.nx * grid.ny)
+                .map(|i| {
+                    let p = wall_penalty(grid, i);
+                    [scaled[0] * p, scaled[1] * p]
+                })
+                .collect(),
         }
     }
 
     /// [`passable`] at the costs' clearance (false off the grid).
     #[inline]
     fn passable(&self, i: usize) -> bool {
-        self.passable
-            .get(i / 64)
-            .is_some_and(|w| w >> (i % 64) & 1 != 0)
+        self.passage.cells.contains(i)
     }
 }
 
 impl LazyField {
     /// The sources seeded, nothing expanded yet; `costs` must be of `grid`.
     pub fn new(grid: &Grid, costs: Arc<NavCosts>, sources: &[usize]) -> LazyField {
-        let clearance = costs.clearance;
-        let n = grid.nx * grid.ny;
-        let mut dist = vec![UNREACHED; n];
-        let mut heap = BinaryHeap::new();
-        for &s in sources {
-            if s < n && dist[s] > 0.0 {
-                dist[s] = 0.0;
-                heap.push(Item::new(0.0, s));
-            }
-        }
-        LazyField {
-            field: Field { dist, clearance },
-            heap,
+        let clearance = costs.passage.clearance;
+        let mut lazy = LazyField {
+            field: Field {
+                dist: vec![UNREACHED; grid.nx * grid.ny],
+                clearance,
+            },
+            heap: Queue::default(),
             costs,
+            touched: Vec::new(),
+        };
+        lazy.seed(sources);
+        lazy
+    }
+
+    /// The field to new `sources` on the same grid and costs, as [`LazyField::new`] would
+    /// start it, reusing this one's buffers.
+    pub fn reseed(&mut self, sources: &[usize]) {
+        for &i in &self.touched {
+            self.field.dist[i as usize] = UNREACHED;
+        }
+        self.touched.clear();
+        self.heap.0.clear();
+        self.seed(sources);
+    }
+
+    fn seed(&mut self, sources: &[usize]) {
+        let dist = &mut self.field.dist;
+        for &s in sources {
+            if dist.get(s).is_some_and(|&d| d > 0.0) {
+                dist[s] = 0.0;
+                self.touched.push(s as u32);
+                self.heap.push(0.0, s);
+            }
         }
     }
 
     /// Pops every heap item of value ≤ `bound` (all of them for an infinite bound).
-    fn settle(&mut self, grid: &Grid, bound: f32) {
-        while self.heap.peek().is_some_and(|top| top.d() <= bound) {
-            self.pop(grid);
-        }
+    fn settle(&mut self, bound: f32) {
+        while self.pop(bound).is_some() {}
     }
 
-    /// Pops the least heap item and relaxes its cell's neighbours (nothing for a stale item);
-    /// the cell popped, `None` when the field is complete.
-    fn pop(&mut self, grid: &Grid) -> Option<usize> {
-        let item = self.heap.pop()?;
-        let (d, i) = (item.d(), item.idx());
+    /// Pops the least heap item if its value is ≤ `bound` and relaxes its cell's neighbours
+    /// (nothing for a stale item); the cell popped, `None` when there is none up to `bound`.
+    #[inline]
+    fn pop(&mut self, bound: f32) -> Option<usize> {
+        let (d, i) = self.heap.pop_upto(bound)?;
         let dist = &mut self.field.dist;
         if d > dist[i] {
             return Some(i);
         }
         let costs = &*self.costs;
-        // `step · cell · penalty` as `Field` always evaluated it (left to right), bit for bit.
-        let scaled = [
-            grid.cell as f32,
-            std::f32::consts::SQRT_2 * grid.cell as f32,
-        ];
-        for (j, diag) in grid.neighbours(i, |j| costs.passable(j)) {
-            let nd = d + scaled[usize::from(diag)] * costs.penalty[j];
-            if nd < dist[j] {
+        for (j, diag) in costs.passage.moves.from(i) {
+            let nd = d + costs.step[j][usize::from(diag)];
+            let old = dist[j];
+            if nd < old {
+                if old == UNREACHED {
+                    self.touched.push(j as u32);
+                }
                 dist[j] = nd;
-                self.heap.push(Item::new(nd, j));
+                self.heap.push(nd, j);
             }
         }
         Some(i)
@@ -317,12 +356,12 @@ impl LazyField {
                 }
             }
             if m.is_finite() {
-                self.settle(grid, m);
+                self.settle(m);
                 return;
             }
             // Only a cell next to the box can give the box a value.
             loop {
-                let Some(i) = self.pop(grid) else {
+                let Some(i) = self.pop(UNREACHED) else {
                     return;
                 };
                 let (ix, iy) = grid.coords(i);
@@ -763,14 +802,16 @@ mod tests {
         let clearance = DriveLimits::from_scenario(&s).path_clearance();
         let costs = Arc::new(NavCosts::new(&g, clearance));
         let mut rng = crate::scenario::rng::stream(11, "test.lazy_field");
-        let mut point = |rng: &mut crate::scenario::rng::Rng| {
+        let point = |rng: &mut crate::scenario::rng::Rng| {
             (
                 crate::humans::chain::uniform(rng, -1.0, s.map.width + 1.0),
                 crate::humans::chain::uniform(rng, -1.0, s.map.height + 1.0),
             )
         };
         let mut partial = 0;
-        for _ in 0..40 {
+        // Every other field reuses the previous one's buffers.
+        let mut reused: Option<LazyField> = None;
+        for round in 0..40 {
             let sources: Vec<usize> = (0..1 + crate::humans::chain::below(&mut rng, 4))
                 .filter_map(|_| {
                     let p = point(&mut rng);
@@ -786,7 +827,18 @@ mod tests {
             };
             let sources = [vec![first], sources].concat();
             let full = Field::new(&g, &sources, clearance);
-            let mut lazy = LazyField::new(&g, costs.clone(), &sources);
+            if round < 4 {
+                let want = textbook_field(&g, &sources, clearance);
+                let got: Vec<u32> = full.dist.iter().map(|d| d.to_bits()).collect();
+                assert_eq!(got, want, "Field::new is not the textbook Dijkstra");
+            }
+            let mut lazy = match reused.take() {
+                Some(mut l) if round % 2 == 1 => {
+                    l.reseed(&sources);
+                    l
+                }
+                _ => LazyField::new(&g, costs.clone(), &sources),
+            };
             let c = g.centre(first);
             for k in 0..60 {
                 // Twenty queries within 1.5 m of a source first, then anywhere.
@@ -812,11 +864,53 @@ mod tests {
                     assert_eq!(lazy.descend(&g, p), full.descend(&g, p), "{p:?}");
                 }
             }
+            reused = Some(lazy);
         }
         assert!(
             partial > 10,
             "{partial} fields partial after the near queries"
         );
+    }
+
+    /// The Dijkstra `Field` has always run, written plainly: `grid.neighbours` on the
+    /// passability test, the step cost `step · cell · penalty` evaluated per relaxation, a
+    /// heap of `(value, cell)` by `total_cmp`. Every cell's value, as bits.
+    fn textbook_field(g: &Grid, sources: &[usize], clearance: f64) -> Vec<u32> {
+        #[derive(PartialEq)]
+        struct E(f32, usize);
+        impl Eq for E {}
+        impl PartialOrd for E {
+            fn partial_cmp(&self, o: &E) -> Option<std::cmp::Ordering> {
+                Some(self.cmp(o))
+            }
+        }
+        impl Ord for E {
+            fn cmp(&self, o: &E) -> std::cmp::Ordering {
+                o.0.total_cmp(&self.0).then(o.1.cmp(&self.1))
+            }
+        }
+        let mut dist = vec![UNREACHED; g.nx * g.ny];
+        let mut heap = BinaryHeap::new();
+        for &s in sources {
+            if dist[s] > 0.0 {
+                dist[s] = 0.0;
+                heap.push(E(0.0, s));
+            }
+        }
+        while let Some(E(d, i)) = heap.pop() {
+            if d > dist[i] {
+                continue;
+            }
+            for (j, diag) in g.neighbours(i, |j| passable(g, j, clearance)) {
+                let step = if diag { std::f32::consts::SQRT_2 } else { 1.0 };
+                let nd = d + step * g.cell as f32 * wall_penalty(g, j);
+                if nd < dist[j] {
+                    dist[j] = nd;
+                    heap.push(E(nd, j));
+                }
+            }
+        }
+        dist.iter().map(|d| d.to_bits()).collect()
     }
 
     #[test]

@@ -20,10 +20,11 @@
 //!   [`ENTRY_SLACK`]) / v_max` bounds the score from above, and candidates are read in the
 //!   order of that bound until it falls below the best score found. The result is the exact
 //!   greedy assignment over every pair's route. Cost: a field for each estimate that moved
-//!   and can still win, which is most humans just lost from view near a robot (≈ 300 per
-//!   500-step episode); each is a [`LazyField`], its Dijkstra expanded only as far as the
-//!   robots that read it (≈ 5 400 cells on average, a third of the building): ≈ 90 ms per
-//!   episode at n = 3–5 against WS's 14 ms (main suite, 2 cores).
+//!   and can still win, which is most humans just lost from view near a robot — about one
+//!   per assignment (≈ 220 in a 500-step episode at n = 4: the pruning leaves few losers);
+//!   each is a [`LazyField`] (reusing the estimate's previous buffers), its Dijkstra expanded
+//!   only as far as the robots that read it (≈ 6 000 cells popped on average, an eighth of
+//!   the grid): ≈ 80 ms per episode at n = 4 on one core against WS's 15 ms.
 //! * **Assignment.** Greedy ([`greedy_assign`]): among the robots that need a target and the
 //!   estimates no robot holds, the pair with the highest score is assigned first, then the
 //!   next, … (ties: lower robot index, then lower estimate index), so no two robots ever hold
@@ -298,8 +299,16 @@ impl SfPlanner {
                     }
                 }
             }
-            let field = LazyField::new(grid, self.costs.clone(), &src);
-            self.goals[j] = Some(Goal { cell, field });
+            match &mut self.goals[j] {
+                Some(g) => {
+                    g.cell = cell;
+                    g.field.reseed(&src);
+                }
+                None => {
+                    let field = LazyField::new(grid, self.costs.clone(), &src);
+                    self.goals[j] = Some(Goal { cell, field });
+                }
+            }
         }
         self.goals[j].as_mut().map(|g| &mut g.field)
     }
