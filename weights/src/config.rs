@@ -60,6 +60,29 @@ pub enum RewardDetections {
     Team,
 }
 
+/// Whose reward each robot's advantage is computed from.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Credit {
+    /// The paper's MAPPO: every robot is credited with the team's reward, against one
+    /// centralised value per team-step.
+    #[default]
+    Team,
+    /// Each robot is credited with the share of the team's reward its own detections earned
+    /// ([`crate::rollout::credit_shares`]: a human's tracking improvement, and its estimate's
+    /// change of zone for occupancy and flow, split evenly among the sensors that saw it;
+    /// what no robot earned is split evenly), against a value per robot (the centralised
+    /// critic also reads that robot's own token). The robots' rewards sum to the team's.
+    /// Needs `reward = "improvement"`.
+    Detections,
+}
+
+impl Credit {
+    fn is_team(&self) -> bool {
+        *self == Credit::Team
+    }
+}
+
 /// Everything a training run depends on. Two runs with the same config (and code) produce the
 /// same log and the same weights, bit for bit, whatever the thread count of the rollout pool.
 ///
@@ -125,6 +148,10 @@ pub struct TrainConfig {
     pub reward: RewardKind,
     /// Which detections feed the training belief (`truth`, the paper's, or `team`).
     pub reward_detections: RewardDetections,
+    /// Whose reward a robot's advantage is computed from: `team` (the paper's) or
+    /// `detections` (its own share; see [`Credit`]). Fixed on resume.
+    #[serde(skip_serializing_if = "Credit::is_team")]
+    pub credit: Credit,
     /// Parallel worlds stepped per rollout (rayon).
     pub num_envs: usize,
     /// Steps per world per rollout (a multiple of `chunk_len` dividing the horizon).
@@ -203,6 +230,7 @@ impl Default for TrainConfig {
             horizon: 0,
             reward: RewardKind::Improvement,
             reward_detections: RewardDetections::Truth,
+            credit: Credit::Team,
             num_envs: 8,
             rollout_steps: 500,
             chunk_len: 50,
@@ -393,6 +421,10 @@ impl TrainConfig {
         chk(
             !teaches || (self.robots.lo == self.robots.hi && self.map_seeds.is_none()),
             "the warm start's teacher needs one team size and one building",
+        )?;
+        chk(
+            self.credit == Credit::Team || self.reward == RewardKind::Improvement,
+            "credit = \"detections\" splits the active improvement: it needs reward = \"improvement\"",
         )?;
         chk(self.num_envs >= 1, "num_envs must be ≥ 1")?;
         chk(self.update_shards >= 1, "update_shards must be ≥ 1")?;

@@ -23,12 +23,12 @@
 //!   parameters, the optimiser moments, the value normaliser and two counters; everything
 //!   random derives from (seed, update). Resuming reproduces the uninterrupted run bit for bit.
 use crate::checkpoint::{self, TrainState};
-use crate::config::TrainConfig;
+use crate::config::{Credit, TrainConfig};
 use crate::error::{Result, TrainError};
 use crate::gae::{gae, ValueNorm};
 use crate::log::{csv_row, truncate_log, Metrics, LOG_COLUMNS};
 use crate::model::{self, CriticBatch, Net};
-use crate::params::{clip_grad_norm, Adam, ParamStore, CRITIC_HUM_IN};
+use crate::params::{clip_grad_norm, Adam, ParamStore, CRITIC_HUM_IN, CRITIC_SELF};
 use crate::rollout::{actor_batch, norm_of, rollout_env, scenarios, EnvBuf, RolloutCtx, Slot};
 use crate::validate::{validate, ValResult};
 use crate::warmstart::{self, Phase};
@@ -104,7 +104,7 @@ impl Trainer {
                     None => {
                         let mut rng = substream(cfg.seed, "train.init", 0);
                         let actor = ParamStore::actor(&mut rng);
-                        let critic = ParamStore::critic(&mut rng);
+                        let critic = ParamStore::critic(&mut rng, cfg.credit == Credit::Detections);
                         (actor, critic, ValueNorm::default())
                     }
                 };
@@ -121,6 +121,23 @@ impl Trainer {
                 }
             }
         };
+        if st.critic.has_linear(CRITIC_SELF) != (cfg.credit == Credit::Detections) {
+            return Err(TrainError::Invalid(format!(
+                "credit = {:?} needs a {} critic; this run's critic has {} value per team-step \
+                 (set credit as the run that wrote the critic did)",
+                cfg.credit,
+                if cfg.credit == Credit::Detections {
+                    "per-robot"
+                } else {
+                    "team"
+                },
+                if st.critic.has_linear(CRITIC_SELF) {
+                    "one per robot, not one"
+                } else {
+                    "one"
+                },
+            )));
+        }
         let horizon = scenario.episode.horizon as u64;
         let per_env = st.update * cfg.rollout_steps as u64;
         if per_env % horizon != 0 {
@@ -155,7 +172,15 @@ impl Trainer {
         };
         let m = scenario.humans.count;
         let bufs = (0..cfg.num_envs)
-            .map(|_| EnvBuf::new(cfg.rollout_steps, cfg.robots.hi, m, cfg.chunk_len))
+            .map(|_| {
+                EnvBuf::with_credit(
+                    cfg.rollout_steps,
+                    cfg.robots.hi,
+                    m,
+                    cfg.chunk_len,
+                    cfg.credit == Credit::Detections,
+                )
+            })
             .collect();
         Ok(Trainer {
             st,
@@ -228,6 +253,7 @@ impl Trainer {
             steps: t_len,
             chunk: l,
             reward: cfg.reward,
+            credit: cfg.credit,
             task_weights: cfg.task_weights,
             teacher_beta: phase.beta,
             labels: phase.labels(),
@@ -279,33 +305,63 @@ impl Trainer {
                         h_int: b.h_int[..(t_len + 1) * n * D].to_vec(),
                         hum: b.chum.clone(),
                         live: vec![],
+                        per_robot: b.per_robot,
                     };
                     model::to_vec(model::critic_forward(&cnet, &cb))
                 })
                 .collect()
         });
-        // ---- GAE ---------------------------------------------------------------------------
+        // ---- GAE (per value column: the team, or each robot) ------------------------------
         for (b, vr) in self.bufs.iter_mut().zip(&vraw) {
             for (v, r) in b.values.iter_mut().zip(vr) {
                 *v = self.st.value_norm.denormalize(*r);
             }
-            gae(
-                &b.reward,
-                &b.values,
-                &b.done,
-                cfg.gamma,
-                cfg.gae_lambda,
-                &mut b.adv,
-                &mut b.ret,
-            );
+            let c = b.columns();
+            if !b.per_robot {
+                gae(
+                    &b.reward,
+                    &b.values,
+                    &b.done,
+                    cfg.gamma,
+                    cfg.gae_lambda,
+                    &mut b.adv,
+                    &mut b.ret,
+                );
+            } else {
+                let col = |x: &[f32], len: usize, i: usize| -> Vec<f32> {
+                    (0..len).map(|t| x[t * c + i]).collect()
+                };
+                let (mut adv, mut ret) = (vec![0.0; t_len], vec![0.0; t_len]);
+                for i in 0..c {
+                    let (r, v) = (col(&b.reward, t_len, i), col(&b.values, t_len + 1, i));
+                    gae(
+                        &r,
+                        &v,
+                        &b.done,
+                        cfg.gamma,
+                        cfg.gae_lambda,
+                        &mut adv,
+                        &mut ret,
+                    );
+                    for t in 0..t_len {
+                        b.adv[t * c + i] = adv[t];
+                        b.ret[t * c + i] = ret[t];
+                    }
+                }
+            }
         }
-        let all_ret: Vec<f32> = self.bufs.iter().flat_map(|b| b.ret.clone()).collect();
+        let valid = |b: &EnvBuf| t_len * b.columns();
+        let all_ret: Vec<f32> = self
+            .bufs
+            .iter()
+            .flat_map(|b| b.ret[..valid(b)].to_vec())
+            .collect();
         self.st.value_norm.update(&all_ret);
         let adv_norm = {
             let a: Vec<f64> = self
                 .bufs
                 .iter()
-                .flat_map(|b| b.adv.iter().map(|v| f64::from(*v)))
+                .flat_map(|b| b.adv[..valid(b)].iter().map(|v| f64::from(*v)))
                 .collect();
             let mean = a.iter().sum::<f64>() / a.len() as f64;
             let var = a.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / a.len() as f64;
@@ -389,9 +445,10 @@ impl Trainer {
             .map(|p| &sel[p * sel.len() / k..(p + 1) * sel.len() / k])
             .collect();
         let rows: usize = sel.iter().map(|&(e, _)| self.bufs[e].agents * l).sum();
+        let values: usize = sel.iter().map(|&(e, _)| self.bufs[e].columns() * l).sum();
         let totals = Totals {
             rows: rows as f32,
-            samples: (sel.len() * l) as f32,
+            samples: values as f32,
         };
         let cx = ShardCtx {
             bufs: &self.bufs,
@@ -451,7 +508,7 @@ impl Trainer {
 struct Totals {
     /// Live robot-rows (policy, entropy, imitation, KL and clip fraction).
     rows: f32,
-    /// Team-steps (value loss).
+    /// Values: team-steps, or live robot-steps with the `detections` credit (value loss).
     samples: f32,
 }
 
@@ -484,6 +541,7 @@ fn shard_grad(cx: &ShardCtx<'_>, sel: &[(usize, usize)]) -> ShardOut {
     let ab = actor_batch(cx.bufs, sel, l);
     let n = ab.agents;
     let rows = l * b_len * n;
+    let per_robot = cfg.credit == Credit::Detections;
     let mut cb = CriticBatch {
         samples: l * b_len,
         agents: n,
@@ -491,7 +549,9 @@ fn shard_grad(cx: &ShardCtx<'_>, sel: &[(usize, usize)]) -> ShardOut {
         h_int: vec![0.0; l * b_len * n * D],
         hum: Vec::with_capacity(l * b_len * m * CRITIC_HUM_IN),
         live: Vec::with_capacity(l * b_len),
+        per_robot,
     };
+    let cols = cb.columns();
     let mut act_s = vec![0u8; rows];
     let mut act_t = vec![0u8; rows];
     let mut lab_s = vec![0u8; rows];
@@ -499,8 +559,10 @@ fn shard_grad(cx: &ShardCtx<'_>, sel: &[(usize, usize)]) -> ShardOut {
     let mut old_logp = vec![0.0f32; rows];
     let mut adv = vec![0.0f32; rows];
     let mut w = vec![0.0f32; rows];
-    let mut vold = Vec::with_capacity(l * b_len);
-    let mut ret = Vec::with_capacity(l * b_len);
+    // Value targets `[S, cols]`; with per-robot values the padding robots' weight is 0.
+    let mut vold = vec![0.0f32; l * b_len * cols];
+    let mut ret = vec![0.0f32; l * b_len * cols];
+    let mut vw = vec![0.0f32; l * b_len * cols];
     for tau in 0..l {
         for (bi, &(e, c)) in sel.iter().enumerate() {
             let b = &cx.bufs[e];
@@ -514,16 +576,21 @@ fn shard_grad(cx: &ShardCtx<'_>, sel: &[(usize, usize)]) -> ShardOut {
                 lab_s[o] = b.label_speed[row];
                 lab_t[o] = b.label_turn[row];
                 old_logp[o] = b.logp[row];
-                adv[o] = (b.adv[t] - adv_mean) / (adv_std + 1e-5);
+                adv[o] = (b.advantage(t, i) - adv_mean) / (adv_std + 1e-5);
                 w[o] = 1.0;
+            }
+            let c = b.columns();
+            for j in 0..c {
+                let (src, dst) = (t * c + j, s * cols + j);
+                vold[dst] = cx.vraw[e][src];
+                ret[dst] = st.value_norm.normalize(b.ret[src]);
+                vw[dst] = 1.0;
             }
             cb.h_int[s * n * D..(s * n + k) * D]
                 .copy_from_slice(&b.h_int[t * k * D..(t + 1) * k * D]);
             cb.hum
                 .extend_from_slice(&b.chum[t * m * CRITIC_HUM_IN..(t + 1) * m * CRITIC_HUM_IN]);
             cb.live.push(k as u8);
-            vold.push(cx.vraw[e][t]);
-            ret.push(st.value_norm.normalize(b.ret[t]));
         }
     }
     let (rt, stot) = (cx.totals.rows, cx.totals.samples);
@@ -541,12 +608,18 @@ fn shard_grad(cx: &ShardCtx<'_>, sel: &[(usize, usize)]) -> ShardOut {
     // Value loss: clipped, ½·max of the squared errors, on normalised values.
     let s_len = l * b_len;
     let v = model::critic_forward(&cnet, &cb);
-    let vold_t = model::tensor(vold, [s_len], &dev);
-    let ret_t = model::tensor(ret, [s_len], &dev);
+    let vold_t = model::tensor(vold, [s_len, cols], &dev);
+    let ret_t = model::tensor(ret, [s_len, cols], &dev);
     let vclip = vold_t.clone() + (v.clone() - vold_t).clamp(-cfg.clip, cfg.clip);
     let e1 = (v - ret_t.clone()).powi_scalar(2);
     let e2 = (vclip - ret_t).powi_scalar(2);
-    let vloss = e1.max_pair(e2).sum() * (0.5 / stot);
+    let verr = e1.max_pair(e2);
+    let verr = if per_robot {
+        verr * model::tensor(vw, [s_len, cols], &dev)
+    } else {
+        verr
+    };
+    let vloss = verr.sum() * (0.5 / stot);
     let ent_s = (hs.ent_speed.clone() * w_t.clone()).sum() / rt;
     let ent_t = (hs.ent_turn.clone() * w_t.clone()).sum() / rt;
     let old_t = model::tensor(old_logp, [rows], &dev);

@@ -9,7 +9,7 @@
 //! and both GRU input projections run once over a whole minibatch `[L × B × N]`; only the two
 //! hidden-state recurrences loop over the chunk's `L` steps (they do not feed each other, so
 //! `GRU_ego` runs first over all steps, then team attention, then `GRU_int`).
-use crate::params::{ParamStore, CRITIC_HUM_IN};
+use crate::params::{ParamStore, CRITIC_HUM_IN, CRITIC_SELF};
 use burn::tensor::activation::{log_softmax, relu, sigmoid, softmax};
 use burn::tensor::{Device, Tensor, TensorData};
 use cisense_runtime::policy::arch::{D, EGO_IN, HEADS, HEAD_DIM, HUM_IN, N_SPEEDS, N_TURNS};
@@ -295,10 +295,26 @@ pub struct CriticBatch {
     /// Robots of each team-step's team `[S]` (≤ N; the rest of `h_int` is padding, masked out
     /// of the critic's attention). Empty = every team has N.
     pub live: Vec<u8>,
+    /// One value per robot (the `detections` credit) instead of one per team-step.
+    pub per_robot: bool,
 }
 
-/// The centralised critic: V for every team-step `[S]`.
-pub fn critic_forward(net: &Net, c: &CriticBatch) -> Tensor<1> {
+impl CriticBatch {
+    /// Values per team-step: N per robot, else 1.
+    pub fn columns(&self) -> usize {
+        if self.per_robot {
+            self.agents
+        } else {
+            1
+        }
+    }
+}
+
+/// The centralised critic: V for every team-step `[S, 1]`, or for every robot of every
+/// team-step `[S, N]` (`per_robot`: the team summary plus the robot's own token, so each
+/// robot's value can differ by what it is placed to see; padding robots' values are garbage
+/// the losses mask out).
+pub fn critic_forward(net: &Net, c: &CriticBatch) -> Tensor<2> {
     let dev = &net.device;
     let (s, n, m) = (c.samples, c.agents, c.humans);
     let hr = tensor(c.h_int.clone(), [s * n, D], dev);
@@ -306,9 +322,9 @@ pub fn critic_forward(net: &Net, c: &CriticBatch) -> Tensor<1> {
     let tokens = if m > 0 {
         let xh = tensor(c.hum.clone(), [s * m, CRITIC_HUM_IN], dev);
         let th = relu(net.lin("critic.human.1", relu(net.lin("critic.human.0", xh))));
-        Tensor::cat(vec![tr, th.reshape([s, m, D])], 1)
+        Tensor::cat(vec![tr.clone(), th.reshape([s, m, D])], 1)
     } else {
-        tr
+        tr.clone()
     };
     let nt = n + m;
     let t2 = tokens.reshape([s * nt, D]);
@@ -324,8 +340,20 @@ pub fn critic_forward(net: &Net, c: &CriticBatch) -> Tensor<1> {
         .any(|k| usize::from(*k) < n)
         .then(|| key_mask([s, 1, nt], |g| usize::from(c.live[g])..n, dev));
     let z = net.lin("critic.attn.wo", attend(q, k, v, mask).reshape([s, D]));
-    let h = relu(net.lin("critic.v.0", z));
-    net.lin("critic.v.1", h).reshape([s])
+    if c.per_robot {
+        let own = net
+            .lin(CRITIC_SELF, tr.reshape([s * n, D]))
+            .reshape([s, n, D]);
+        let team = net
+            .lin("critic.v.0", z)
+            .reshape([s, 1, D])
+            .expand([s, n, D]);
+        let h = relu(team + own).reshape([s * n, D]);
+        net.lin("critic.v.1", h).reshape([s, n])
+    } else {
+        let h = relu(net.lin("critic.v.0", z));
+        net.lin("critic.v.1", h).reshape([s, 1])
+    }
 }
 
 /// Log-probabilities and entropies of both heads given one-hot actions `[R, 3]` each.

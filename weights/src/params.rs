@@ -12,6 +12,9 @@ use cisense_runtime::policy::float::{FloatWeights, Gru, Linear, Mha};
 use rand_core::RngCore;
 use serde::{Deserialize, Serialize};
 
+/// The per-robot critic's projection of the robot's own token (see [`ParamStore::critic`]).
+pub const CRITIC_SELF: &str = "critic.v.self";
+
 /// Features of one ground-truth human as the critic sees it: x, y (map-normalised), sin/cos
 /// heading, speed, visible / not visible (one-hot), and the team belief's error on that human
 /// (dx, dy over the camera range, clamped) — the privileged information of training.
@@ -144,8 +147,10 @@ impl ParamStore {
 
     /// The centralised critic (separately parameterised): robot tokens from the team's
     /// `h_int`, human tokens from ground truth, a learnable query attending over both, an MLP
-    /// to V.
-    pub fn critic(rng: &mut impl RngCore) -> ParamStore {
+    /// to V. `per_robot` (the `detections` credit): one value per robot, the MLP's hidden
+    /// layer also reading the robot's own token (`critic.v.self`, drawn last so a team
+    /// critic's initial parameters are the same either way).
+    pub fn critic(rng: &mut impl RngCore, per_robot: bool) -> ParamStore {
         let mut s = ParamStore {
             specs: vec![],
             data: vec![],
@@ -158,7 +163,16 @@ impl ParamStore {
         s.mha("critic.attn", rng);
         s.linear("critic.v.0", D, D, r2, rng);
         s.linear("critic.v.1", 1, D, 1.0, rng);
+        if per_robot {
+            s.linear(CRITIC_SELF, D, D, r2, rng);
+        }
         s
+    }
+
+    /// Whether the linear layer `name` (its `.w` tensor) is in the store.
+    pub fn has_linear(&self, name: &str) -> bool {
+        let w = format!("{name}.w");
+        self.specs.iter().any(|s| s.name == w)
     }
 
     /// A tensor's values by name, mutable; an unknown name or a spec outside the data is an

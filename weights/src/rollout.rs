@@ -13,7 +13,7 @@
 //! Seeds: the evaluation suites use seeds ≥ 10⁹ (`cisense_sim_host::eval`, `EVAL_SEED_MIN`);
 //! training episodes use [`train_seed`] in [10⁸, 10⁹), validation [`val_seed`] 5·10⁷ + i, so
 //! the three sets are disjoint.
-use crate::config::{RewardDetections, RewardKind, TrainConfig};
+use crate::config::{Credit, RewardDetections, RewardKind, TrainConfig};
 use crate::error::{Result, TrainError};
 use crate::model::ActorBatch;
 use crate::params::CRITIC_HUM_IN;
@@ -172,7 +172,8 @@ pub struct EnvBuf {
     pub h_int: Vec<f32>,
     /// Critic human features `[T + 1, M, CRITIC_HUM_IN]`.
     pub chum: Vec<f32>,
-    /// Team reward `[T]`.
+    /// Reward `[T, C]`: the team's (`C` = 1) or, with the `detections` credit, each robot's
+    /// share of it (`C` = `agents`): see [`EnvBuf::columns`].
     pub reward: Vec<f32>,
     /// Episode ended after step t `[T]`.
     pub done: Vec<bool>,
@@ -180,12 +181,15 @@ pub struct EnvBuf {
     pub h0_ego: Vec<f32>,
     /// See `h0_ego`.
     pub h0_int: Vec<f32>,
-    /// Values (denormalised) `[T + 1]`.
+    /// Values (denormalised) `[T + 1, C]`.
     pub values: Vec<f32>,
-    /// Advantages `[T]`.
+    /// Advantages `[T, C]`.
     pub adv: Vec<f32>,
-    /// Returns `[T]`.
+    /// Returns `[T, C]`.
     pub ret: Vec<f32>,
+    /// Rewards, values, advantages and returns per robot (the `detections` credit), not per
+    /// team-step.
+    pub per_robot: bool,
     /// Undiscounted reward sums of the episodes that ended in this rollout.
     pub finished: Vec<f32>,
     /// Robots of this rollout's team: rows are `t · agents + i` (the buffer is allocated for
@@ -198,6 +202,36 @@ pub struct EnvBuf {
 }
 
 impl EnvBuf {
+    /// Preallocates for `t` steps, `n` agents, `m` humans, chunk length `l`, rewards and
+    /// values per robot when `per_robot`.
+    pub fn with_credit(t: usize, n: usize, m: usize, l: usize, per_robot: bool) -> EnvBuf {
+        let c = if per_robot { n } else { 1 };
+        EnvBuf {
+            reward: vec![0.0; t * c],
+            values: vec![0.0; (t + 1) * c],
+            adv: vec![0.0; t * c],
+            ret: vec![0.0; t * c],
+            per_robot,
+            ..EnvBuf::new(t, n, m, l)
+        }
+    }
+
+    /// Reward and value columns per step: this rollout's robots with the `detections`
+    /// credit, else 1 (the team).
+    pub fn columns(&self) -> usize {
+        if self.per_robot {
+            self.agents
+        } else {
+            1
+        }
+    }
+
+    /// The advantage robot `i` of step `t` is credited with.
+    pub fn advantage(&self, t: usize, i: usize) -> f32 {
+        let c = self.columns();
+        self.adv[t * c + if self.per_robot { i } else { 0 }]
+    }
+
     /// Preallocates for `t` steps, `n` agents, `m` humans, chunk length `l`.
     pub fn new(t: usize, n: usize, m: usize, l: usize) -> EnvBuf {
         EnvBuf {
@@ -219,6 +253,7 @@ impl EnvBuf {
             values: vec![0.0; t + 1],
             adv: vec![0.0; t],
             ret: vec![0.0; t],
+            per_robot: false,
             finished: vec![],
             agents: n,
             task_rewards: [0.0; 3],
@@ -388,6 +423,64 @@ pub fn team_reward(kind: RewardKind, w: &[f32; 3], r: &StepReward, e: &StepError
     }
 }
 
+/// Each robot's share of one step's team reward `rk` (per task, weighted), into `out` (one
+/// entry per robot, summing to the team's reward up to rounding): the `detections` credit.
+///
+/// A human some sensor saw this step earns its tracking improvement (the L1 move of its
+/// estimate, `before` → `belief`) and, if its estimate changed zone, one unit of zone change;
+/// each is split evenly among the sensors that saw it (`seen_by`: bit `i` robot `i`, then the
+/// fixed cameras, whose shares no robot receives). The tracking reward is divided in
+/// proportion to the tracking earned, occupancy and flow in proportion to the zone changes
+/// (they change only when an estimate changes zone, or — flow — when a transition record ages
+/// out). A task's reward no sensor earned (nothing moved, or a clip left it unattributed) is
+/// split evenly among the robots: the same for every robot, it carries no credit.
+pub fn credit_shares(
+    before: &[[f32; 2]],
+    belief: &TeamBelief,
+    seen_by: &[u128],
+    rk: [f32; 3],
+    out: &mut [f32],
+) {
+    let n = out.len();
+    let mut track = [0.0f32; cisense_runtime::config::MAX_ROBOTS];
+    let mut zone = [0.0f32; cisense_runtime::config::MAX_ROBOTS];
+    let (mut track_all, mut zone_all) = (0.0f32, 0.0f32);
+    let zones = belief.zone_map();
+    for ((b, a), bits) in before.iter().zip(belief.positions()).zip(seen_by) {
+        if *bits == 0 {
+            continue;
+        }
+        let sensors = bits.count_ones() as f32;
+        let dt = (a[0] - b[0]).abs() + (a[1] - b[1]).abs();
+        let dz = if zones.zone_of(a[0], a[1]) != zones.zone_of(b[0], b[1]) {
+            1.0
+        } else {
+            0.0
+        };
+        track_all += dt;
+        zone_all += dz;
+        for i in (0..n.min(track.len())).filter(|i| bits >> i & 1 == 1) {
+            track[i] += dt / sensors;
+            zone[i] += dz / sensors;
+        }
+    }
+    let even = 1.0 / n.max(1) as f32;
+    let share = |r: f32, mine: f32, all: f32| {
+        if all > 0.0 {
+            r * mine / all
+        } else {
+            r * even
+        }
+    };
+    for (i, o) in out.iter_mut().enumerate() {
+        let (t, z) = (
+            track.get(i).copied().unwrap_or(0.0),
+            zone.get(i).copied().unwrap_or(0.0),
+        );
+        *o = share(rk[0], t, track_all) + share(rk[1] + rk[2], z, zone_all);
+    }
+}
+
 /// What the trainer hands a rollout.
 pub struct RolloutCtx<'a, T> {
     /// Actor weights.
@@ -406,6 +499,8 @@ pub struct RolloutCtx<'a, T> {
     pub chunk: usize,
     /// Which reward.
     pub reward: RewardKind,
+    /// Whose reward each robot is credited with.
+    pub credit: Credit,
     /// Its task weights `[tracking, occupancy, flow]`.
     pub task_weights: [f32; 3],
     /// Probability that a robot executes the teacher's action instead of its sample (DAgger's
@@ -434,6 +529,8 @@ pub fn rollout_env<T: AsRef<[f32]>>(
     let mut expert_cmd = vec![Command::STILL; n];
     buf.finished.clear();
     buf.agents = n;
+    buf.per_robot = cx.credit == Credit::Detections;
+    let mut before: Vec<[f32; 2]> = Vec::with_capacity(m);
     buf.task_rewards = [0.0; 3];
     buf.shielded = 0;
     for t in 0..cx.steps {
@@ -506,6 +603,10 @@ pub fn rollout_env<T: AsRef<[f32]>>(
             buf.h_int[o..o + D].copy_from_slice(&state[i].1);
         }
         env.state = state;
+        if buf.per_robot {
+            before.clear();
+            before.extend_from_slice(env.env.reward_belief().positions());
+        }
         env.env.step(&commands).map_err(TrainError::sim)?;
         let rk = team_reward(
             cx.reward,
@@ -518,7 +619,17 @@ pub fn rollout_env<T: AsRef<[f32]>>(
         }
         let r = rk[0] + rk[1] + rk[2];
         env.ep_reward += r;
-        buf.reward[t] = r;
+        if buf.per_robot {
+            credit_shares(
+                &before,
+                env.env.reward_belief(),
+                &env.env.output().truth.seen_by,
+                rk,
+                &mut buf.reward[t * n..(t + 1) * n],
+            );
+        } else {
+            buf.reward[t] = r;
+        }
         let done = env.env.step_index() >= horizon;
         buf.done[t] = done;
         if done {
@@ -608,4 +719,53 @@ pub fn actor_batch(bufs: &[EnvBuf], sel: &[(usize, usize)], l: usize) -> ActorBa
         }
     }
     ab
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use cisense_runtime::zone::{ZoneMap, ZoneRect};
+    use cisense_runtime::{BeliefConfig, Detection};
+
+    fn det(id: u16, x: f32, y: f32) -> Detection {
+        Detection {
+            id,
+            x,
+            y,
+            heading: 0.0,
+            speed: 0.0,
+        }
+    }
+
+    /// Hand-worked: human 0 seen by robots 0 and 1 moves 2 m inside its zone, human 1 seen by
+    /// robot 2 and a fixed camera (bit 3) moves 1 m into the other zone, human 2 is not seen.
+    #[test]
+    fn credit_shares_split_the_team_reward_by_detections() {
+        let rect = |x0: f32, zone: u8| ZoneRect {
+            x0,
+            y0: 0.0,
+            x1: x0 + 10.0,
+            y1: 10.0,
+            zone,
+        };
+        let zones = ZoneMap::new(2, &[rect(0.0, 0), rect(10.0, 1)]).unwrap();
+        let mut b: TeamBelief = TeamBelief::new(
+            BeliefConfig::default(),
+            zones,
+            &[[2.0, 2.0], [9.5, 5.0], [15.0, 5.0]],
+        )
+        .unwrap();
+        let before = b.positions().to_vec();
+        let r = b.update(1, &[det(0, 3.0, 3.0), det(1, 10.5, 5.0)]).unwrap();
+        assert_eq!((r.tracking, r.occupancy), (3.0, 2.0));
+        let seen_by = [0b0011u128, 0b1100, 0];
+        let mut out = [0.0f32; 3];
+        // Tracking: 3 m earned, 2 m by human 0 (1 each to robots 0, 1), 1 m by human 1 (½ to
+        // robot 2, ½ to the camera). Zone change only by human 1: ½ of it robot 2's.
+        credit_shares(&before, &b, &seen_by, [3.0, 10.0, 4.0], &mut out);
+        assert_eq!(out, [1.0, 1.0, 0.5 + 7.0]);
+        // Nothing moved: the rewards are split evenly.
+        credit_shares(b.positions(), &b, &seen_by, [3.0, 0.0, 3.0], &mut out);
+        assert_eq!(out, [2.0; 3]);
+    }
 }

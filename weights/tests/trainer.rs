@@ -13,7 +13,7 @@ use cisense_sim_host::scenario::Scenario;
 use cisense_sim_host::world::Site;
 use cisense_weights::checkpoint;
 use cisense_weights::config::RewardDetections;
-use cisense_weights::config::{RewardKind, Span, TrainConfig};
+use cisense_weights::config::{Credit, RewardKind, Span, TrainConfig};
 use cisense_weights::export::{export_blob, record_episodes};
 use cisense_weights::log::{is_timing_column, LOG_COLUMNS};
 use cisense_weights::mappo::{train, LegOptions, Trainer};
@@ -84,6 +84,7 @@ fn one_world<'a>(
         steps,
         chunk,
         reward: RewardKind::Improvement,
+        credit: Credit::Team,
         task_weights: [1.0, 0.0, 0.0],
         teacher_beta: 0.0,
         labels: false,
@@ -886,4 +887,96 @@ fn fixed_cameras_train_beside_the_robots_and_init_from_carries_the_parameters() 
     .unwrap();
     assert_eq!(th.st.update, 1);
     assert!(th.st.actor.data != tb.st.actor.data);
+}
+
+/// The `detections` credit changes what each robot is credited with, not what happens: the
+/// same actions as the team credit, and every step's robot rewards sum to the team's reward
+/// (the tiny scenario has no fixed cameras, so nothing is earned by a camera).
+#[test]
+fn detections_credit_splits_the_team_reward() {
+    let sc = tiny();
+    let site = Site::generate(&sc).unwrap();
+    let fw = test_actor(4).to_float_weights(norm_of(&sc));
+    let n = sc.robots.count;
+    let steps = 60;
+    let run = |credit: Credit| {
+        let mut env = Slot::new(
+            0,
+            &sc,
+            &site,
+            train_seed(3, 0, 0, 1),
+            0,
+            RewardDetections::Truth,
+            None,
+        )
+        .unwrap();
+        let mut buf = EnvBuf::with_credit(
+            steps,
+            n,
+            sc.humans.count,
+            steps,
+            credit == Credit::Detections,
+        );
+        let w = Worlds::one(&sc, &site, None, 3, 1);
+        let cx = RolloutCtx {
+            credit,
+            task_weights: [1.0, 5.0, 5.0],
+            ..one_world(&fw, &w, 3, steps, steps)
+        };
+        rollout_env(&cx, &mut env, &mut buf).unwrap();
+        buf
+    };
+    let (team, own) = (run(Credit::Team), run(Credit::Detections));
+    assert_eq!(team.act_speed, own.act_speed);
+    assert_eq!(team.act_turn, own.act_turn);
+    assert_eq!(own.columns(), n);
+    let mut credited = 0;
+    for t in 0..steps {
+        let row = &own.reward[t * n..(t + 1) * n];
+        let sum: f32 = row.iter().sum();
+        assert!(
+            (sum - team.reward[t]).abs() <= 1e-4 * (1.0 + team.reward[t]),
+            "step {t}"
+        );
+        credited += usize::from(row.iter().any(|r| (r - row[0]).abs() > 1e-6));
+    }
+    assert!(credited > 0, "no step credited robots differently");
+}
+
+/// A `detections` run has a per-robot critic, resumes bit for bit, and refuses to continue
+/// with the team credit (the critic's layout differs).
+#[test]
+fn detections_credit_run_resumes_exactly() {
+    let tmp = tempfile::tempdir().unwrap();
+    let cfg = TrainConfig {
+        total_steps: 4 * 100 * 3,
+        epochs: 1,
+        credit: Credit::Detections,
+        ..scratch_config(tmp.path())
+    };
+    let opts = LegOptions {
+        no_validation: true,
+        ..LegOptions::default()
+    };
+    let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
+    let ta = train(cfg.clone(), &a, Path::new("."), false, &opts).unwrap();
+    assert!(ta
+        .st
+        .critic
+        .has_linear(cisense_weights::params::CRITIC_SELF));
+    let first = LegOptions {
+        max_updates: Some(2),
+        ..opts.clone()
+    };
+    train(cfg.clone(), &b, Path::new("."), false, &first).unwrap();
+    let tb = train(cfg.clone(), &b, Path::new("."), true, &opts).unwrap();
+    assert!(ta.st.actor.data == tb.st.actor.data, "actor differs");
+    assert!(ta.st.critic.data == tb.st.critic.data, "critic differs");
+    let st = checkpoint::load(&b.join(checkpoint::FILE)).unwrap();
+    let mut wrong = st.clone();
+    wrong.config.credit = Credit::Team;
+    let err = Trainer::new(wrong.config.clone(), Path::new("."), Some(wrong))
+        .err()
+        .expect("a team-credit run on a per-robot critic must be refused");
+    assert!(err.to_string().contains("credit"), "{err}");
 }
