@@ -2,7 +2,8 @@
 //! teacher, then critic-only and MAPPO updates with the decaying imitation term, once on the
 //! paper's reward and once on the evaluated error with the team's detections — hashed (all
 //! parameters, optimiser moments and the log's non-timing columns) and compared with the
-//! digests the trainer produced before issue 14 split it (revision `c02cf12`).
+//! digests pinned at revision `abbecdb` (first pinned before issue 14 split the trainer, at
+//! `c02cf12`; see [`PINNED`]).
 //!
 //! Ignored by default: burn's flex backend picks its matrix kernels by CPU, so the digests are
 //! this development machine's. Run it with `--ignored` on the same kind of machine after a
@@ -35,10 +36,13 @@ fn fnv(h: &mut u64, bytes: &[u8]) {
     }
 }
 
-/// `(run, parameter digest, log digest)` from revision `c02cf12`.
+/// `(run, parameter digest, log digest)` of revision `abbecdb` on this development machine.
+/// Re-pinned once (session 15, before the per-robot credit): the digests of `c02cf12`, where
+/// this guard began, stopped holding when issue 19 made the belief observation the default;
+/// the credit change then reproduced these values exactly.
 const PINNED: [(&str, u64, u64); 2] = [
-    ("base", 0x36e7_007c_32a1_6361, 0xe704_a3cf_4089_7f9f),
-    ("team", 0x3c90_8f84_d03c_06ac, 0xf800_0563_b56c_e85a),
+    ("base", 0x98e9_84dd_fcb3_9dbb, 0x3b60_e8e0_3d56_b3c7),
+    ("team", 0x90da_ba06_bd49_da13, 0xfb92_daa2_0eff_167c),
 ];
 
 #[test]
@@ -77,6 +81,7 @@ fn training_matches_the_pinned_digests() {
         lr: 1e-3,
         ..base.clone()
     };
+    let mut got = vec![];
     for ((name, cfg), (pin, want_p, want_l)) in
         [("base", base), ("team", team)].into_iter().zip(PINNED)
     {
@@ -113,6 +118,9 @@ fn training_matches_the_pinned_digests() {
             }
         }
         println!("PINNED {name} params {h:016x} log {hl:016x}");
+        got.push((name, h, hl, want_p, want_l));
+    }
+    for (name, h, hl, want_p, want_l) in got {
         assert_eq!((h, hl), (want_p, want_l), "{name}: training changed");
     }
 }
