@@ -207,11 +207,12 @@ pub struct TrainConfig {
     pub checkpoint_secs: u64,
     /// Rollout threads (0 = rayon's default); the update's shards run on the same pool.
     pub rollout_threads: usize,
-    /// Each minibatch's gradient is computed in this many shards of its chunks, in parallel
-    /// on the pool, and summed ([`crate::mappo`]): the update's way onto several cores (burn's
-    /// flex backend, as built here without its `rayon` feature, runs every op on one thread).
-    /// Part of the recipe: the shard count changes the float rounding of the gradient, the
-    /// thread count changes nothing.
+    /// Each minibatch's gradient is computed in at least this many shards of its chunks (one
+    /// per team size in it, the largest halved until there are this many), in parallel on the
+    /// pool, and summed ([`crate::mappo`]): the update's way onto several cores (burn's flex
+    /// backend, as built here without its `rayon` feature, runs every op on one thread).
+    /// Part of the recipe: the shards change the float rounding of the gradient, the thread
+    /// count changes nothing.
     pub update_shards: usize,
 }
 

@@ -440,10 +440,8 @@ impl Trainer {
     ) -> Result<[f64; 9]> {
         let cfg = self.st.config.clone();
         let l = cfg.chunk_len;
-        let k = cfg.update_shards.clamp(1, sel.len());
-        let parts: Vec<&[(usize, usize)]> = (0..k)
-            .map(|p| &sel[p * sel.len() / k..(p + 1) * sel.len() / k])
-            .collect();
+        let sorted = by_team_size(sel, &self.bufs);
+        let parts = shards(&sorted, &self.bufs, cfg.update_shards);
         let rows: usize = sel.iter().map(|&(e, _)| self.bufs[e].agents * l).sum();
         let values: usize = sel.iter().map(|&(e, _)| self.bufs[e].columns() * l).sum();
         let totals = Totals {
@@ -501,6 +499,39 @@ impl Trainer {
         out[8] = f64::from(nc);
         Ok(out)
     }
+}
+
+/// The minibatch's chunks ordered by team size (stable: chunks of one size keep their order).
+fn by_team_size(sel: &[(usize, usize)], bufs: &[EnvBuf]) -> Vec<(usize, usize)> {
+    let mut v = sel.to_vec();
+    v.sort_by_key(|&(e, _)| bufs[e].agents);
+    v
+}
+
+/// The shards of a minibatch sorted by team size: one per team size — a shard pads its teams
+/// to its largest, so mixing sizes would spend the update on padding robots (with teams of
+/// 2–8 drawn per episode, ≈ 40 % of a mixed minibatch's rows) — then the largest shard halved
+/// until there are at least `k` (both cores busy when one size fills the minibatch, and
+/// exactly the `k = 2` halves of a one-size minibatch as before). The gradient is the same sum
+/// in any partition; only its float rounding depends on it, never on the thread count.
+fn shards<'a>(
+    sorted: &'a [(usize, usize)],
+    bufs: &[EnvBuf],
+    k: usize,
+) -> Vec<&'a [(usize, usize)]> {
+    let mut parts: Vec<&[(usize, usize)]> = sorted
+        .chunk_by(|a, b| bufs[a.0].agents == bufs[b.0].agents)
+        .collect();
+    while parts.len() < k.min(sorted.len()) {
+        let (i, _) = parts
+            .iter()
+            .enumerate()
+            .max_by_key(|&(i, p)| (p.len(), std::cmp::Reverse(i)))
+            .unwrap_or((0, &sorted));
+        let (a, b) = parts[i].split_at(parts[i].len() / 2);
+        parts.splice(i..=i, [a, b]);
+    }
+    parts
 }
 
 /// A minibatch's counts, the denominators of every shard's loss terms.
@@ -845,4 +876,39 @@ pub fn train(
 /// Default run directory of a config: `weights/runs/<name>`.
 pub fn default_dir(root: &Path, cfg: &TrainConfig) -> PathBuf {
     root.join("weights").join("runs").join(&cfg.name)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Shards hold one team size each (no padding robots), are halved until there are `k`,
+    /// and a one-size minibatch splits as it always did: the two halves, in order.
+    #[test]
+    fn shards_are_one_team_size_each() {
+        let bufs: Vec<EnvBuf> = [5, 2, 5, 8]
+            .iter()
+            .map(|&n| EnvBuf::new(4, n, 3, 2))
+            .collect();
+        let sel = [(3, 0), (0, 1), (1, 0), (2, 1), (0, 0), (3, 1)];
+        let sorted = by_team_size(&sel, &bufs);
+        assert_eq!(sorted, [(1, 0), (0, 1), (2, 1), (0, 0), (3, 0), (3, 1)]);
+        let sizes = |parts: &[&[(usize, usize)]]| -> Vec<Vec<usize>> {
+            parts
+                .iter()
+                .map(|p| p.iter().map(|&(e, _)| bufs[e].agents).collect())
+                .collect()
+        };
+        let p = shards(&sorted, &bufs, 2);
+        assert_eq!(sizes(&p), [vec![2], vec![5, 5, 5], vec![8, 8]]);
+        let p = shards(&sorted, &bufs, 5);
+        assert_eq!(sizes(&p), [vec![2], vec![5], vec![5], vec![5], vec![8, 8]]);
+        assert_eq!(p.concat(), sorted);
+        // One size: the halves `[0, len/2)`, `[len/2, len)` of the minibatch's own order.
+        let one = [(0, 3), (2, 0), (0, 1), (2, 2), (0, 0)];
+        let sorted = by_team_size(&one, &bufs);
+        assert_eq!(sorted, one);
+        assert_eq!(shards(&sorted, &bufs, 2), [&one[..2], &one[2..]]);
+        assert_eq!(shards(&sorted, &bufs, 1), [&one[..]]);
+    }
 }
