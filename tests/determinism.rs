@@ -42,7 +42,9 @@ const PINNED: &str = "bdae3f609ef709d89913b773143c03b5449803d767783a48a0681669a6
 /// re-exported on the disc-contact simulator: its calibration episodes changed). All five
 /// re-pinned when the detections went onto the wire grid (issue 19: every planner reads the
 /// belief those detections make). `marl` once more when the blob was re-exported after the
-/// float reference's dot product became lane-parallel (its calibration scales moved).
+/// float reference's dot product became lane-parallel (its calibration scales moved), and
+/// when the exporter's weights began to be rounded against their inputs' moments (GPTQ,
+/// `policy::export::rounding`; it was `34a9171d…e65e`).
 const PINNED_PLANNERS: [(&str, u64, &str); 5] = [
     (
         "ws",
@@ -67,7 +69,7 @@ const PINNED_PLANNERS: [(&str, u64, &str); 5] = [
     (
         "marl",
         13,
-        "34a9171dc321f4e7a91cdd1fcf54bc79237cd152f2916c305f74c73c489ae65e",
+        "3858060aa02e665a1a893a91c16243c9cdb3d9603c835cfcc67f744d7a453b57",
     ),
 ];
 

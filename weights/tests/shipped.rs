@@ -1,7 +1,8 @@
 //! The shipped policy is what the committed run exports: `weights/policies/marl-n5.cisw` must be
 //! byte for byte the export of `weights/runs/marl-n5-mappo-swa/checkpoint.bin` (calibration
 //! and agreement episodes are seeded, so export is deterministic), and its greedy float ≡ int
-//! agreement is the figure `weights/README.md` states (97.62 % (98.16 % before the exact disc contact of issue 16, 97.76 % before the wire-grid detections of issue 19 and the float reference's lane-parallel dot product changed the calibration), asserted ≥ 97 %). That
+//! agreement is the figure `weights/README.md` states (99.11 %, asserted ≥ 99 %; 97.62 % when
+//! the exporter rounded weights to nearest, before `policy::export::rounding`). That
 //! checkpoint is the weight average of seven snapshots (updates 377 … 443) of the MAPPO leg
 //! `runs/marl-n5-mappo` (fifth session); the leg's start, run 2's update 150 with the logit
 //! priors of `runs/marl-n5-wsdci-prior`, is checked here too.
@@ -29,7 +30,7 @@ fn shipped_blob_is_the_export_of_the_committed_run() {
         st.update
     );
     let rate = ex.agreement.rate();
-    assert!(rate >= 0.97, "greedy agreement {rate:.4}");
+    assert!(rate >= 0.99, "greedy agreement {rate:.4}");
 }
 
 /// The MAPPO leg's start is the DAgger run's update 150 plus the two logit priors chosen on the

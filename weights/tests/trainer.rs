@@ -165,11 +165,11 @@ fn export_matches_the_runtime_float_and_quantised_paths() {
         "trainer vs runtime f32 logits differ by {max_err}"
     );
     // Quantised blob vs float reference on held-out simulator episodes, in both observation
-    // modes. This untrained actor's logits span only ±1.3, so near ties are common (85 and 96
-    // of 1,212 robot-steps, belief and paper mode) and every disagreement is on the speed
-    // head: held to 98 % greedy agreement (measured 98.51 % and 98.35 %) and a mean logit
-    // error under 0.005 (measured 0.0026 and 0.0034). (The actor's draws changed with the
-    // 10-feature human layer; the trained policy's figure is `tests/shipped.rs`'s.)
+    // modes. This untrained actor's logits span only ±1.3, so near ties are common (34 and 30
+    // of 1,212 robot-steps, belief and paper mode): held to 99 % greedy agreement (measured
+    // 99.75 % in both; 98.51 % and 98.35 % when the exporter rounded weights to nearest,
+    // before `policy::export::rounding`) and a mean logit error under 0.002 (measured 0.0012
+    // in both). (The trained policy's figure is `tests/shipped.rs`'s.)
     for obs in [Obs::Belief, Obs::Paper] {
         let fw = actor.to_float_weights_as(norm_of(&sc), obs);
         let ex = export_blob(&fw, &sc, &site, 3, Some(100)).unwrap();
@@ -177,11 +177,11 @@ fn export_matches_the_runtime_float_and_quantised_paths() {
         println!("{obs:?}: greedy agreement {:.4} ({a:?})", a.rate());
         assert!(a.frames > 500);
         assert!(
-            a.rate() >= 0.98,
+            a.rate() >= 0.99,
             "{obs:?}: greedy agreement {:.4} ({a:?})",
             a.rate()
         );
-        assert!(a.mean_logit_err < 0.005, "{obs:?}: {a:?}");
+        assert!(a.mean_logit_err < 0.002, "{obs:?}: {a:?}");
     }
 }
 

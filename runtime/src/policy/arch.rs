@@ -162,6 +162,84 @@ impl Tensor {
     }
 }
 
+/// The vector each dense layer multiplies, one entry per distinct input (the attention keys
+/// and values read the same vector, so do the two heads). The float reference reports each to
+/// a probe ([`super::float::Probe::input`]); the exporter's error-compensating rounding needs
+/// their second moments (`export::rounding`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+#[repr(u8)]
+pub enum LayerInput {
+    /// Ego MLP layer 1: the ego features.
+    EgoIn = 0,
+    /// Ego MLP layer 2: its hidden layer.
+    Ego1,
+    /// Human MLP layer 1: one token's features.
+    HumIn,
+    /// Human MLP layer 2: its hidden layer.
+    Hum1,
+    /// Cross-attention keys and values: each human token and the dummy token.
+    CrossKv,
+    /// Cross-attention query: `h_rob`.
+    CrossQ,
+    /// Cross-attention output projection: the attention-weighted values.
+    CrossO,
+    /// GRU_ego, input side: `h_rob ∥ c_hum`.
+    GruEgoX,
+    /// GRU_ego, hidden side: `h_ego` before the step.
+    GruEgoH,
+    /// Team-attention keys and values: each message's `h_ego`.
+    TeamKv,
+    /// Team-attention query: the robot's own `h_ego`.
+    TeamQ,
+    /// Team-attention output projection: the attention-weighted values.
+    TeamO,
+    /// GRU_int, input side: `h_ego ∥ c_ego`.
+    GruIntX,
+    /// GRU_int, hidden side: `h_int` before the step.
+    GruIntH,
+    /// Both heads: `h_int` after the step.
+    Heads,
+}
+
+/// Number of [`LayerInput`]s.
+pub const N_LAYER_INPUTS: usize = 15;
+
+impl LayerInput {
+    /// All layer inputs, in index order.
+    pub const ALL: [LayerInput; N_LAYER_INPUTS] = [
+        LayerInput::EgoIn,
+        LayerInput::Ego1,
+        LayerInput::HumIn,
+        LayerInput::Hum1,
+        LayerInput::CrossKv,
+        LayerInput::CrossQ,
+        LayerInput::CrossO,
+        LayerInput::GruEgoX,
+        LayerInput::GruEgoH,
+        LayerInput::TeamKv,
+        LayerInput::TeamQ,
+        LayerInput::TeamO,
+        LayerInput::GruIntX,
+        LayerInput::GruIntH,
+        LayerInput::Heads,
+    ];
+
+    /// Index into per-input tables.
+    pub const fn index(self) -> usize {
+        self as usize
+    }
+
+    /// The vector's length.
+    pub const fn width(self) -> usize {
+        match self {
+            LayerInput::EgoIn => EGO_IN,
+            LayerInput::HumIn => HUM_IN,
+            LayerInput::GruEgoX | LayerInput::GruIntX => GRU_IN,
+            _ => D,
+        }
+    }
+}
+
 /// Multiply-accumulates of one robot-step (observe + act) with `humans` human tokens — in
 /// [`Obs::Belief`] every human of the belief, in [`Obs::Paper`] the visible detections — and
 /// `team` robots attending (own included): the dense layers' ([`dense_macs`]) plus the

@@ -15,7 +15,9 @@
 //! The MLPs apply ReLU after both layers (MAPPO's `MLPBase` habit); there is no LayerNorm (the
 //! paper names none, and an integer LayerNorm would cost a square root per token).
 use super::arch::Obs;
-use super::arch::{Tensor, D, EGO_IN, GATES, GRU_IN, HEADS, HEAD_DIM, HUM_IN, N_SPEEDS, N_TURNS};
+use super::arch::{
+    LayerInput, Tensor, D, EGO_IN, GATES, GRU_IN, HEADS, HEAD_DIM, HUM_IN, N_SPEEDS, N_TURNS,
+};
 use super::features::{dequantised, ego_features, human_tokens, Norm};
 use crate::belief::TeamBelief;
 use crate::config::{MAX_HUMANS, MAX_ROBOTS};
@@ -235,6 +237,11 @@ impl<T: AsRef<[f32]>> FloatWeights<T> {
 pub trait Probe {
     /// One tensor's values (a token tensor is reported once per token).
     fn record(&mut self, t: Tensor, v: &[f32]);
+
+    /// The vector a dense layer is about to multiply (the exporter's rounding statistics);
+    /// ignored unless overridden.
+    #[inline]
+    fn input(&mut self, _l: LayerInput, _x: &[f32]) {}
 }
 
 /// A probe that ignores everything.
@@ -443,9 +450,11 @@ impl<'w, T: AsRef<[f32]>> FloatPolicy<'w, T> {
         let xe = dequantised(&ego_features(f, &w.norm));
         p.record(Tensor::EgoIn, &xe);
         let mut e1 = [0.0f32; D];
+        p.input(LayerInput::EgoIn, &xe);
         linear_f32(&w.ego_mlp[0], &xe, &mut e1, true);
         p.record(Tensor::Ego1, &e1);
         let mut h_rob = [0.0f32; D];
+        p.input(LayerInput::Ego1, &e1);
         linear_f32(&w.ego_mlp[1], &e1, &mut h_rob, true);
         p.record(Tensor::HRob, &h_rob);
 
@@ -462,11 +471,14 @@ impl<'w, T: AsRef<[f32]>> FloatPolicy<'w, T> {
             let xh = dequantised(&x);
             p.record(Tensor::HumIn, &xh);
             let mut t1 = [0.0f32; D];
+            p.input(LayerInput::HumIn, &xh);
             linear_f32(&w.human_mlp[0], &xh, &mut t1, true);
             p.record(Tensor::Hum1, &t1);
             let mut tok = [0.0f32; D];
+            p.input(LayerInput::Hum1, &t1);
             linear_f32(&w.human_mlp[1], &t1, &mut tok, true);
             p.record(Tensor::Token, &tok);
+            p.input(LayerInput::CrossKv, &tok);
             linear_f32(&w.cross_attn.wk, &tok, k, false);
             linear_f32(&w.cross_attn.wv, &tok, v, false);
             p.record(Tensor::CrossK, k);
@@ -479,6 +491,7 @@ impl<'w, T: AsRef<[f32]>> FloatPolicy<'w, T> {
         }
         p.record(Tensor::Token, &dummy);
         if let (Some(k), Some(v)) = (keys.get_mut(n), values.get_mut(n)) {
+            p.input(LayerInput::CrossKv, &dummy);
             linear_f32(&w.cross_attn.wk, &dummy, k, false);
             linear_f32(&w.cross_attn.wv, &dummy, v, false);
             p.record(Tensor::CrossK, k);
@@ -486,6 +499,7 @@ impl<'w, T: AsRef<[f32]>> FloatPolicy<'w, T> {
         }
         let live = n + 1;
         let mut q = [0.0f32; D];
+        p.input(LayerInput::CrossQ, &h_rob);
         linear_f32(&w.cross_attn.wq, &h_rob, &mut q, false);
         p.record(Tensor::CrossQ, &q);
         let mut a = [0.0f32; D];
@@ -496,6 +510,7 @@ impl<'w, T: AsRef<[f32]>> FloatPolicy<'w, T> {
             &mut a,
         );
         let mut c_hum = [0.0f32; D];
+        p.input(LayerInput::CrossO, &a);
         linear_f32(&w.cross_attn.wo, &a, &mut c_hum, false);
         p.record(Tensor::CHum, &c_hum);
 
@@ -503,6 +518,8 @@ impl<'w, T: AsRef<[f32]>> FloatPolicy<'w, T> {
         let (x0, x1) = x.split_at_mut(D);
         x0.copy_from_slice(&h_rob);
         x1.copy_from_slice(&c_hum);
+        p.input(LayerInput::GruEgoX, &x);
+        p.input(LayerInput::GruEgoH, &self.h_ego);
         gru_f32(&w.gru_ego, &x, &mut self.h_ego);
         p.record(Tensor::HEgo, &self.h_ego);
         FloatMessage {
@@ -538,6 +555,7 @@ impl<'w, T: AsRef<[f32]>> FloatPolicy<'w, T> {
                 return None;
             };
             *id = m.robot;
+            p.input(LayerInput::TeamKv, &m.h_ego);
             linear_f32(&w.team_attn.wk, &m.h_ego, k, false);
             linear_f32(&w.team_attn.wv, &m.h_ego, v, false);
             p.record(Tensor::TeamK, k);
@@ -545,6 +563,7 @@ impl<'w, T: AsRef<[f32]>> FloatPolicy<'w, T> {
             n += 1;
         }
         let mut q = [0.0f32; D];
+        p.input(LayerInput::TeamQ, &self.h_ego);
         linear_f32(&w.team_attn.wq, &self.h_ego, &mut q, false);
         p.record(Tensor::TeamQ, &q);
         let mut a = [0.0f32; D];
@@ -555,15 +574,19 @@ impl<'w, T: AsRef<[f32]>> FloatPolicy<'w, T> {
             &mut a,
         );
         let mut c_ego = [0.0f32; D];
+        p.input(LayerInput::TeamO, &a);
         linear_f32(&w.team_attn.wo, &a, &mut c_ego, false);
         p.record(Tensor::CEgo, &c_ego);
         let mut x = [0.0f32; GRU_IN];
         let (x0, x1) = x.split_at_mut(D);
         x0.copy_from_slice(&self.h_ego);
         x1.copy_from_slice(&c_ego);
+        p.input(LayerInput::GruIntX, &x);
+        p.input(LayerInput::GruIntH, &self.h_int);
         gru_f32(&w.gru_int, &x, &mut self.h_int);
         p.record(Tensor::HInt, &self.h_int);
         let mut out = FloatLogits::default();
+        p.input(LayerInput::Heads, &self.h_int);
         linear_f32(&w.head_speed, &self.h_int, &mut out.speed, false);
         linear_f32(&w.head_turn, &self.h_int, &mut out.turn, false);
         p.record(Tensor::SpeedLogits, &out.speed);

@@ -433,7 +433,8 @@ mod tests {
                 a.frames
             );
             assert!(a.frames >= 3 * 120);
-            assert!(a.rate() >= 0.97, "{obs:?}: agreement {:.4}", a.rate());
+            // Measured 99.78 % (belief) and 100 % (paper) on 1 815 robot-steps.
+            assert!(a.rate() >= 0.99, "{obs:?}: agreement {:.4}", a.rate());
             // The same frame with the episode's first and last belief.
             let (first, last) = (&eps[0][0].prior, &eps[0][119].prior);
             let f = &eps[0][60].frames[0];

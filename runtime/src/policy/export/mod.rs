@@ -6,36 +6,68 @@
 //! largest magnitude; [`write_blob`] quantises every layer against those ranges and writes the
 //! blob. (`super::synth` makes deterministic stand-in weights and frames for tests.)
 //!
-//! Scales (symmetric, zero-point 0): weights per output row `max|w_row| / 127`; activations
+//! Scales (symmetric, zero-point 0): weights per output row `max|w_row| / 127`, each weight's
+//! grid point chosen by error-compensating rounding against its layer's input statistics
+//! ([`rounding`], GPTQ) rather than to nearest; activations
 //! `max|a| / 32767` (int16) or `/ 127` (int8 queries and keys) over the calibration set; inputs 1/127; recurrent state 2^-15; gates 2^-12;
 //! logits 2^-12. Tensors that are concatenated into one GRU input share one scale (the larger
 //! of the two ranges), so their producers requantise straight into it and the GRU sees a
 //! single int16 vector.
-use super::arch::{Tensor, D, GATES, HEAD_DIM, N_TENSORS};
+pub mod rounding;
+
+use super::arch::{LayerInput, Tensor, D, GATES, HEAD_DIM, N_TENSORS};
 use super::blob::format::{header, AttnRepr, GruRepr, LinearRepr, PayloadRepr};
 use super::float::{FloatMessage, FloatPolicy, FloatWeights, Gru, Linear, Mha, Probe};
 use super::kernels::{Requant, TableKind};
 use crate::belief::TeamBelief;
 use crate::frame::Frame;
+use rounding::{round_rows, Moments};
 use std::vec;
 use std::vec::Vec;
 
 /// Owned float weights, as a trainer would hand them over.
 pub type OwnedWeights = FloatWeights<Vec<f32>>;
 
-/// Largest magnitude seen per [`Tensor`] on the calibration set.
+/// What the calibration set showed: the largest magnitude per [`Tensor`] (the activation
+/// scales) and each dense layer's input moments (the weights' rounding).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Calibration {
     /// max |a| per tensor, [`Tensor::index`] order.
     pub max_abs: [f32; N_TENSORS],
+    /// Input second moments per [`LayerInput`], [`LayerInput::index`] order.
+    pub inputs: Vec<Moments>,
     /// Robot-steps seen.
     pub steps: usize,
+}
+
+impl Calibration {
+    /// Nothing seen yet.
+    pub fn empty() -> Self {
+        Calibration {
+            max_abs: [0.0; N_TENSORS],
+            inputs: LayerInput::ALL.iter().map(|l| Moments::new(*l)).collect(),
+            steps: 0,
+        }
+    }
+
+    fn moments(&self, l: LayerInput) -> Moments {
+        self.inputs
+            .get(l.index())
+            .cloned()
+            .unwrap_or_else(|| Moments::new(l))
+    }
 }
 
 impl Probe for Calibration {
     fn record(&mut self, t: Tensor, v: &[f32]) {
         if let Some(m) = self.max_abs.get_mut(t.index()) {
             *m = v.iter().fold(*m, |a, x| a.max(x.abs()));
+        }
+    }
+
+    fn input(&mut self, l: LayerInput, x: &[f32]) {
+        if let Some(m) = self.inputs.get_mut(l.index()) {
+            m.add(x);
         }
     }
 }
@@ -59,10 +91,7 @@ pub fn calibrate<T: AsRef<[f32]>>(
     fw: &FloatWeights<T>,
     episodes: &[RecordedFrames],
 ) -> Calibration {
-    let mut cal = Calibration {
-        max_abs: [0.0; N_TENSORS],
-        steps: 0,
-    };
+    let mut cal = Calibration::empty();
     for ep in episodes {
         let robots = ep.first().map_or(0, |s| s.frames.len());
         let mut pols: Vec<FloatPolicy<'_, T>> = (0..robots).map(|_| FloatPolicy::new(fw)).collect();
@@ -132,8 +161,15 @@ impl OwnedLinear {
     }
 }
 
-/// Quantises `y = W x + b` with input scale `s_in` and output scale `s_out`.
-fn qlinear(w: &[f32], b: &[f32], rows: usize, cols: usize, s_in: f64, s_out: f64) -> OwnedLinear {
+/// Quantises `y = W x + b` with input scale `s_in` and output scale `s_out`, the weights
+/// rounded against the input moments `m`.
+fn qlinear(
+    w: &[f32],
+    b: &[f32],
+    (rows, cols): (usize, usize),
+    (s_in, s_out): (f64, f64),
+    m: &Moments,
+) -> OwnedLinear {
     let mut out = OwnedLinear {
         rows: rows as u16,
         cols: cols as u16,
@@ -142,13 +178,10 @@ fn qlinear(w: &[f32], b: &[f32], rows: usize, cols: usize, s_in: f64, s_out: f64
         mult: Vec::with_capacity(rows * 2),
         shift: Vec::with_capacity(rows),
     };
-    for (row, bv) in w.chunks_exact(cols).zip(b) {
-        let amax = row.iter().fold(0.0f64, |a, v| a.max(f64::from(v.abs())));
-        let s_w = if amax > 0.0 { amax / 127.0 } else { 1.0 };
-        out.w.extend(
-            row.iter()
-                .map(|v| (libm::round(f64::from(*v) / s_w).clamp(-127.0, 127.0) as i8) as u8),
-        );
+    let r = round_rows(w, cols, m);
+    for ((row, bv), s_w) in r.q.chunks_exact(cols).zip(b).zip(&r.scale) {
+        let s_w = *s_w;
+        out.w.extend(row.iter().map(|q| *q as u8));
         let bq = libm::round(f64::from(*bv) / (s_in * s_w))
             .clamp(f64::from(i32::MIN), f64::from(i32::MAX)) as i32;
         out.bias.extend_from_slice(&bq.to_le_bytes());
@@ -159,8 +192,14 @@ fn qlinear(w: &[f32], b: &[f32], rows: usize, cols: usize, s_in: f64, s_out: f64
     out
 }
 
-fn ql<T: AsRef<[f32]>>(l: &Linear<T>, s_in: f64, s_out: f64) -> OwnedLinear {
-    qlinear(l.w.as_ref(), l.b.as_ref(), l.rows, l.cols, s_in, s_out)
+fn ql<T: AsRef<[f32]>>(l: &Linear<T>, s_in: f64, s_out: f64, m: &Moments) -> OwnedLinear {
+    qlinear(
+        l.w.as_ref(),
+        l.b.as_ref(),
+        (l.rows, l.cols),
+        (s_in, s_out),
+        m,
+    )
 }
 
 struct OwnedAttn {
@@ -171,20 +210,28 @@ struct OwnedAttn {
     score: Requant,
 }
 
+/// An attention block's inputs, for the rounding: query, keys/values, output projection.
+struct AttnInputs {
+    q: Moments,
+    kv: Moments,
+    o: Moments,
+}
+
 fn qattn<T: AsRef<[f32]>>(
     m: &Mha<T>,
     s_q_in: f64,
     s_kv_in: f64,
     s: [f64; 3],
     s_out: f64,
+    x: &AttnInputs,
 ) -> OwnedAttn {
     let [sq, sk, sv] = s;
     OwnedAttn {
-        q: ql(&m.wq, s_q_in, sq),
-        k: ql(&m.wk, s_kv_in, sk),
-        v: ql(&m.wv, s_kv_in, sv),
+        q: ql(&m.wq, s_q_in, sq, &x.q),
+        k: ql(&m.wk, s_kv_in, sk, &x.kv),
+        v: ql(&m.wv, s_kv_in, sv, &x.kv),
         // The attention output is a convex combination of values: the value scale.
-        o: ql(&m.wo, sv, s_out),
+        o: ql(&m.wo, sv, s_out, &x.o),
         score: Requant::from_real(sq * sk / libm::sqrt(HEAD_DIM as f64) * 4096.0),
     }
 }
@@ -201,7 +248,11 @@ fn attn_repr(a: &OwnedAttn) -> AttnRepr<'_> {
 
 /// GRU → (ih, hh) with `b_hr`, `b_hz` folded into the input bias and `b_hn` kept on the hidden
 /// side, both halves producing Q3.12 gate pre-activations.
-fn qgru<T: AsRef<[f32]>>(g: &Gru<T>, s_x: f64) -> (OwnedLinear, OwnedLinear) {
+fn qgru<T: AsRef<[f32]>>(
+    g: &Gru<T>,
+    s_x: f64,
+    (mx, mh): (&Moments, &Moments),
+) -> (OwnedLinear, OwnedLinear) {
     let gate = 1.0 / 4096.0;
     let b_ih = g.b_ih.as_ref();
     let b_hh = g.b_hh.as_ref();
@@ -217,8 +268,8 @@ fn qgru<T: AsRef<[f32]>>(g: &Gru<T>, s_x: f64) -> (OwnedLinear, OwnedLinear) {
         .map(|(i, b)| if i < 2 * D { 0.0 } else { *b })
         .collect();
     (
-        qlinear(g.w_ih.as_ref(), &bi, GATES, g.input, s_x, gate),
-        qlinear(g.w_hh.as_ref(), &bh, GATES, D, 1.0 / 32768.0, gate),
+        qlinear(g.w_ih.as_ref(), &bi, (GATES, g.input), (s_x, gate), mx),
+        qlinear(g.w_hh.as_ref(), &bh, (GATES, D), (1.0 / 32768.0, gate), mh),
     )
 }
 
@@ -256,13 +307,29 @@ pub fn write_blob<T: AsRef<[f32]>>(
     let sc = |t: Tensor| f64::from(s.get(t.index()).copied().unwrap_or(1.0));
     let x1 = sc(Tensor::HRob);
     let x2 = x2_scale(&s);
+    let m = |l: LayerInput| cal.moments(l);
     let ego = [
-        ql(&fw.ego_mlp[0], sc(Tensor::EgoIn), sc(Tensor::Ego1)),
-        ql(&fw.ego_mlp[1], sc(Tensor::Ego1), x1),
+        ql(
+            &fw.ego_mlp[0],
+            sc(Tensor::EgoIn),
+            sc(Tensor::Ego1),
+            &m(LayerInput::EgoIn),
+        ),
+        ql(&fw.ego_mlp[1], sc(Tensor::Ego1), x1, &m(LayerInput::Ego1)),
     ];
     let human = [
-        ql(&fw.human_mlp[0], sc(Tensor::HumIn), sc(Tensor::Hum1)),
-        ql(&fw.human_mlp[1], sc(Tensor::Hum1), sc(Tensor::Token)),
+        ql(
+            &fw.human_mlp[0],
+            sc(Tensor::HumIn),
+            sc(Tensor::Hum1),
+            &m(LayerInput::HumIn),
+        ),
+        ql(
+            &fw.human_mlp[1],
+            sc(Tensor::Hum1),
+            sc(Tensor::Token),
+            &m(LayerInput::Hum1),
+        ),
     ];
     let dummy: Vec<u8> = fw
         .dummy_token
@@ -279,8 +346,17 @@ pub fn write_blob<T: AsRef<[f32]>>(
         sc(Tensor::Token),
         [sc(Tensor::CrossQ), sc(Tensor::CrossK), sc(Tensor::CrossV)],
         x1,
+        &AttnInputs {
+            q: m(LayerInput::CrossQ),
+            kv: m(LayerInput::CrossKv),
+            o: m(LayerInput::CrossO),
+        },
     );
-    let gru_ego = qgru(&fw.gru_ego, x1);
+    let gru_ego = qgru(
+        &fw.gru_ego,
+        x1,
+        (&m(LayerInput::GruEgoX), &m(LayerInput::GruEgoH)),
+    );
     let h = 1.0 / 32768.0;
     let team = qattn(
         &fw.team_attn,
@@ -288,11 +364,21 @@ pub fn write_blob<T: AsRef<[f32]>>(
         h,
         [sc(Tensor::TeamQ), sc(Tensor::TeamK), sc(Tensor::TeamV)],
         x2,
+        &AttnInputs {
+            q: m(LayerInput::TeamQ),
+            kv: m(LayerInput::TeamKv),
+            o: m(LayerInput::TeamO),
+        },
     );
-    let gru_int = qgru(&fw.gru_int, x2);
+    let gru_int = qgru(
+        &fw.gru_int,
+        x2,
+        (&m(LayerInput::GruIntX), &m(LayerInput::GruIntH)),
+    );
     let logit = 1.0 / 4096.0;
-    let head_speed = ql(&fw.head_speed, h, logit);
-    let head_turn = ql(&fw.head_turn, h, logit);
+    let heads = m(LayerInput::Heads);
+    let head_speed = ql(&fw.head_speed, h, logit, &heads);
+    let head_turn = ql(&fw.head_turn, h, logit, &heads);
     let (sig, tanh, exp) = (
         table_bytes(TableKind::Sigmoid),
         table_bytes(TableKind::Tanh),
