@@ -255,6 +255,7 @@ impl Trainer {
             reward: cfg.reward,
             credit: cfg.credit,
             task_weights: cfg.task_weights,
+            shield_penalty: cfg.shield_penalty,
             teacher_beta: phase.beta,
             labels: phase.labels(),
         };
