@@ -83,10 +83,6 @@ impl Credit {
     }
 }
 
-fn is_zero(x: &f32) -> bool {
-    *x == 0.0
-}
-
 /// Everything a training run depends on. Two runs with the same config (and code) produce the
 /// same log and the same weights, bit for bit, whatever the thread count of the rollout pool.
 ///
@@ -130,14 +126,6 @@ pub struct TrainConfig {
     /// stop). Validation then runs the shielded greedy policy. Training and deployment see the
     /// same dynamics.
     pub shield: bool,
-    /// Reward taken away for every robot-step on which the wall shield replaced the robot's
-    /// sampled action (`shield = true`): from that robot's own share with `credit =
-    /// "detections"`, from the team's reward otherwise. 0 (the default, the paper's reward)
-    /// changes nothing. It asks the policy to pick safe actions itself, so that it also drives
-    /// without the shield (`marl-raw`). Units: those of the weighted reward (metres of
-    /// tracking change per step).
-    #[serde(skip_serializing_if = "is_zero")]
-    pub shield_penalty: f32,
     /// Weights of the three tasks' rewards `[tracking, occupancy, flow]`; the team's reward is
     /// `Σ w_k r_k` (the paper's weighted sum). Units: the tracking reward is metres of L1
     /// change of the estimated positions per step (clipped at the scenario's
@@ -238,7 +226,6 @@ impl Default for TrainConfig {
             robots: Span::one(5),
             map_seeds: None,
             shield: false,
-            shield_penalty: 0.0,
             task_weights: [1.0, 0.0, 0.0],
             obs: ObsConfig::Belief,
             horizon: 0,
@@ -437,12 +424,6 @@ impl TrainConfig {
             "the warm start's teacher needs one team size and one building",
         )?;
         chk(
-            self.shield_penalty.is_finite()
-                && self.shield_penalty >= 0.0
-                && (self.shield || self.shield_penalty == 0.0),
-            "shield_penalty must be finite, ≥ 0, and needs shield = true",
-        )?;
-        chk(
             self.credit == Credit::Team || self.reward == RewardKind::Improvement,
             "credit = \"detections\" splits the active improvement: it needs reward = \"improvement\"",
         )?;
@@ -511,16 +492,10 @@ mod tests {
             "robots = [3, 2]",
             "robots = [0, 4]",
             "task_weights = [0.0, 0.0, 0.0]",
-            "shield_penalty = 1.0",
-            "shield = true\nshield_penalty = -1.0",
         ] {
             let c: TrainConfig = toml::from_str(bad).unwrap();
             assert!(c.validate().is_err(), "{bad}");
         }
-        let pen: TrainConfig = toml::from_str("shield = true\nshield_penalty = 1.0").unwrap();
-        pen.validate().unwrap();
-        assert!(pen.to_toml().contains("shield_penalty = 1.0"));
-        assert!(!TrainConfig::default().to_toml().contains("shield_penalty"));
         let teach: TrainConfig = toml::from_str("robots = [2, 8]\nbc_updates = 5").unwrap();
         assert!(teach.validate().is_err(), "a teacher needs one team size");
         // The observation mode: belief by default, the paper's on request, nothing else.

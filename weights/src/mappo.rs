@@ -255,7 +255,6 @@ impl Trainer {
             reward: cfg.reward,
             credit: cfg.credit,
             task_weights: cfg.task_weights,
-            shield_penalty: cfg.shield_penalty,
             teacher_beta: phase.beta,
             labels: phase.labels(),
         };

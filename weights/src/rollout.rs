@@ -503,8 +503,6 @@ pub struct RolloutCtx<'a, T> {
     pub credit: Credit,
     /// Its task weights `[tracking, occupancy, flow]`.
     pub task_weights: [f32; 3],
-    /// Reward taken from a robot (or the team) per step the shield replaced its sample.
-    pub shield_penalty: f32,
     /// Probability that a robot executes the teacher's action instead of its sample (DAgger's
     /// β; 0 draws no coin).
     pub teacher_beta: f32,
@@ -528,7 +526,6 @@ pub fn rollout_env<T: AsRef<[f32]>>(
         env.index as u64,
     );
     let mut commands = vec![Command::STILL; n];
-    let mut replaced = vec![false; n];
     let mut expert_cmd = vec![Command::STILL; n];
     buf.finished.clear();
     buf.agents = n;
@@ -600,8 +597,7 @@ pub fn rollout_env<T: AsRef<[f32]>>(
                 Some(sh) => shielded(sh, &out.frames[i], l, a),
                 None => a,
             };
-            replaced[i] = a != Action::new(s, t_).unwrap_or(Action::STILL);
-            buf.shielded += u64::from(replaced[i]);
+            buf.shielded += u64::from(a != Action::new(s, t_).unwrap_or(Action::STILL));
             commands[i] = Command::Discrete(a);
             let o = row * D;
             buf.h_int[o..o + D].copy_from_slice(&state[i].1);
@@ -633,21 +629,6 @@ pub fn rollout_env<T: AsRef<[f32]>>(
             );
         } else {
             buf.reward[t] = r;
-        }
-        if cx.shield_penalty > 0.0 {
-            let pen = cx.shield_penalty;
-            let hits = replaced.iter().filter(|x| **x).count() as f32;
-            if buf.per_robot {
-                let own = &mut buf.reward[t * n..(t + 1) * n];
-                for (r, hit) in own.iter_mut().zip(&replaced) {
-                    if *hit {
-                        *r -= pen;
-                    }
-                }
-            } else {
-                buf.reward[t] -= pen * hits;
-            }
-            env.ep_reward -= pen * hits;
         }
         let done = env.env.step_index() >= horizon;
         buf.done[t] = done;

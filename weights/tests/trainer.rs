@@ -86,7 +86,6 @@ fn one_world<'a>(
         reward: RewardKind::Improvement,
         credit: Credit::Team,
         task_weights: [1.0, 0.0, 0.0],
-        shield_penalty: 0.0,
         teacher_beta: 0.0,
         labels: false,
     }
@@ -942,73 +941,6 @@ fn detections_credit_splits_the_team_reward() {
         credited += usize::from(row.iter().any(|r| (r - row[0]).abs() > 1e-6));
     }
     assert!(credited > 0, "no step credited robots differently");
-}
-
-/// `shield_penalty` takes exactly its value from each robot-step the shield overrode — from
-/// that robot's share with the per-robot credit, from the team's reward otherwise — and
-/// changes nothing else (the same samples, the same executed actions).
-#[test]
-fn shield_penalty_is_taken_from_the_overridden_robot_steps() {
-    let sc = tiny();
-    let site = Site::generate(&sc).unwrap();
-    let shield = std::sync::Arc::new(
-        cisense_sim_host::planners::shield::for_site(&site.map.grid, &sc).unwrap(),
-    );
-    let fw = test_actor(4).to_float_weights(norm_of(&sc));
-    let n = sc.robots.count;
-    let steps = 100;
-    let pen = 2.0f32;
-    let run = |credit: Credit, shield_penalty: f32| {
-        let mut env = Slot::new(
-            0,
-            &sc,
-            &site,
-            train_seed(3, 0, 0, 1),
-            0,
-            RewardDetections::Truth,
-            None,
-        )
-        .unwrap();
-        env.shield = Some(shield.clone());
-        let own = credit == Credit::Detections;
-        let mut buf = EnvBuf::with_credit(steps, n, sc.humans.count, steps, own);
-        let w = Worlds::one(&sc, &site, Some(shield.clone()), 3, 1);
-        let cx = RolloutCtx {
-            credit,
-            shield_penalty,
-            task_weights: [1.0, 5.0, 5.0],
-            ..one_world(&fw, &w, 3, steps, steps)
-        };
-        rollout_env(&cx, &mut env, &mut buf).unwrap();
-        buf
-    };
-    for credit in [Credit::Team, Credit::Detections] {
-        let (free, paid) = (run(credit, 0.0), run(credit, pen));
-        assert_eq!(free.act_speed, paid.act_speed);
-        assert_eq!(free.act_turn, paid.act_turn);
-        assert_eq!(free.shielded, paid.shielded);
-        assert!(paid.shielded > 0, "the shield never stepped in");
-        let taken: Vec<f32> = free
-            .reward
-            .iter()
-            .zip(&paid.reward)
-            .map(|(a, b)| a - b)
-            .collect();
-        let total: f32 = taken.iter().sum();
-        assert!(
-            (total - pen * paid.shielded as f32).abs() < 1e-3,
-            "{credit:?}: {total} taken for {} overrides",
-            paid.shielded
-        );
-        if credit == Credit::Detections {
-            // Per robot-step: nothing, or exactly the penalty.
-            let hits = taken.iter().filter(|d| (**d - pen).abs() < 1e-4).count();
-            assert!(taken
-                .iter()
-                .all(|d| d.abs() < 1e-4 || (d - pen).abs() < 1e-4));
-            assert_eq!(hits as u64, paid.shielded);
-        }
-    }
 }
 
 /// A `detections` run has a per-robot critic, resumes bit for bit, and refuses to continue
