@@ -44,8 +44,10 @@ const PINNED: &str = "bdae3f609ef709d89913b773143c03b5449803d767783a48a0681669a6
 /// belief those detections make). `marl` once more when the blob was re-exported after the
 /// float reference's dot product became lane-parallel (its calibration scales moved), and
 /// when the exporter's weights began to be rounded against their inputs' moments (GPTQ,
-/// `policy::export::rounding`; it was `34a9171d…e65e`).
-const PINNED_PLANNERS: [(&str, u64, &str); 5] = [
+/// `policy::export::rounding`; it was `34a9171d…e65e`). `sf` pinned when its route fields
+/// became a goal-directed search (`planners::goal_search`: the same episodes as the lazy
+/// Dijkstra before it, checked on the main suite's 750 SF episodes).
+const PINNED_PLANNERS: [(&str, u64, &str); 6] = [
     (
         "ws",
         3,
@@ -65,6 +67,11 @@ const PINNED_PLANNERS: [(&str, u64, &str); 5] = [
         "fc",
         17,
         "ceda9182e082f3ece181d81b458c7aa4492399887034325d26217a56eb4e1f88",
+    ),
+    (
+        "sf",
+        19,
+        "b260edcbfd3afa75571529b72d39bb36f27706799ccb71bc057d2338fd5972c9",
     ),
     (
         "marl",

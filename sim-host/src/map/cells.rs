@@ -100,6 +100,13 @@ impl Moves {
     /// a cell off the grid).
     #[inline]
     pub fn from(&self, i: usize) -> impl Iterator<Item = (usize, bool)> + '_ {
+        self.from_dirs(i).map(|(j, k)| (j, k >= 4))
+    }
+
+    /// [`Moves::from`] with each move's index `k` into [`NEIGHBOURS`] (its `(dx, dy)`;
+    /// `k ≥ 4`: diagonal) instead of the diagonal flag.
+    #[inline]
+    pub fn from_dirs(&self, i: usize) -> impl Iterator<Item = (usize, usize)> + '_ {
         let mut bits = self.mask.get(i).copied().unwrap_or(0);
         std::iter::from_fn(move || {
             if bits == 0 {
@@ -108,7 +115,7 @@ impl Moves {
             let k = bits.trailing_zeros() as usize;
             bits &= bits - 1;
             // The mask holds only neighbours inside the grid.
-            Some((i.wrapping_add_signed(self.offset[k]), k >= 4))
+            Some((i.wrapping_add_signed(self.offset[k]), k))
         })
     }
 }

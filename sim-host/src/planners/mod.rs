@@ -20,6 +20,7 @@
 //! `crate::eval::methods` (its name, team and constructor), which `cisense eval`, `cisense run`,
 //! HIL and the trainer's `compare` all read.
 pub mod fc;
+pub mod goal_search;
 pub mod marl;
 pub mod mcpp;
 pub mod nav;

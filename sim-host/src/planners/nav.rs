@@ -10,12 +10,11 @@
 //!   limited to π/8 rad/s at Δt = 1 s turns slowly, so the follower slows for heading errors and
 //!   for sharp corners ahead, turns in place when the error is large, and never commands a speed
 //!   whose stopping distance along the next heading would reach a wall.
+use super::goal_search::GoalSearch;
 use crate::map::cells::Passage;
 use crate::map::Grid;
 use crate::math;
 use crate::sensors::camera::wrap_pi;
-use std::cmp::Reverse;
-use std::collections::BinaryHeap;
 use std::sync::Arc;
 
 /// The robot limits the baselines plan under (the learned policy's limits).
@@ -55,54 +54,12 @@ impl DriveLimits {
     }
 }
 
-const UNREACHED: f32 = f32::INFINITY;
-
-/// The heap key of a cell at a value: the value in the high half, the cell in the low half,
-/// so that the integer order is the order Dijkstra pops in (least value, then least cell;
-/// values are ≥ 0, whose `f32` bit patterns order as the values do): one `u64` compare
-/// instead of a float `total_cmp` and a tie-break.
-#[inline]
-fn key(d: f32, idx: usize) -> u64 {
-    u64::from(d.to_bits()) << 32 | idx as u64
-}
-
-/// The value and cell of a key.
-#[inline]
-fn unkey(k: u64) -> (f32, usize) {
-    (f32::from_bits((k >> 32) as u32), (k & 0xffff_ffff) as usize)
-}
-
-/// Dijkstra's queue: a binary heap on [`key`]s, least first. (A radix heap and a bucket queue
-/// with the same pop order were both slower here: docs/experiments.md.)
-#[derive(Clone, Debug, Default)]
-struct Queue(BinaryHeap<Reverse<u64>>);
-
-impl Queue {
-    #[inline]
-    fn push(&mut self, d: f32, idx: usize) {
-        self.0.push(Reverse(key(d, idx)));
-    }
-
-    /// The least item, if its value is ≤ `bound` (left in the queue otherwise).
-    #[inline]
-    fn pop_upto(&mut self, bound: f32) -> Option<(f32, usize)> {
-        let (d, i) = unkey(self.0.peek()?.0);
-        if d > bound {
-            return None;
-        }
-        self.0.pop();
-        Some((d, i))
-    }
-
-    #[cfg(test)]
-    fn is_empty(&self) -> bool {
-        self.0.is_empty()
-    }
-}
+/// The value of a cell no source reaches.
+pub(super) const UNREACHED: f32 = f32::INFINITY;
 
 /// How far (cells, Chebyshev) [`Field::entry`] looks for a reachable cell when the point's own
 /// is not: 1 m.
-fn entry_cells(grid: &Grid) -> i64 {
+pub(super) fn entry_cells(grid: &Grid) -> i64 {
     (1.0 / grid.cell).ceil() as i64
 }
 
@@ -125,9 +82,11 @@ fn wall_penalty(grid: &Grid, idx: usize) -> f32 {
 impl Field {
     /// Dijkstra from `sources` (cell indices; impassable ones are kept as sources anyway).
     pub fn new(grid: &Grid, sources: &[usize], clearance: f64) -> Field {
-        let mut lazy = LazyField::new(grid, Arc::new(NavCosts::new(grid, clearance)), sources);
-        lazy.settle(UNREACHED);
-        lazy.field
+        let costs = Arc::new(NavCosts::new(grid, clearance));
+        Field {
+            dist: GoalSearch::new(grid, costs, sources).into_full(),
+            clearance,
+        }
     }
 
     /// Field value (weighted metres) of a cell; infinite when unreachable.
@@ -200,36 +159,15 @@ impl Field {
     }
 }
 
-/// A [`Field`] computed only as far as its queries need: the Dijkstra of [`Field::new`],
-/// paused once every cell up to the value asked for is settled, resumed by the next query.
-///
-/// Exact: a query's answer is the full field's. Dijkstra settles cells in order of their
-/// final value, so after every heap item of value ≤ `b` is popped, every cell whose final
-/// value is ≤ `b` holds it, and every other cell holds a tentative value > `b`. A point's value
-/// is its entry cell's, settled by one such pause at the cell's tentative value (all of the
-/// field when the cell is unreached); a descent only visits cells below its entry's value,
-/// and a settled cell's neighbours were relaxed when it was popped, so the finiteness test of
-/// the descent's corner rule reads as on the full field. SF, whose robots mostly chase an
-/// estimate near themselves, pays for the disc around the robot instead of the building.
-#[derive(Clone, Debug)]
-pub struct LazyField {
-    field: Field,
-    heap: Queue,
-    costs: Arc<NavCosts>,
-    /// Every cell given a value so far, so that [`LazyField::reseed`] resets those alone (a
-    /// third of the building on average, where a fresh field would fill all of it).
-    touched: Vec<u32>,
-}
-
 /// What a Dijkstra step reads of a cell at one clearance, read once per map instead of per
 /// relaxation: the passage (passable cells and the moves between them) and each cell's step
 /// costs.
 #[derive(Debug)]
 pub struct NavCosts {
-    passage: Passage,
+    pub(super) passage: Passage,
     /// Per cell, the cost of stepping into it straight and diagonally: `step · cell · penalty`,
     /// as `Field` always evaluated it (left to right), bit for bit.
-    step: Vec<[f32; 2]>,
+    pub(super) step: Vec<[f32; 2]>,
 }
 
 impl NavCosts {
@@ -252,137 +190,8 @@ impl NavCosts {
 
     /// [`passable`] at the costs' clearance (false off the grid).
     #[inline]
-    fn passable(&self, i: usize) -> bool {
+    pub(super) fn passable(&self, i: usize) -> bool {
         self.passage.cells.contains(i)
-    }
-}
-
-impl LazyField {
-    /// The sources seeded, nothing expanded yet; `costs` must be of `grid`.
-    pub fn new(grid: &Grid, costs: Arc<NavCosts>, sources: &[usize]) -> LazyField {
-        let clearance = costs.passage.clearance;
-        let mut lazy = LazyField {
-            field: Field {
-                dist: vec![UNREACHED; grid.nx * grid.ny],
-                clearance,
-            },
-            heap: Queue::default(),
-            costs,
-            touched: Vec::new(),
-        };
-        lazy.seed(sources);
-        lazy
-    }
-
-    /// The field to new `sources` on the same grid and costs, as [`LazyField::new`] would
-    /// start it, reusing this one's buffers.
-    pub fn reseed(&mut self, sources: &[usize]) {
-        for &i in &self.touched {
-            self.field.dist[i as usize] = UNREACHED;
-        }
-        self.touched.clear();
-        self.heap.0.clear();
-        self.seed(sources);
-    }
-
-    fn seed(&mut self, sources: &[usize]) {
-        let dist = &mut self.field.dist;
-        for &s in sources {
-            if dist.get(s).is_some_and(|&d| d > 0.0) {
-                dist[s] = 0.0;
-                self.touched.push(s as u32);
-                self.heap.push(0.0, s);
-            }
-        }
-    }
-
-    /// Pops every heap item of value ≤ `bound` (all of them for an infinite bound).
-    fn settle(&mut self, bound: f32) {
-        while self.pop(bound).is_some() {}
-    }
-
-    /// Pops the least heap item if its value is ≤ `bound` and relaxes its cell's neighbours
-    /// (nothing for a stale item); the cell popped, `None` when there is none up to `bound`.
-    #[inline]
-    fn pop(&mut self, bound: f32) -> Option<usize> {
-        let (d, i) = self.heap.pop_upto(bound)?;
-        let dist = &mut self.field.dist;
-        if d > dist[i] {
-            return Some(i);
-        }
-        let costs = &*self.costs;
-        for (j, diag) in costs.passage.moves.from(i) {
-            let nd = d + costs.step[j][usize::from(diag)];
-            let old = dist[j];
-            if nd < old {
-                if old == UNREACHED {
-                    self.touched.push(j as u32);
-                }
-                dist[j] = nd;
-                self.heap.push(nd, j);
-            }
-        }
-        Some(i)
-    }
-
-    /// Settles what [`Field::entry`] reads at `p`: its own cell, or when that cannot be
-    /// reached, the cells within 1 m.
-    fn settle_at(&mut self, grid: &Grid, p: (f64, f64)) {
-        let Some((cx, cy)) = grid.cell_of(p.0, p.1) else {
-            return;
-        };
-        let own = cy * grid.nx + cx;
-        if self.costs.passable(own) || self.field.dist[own] == 0.0 {
-            self.reach(grid, (cx, cy), 0);
-            if self.field.dist[own].is_finite() {
-                return;
-            }
-        }
-        self.reach(grid, (cx, cy), entry_cells(grid));
-    }
-
-    /// Expands until a free cell within `k` cells (Chebyshev) of `c` holds a value, then settles
-    /// up to the least such value — from then on the box's least value and the cells that hold
-    /// it are final. The whole field when none can be reached.
-    fn reach(&mut self, grid: &Grid, c: (usize, usize), k: i64) {
-        let (cx, cy) = (c.0 as i64, c.1 as i64);
-        loop {
-            let mut m = UNREACHED;
-            for y in cy - k..=cy + k {
-                for x in cx - k..=cx + k {
-                    if grid.free_cell(x, y) {
-                        m = m.min(self.field.dist[y as usize * grid.nx + x as usize]);
-                    }
-                }
-            }
-            if m.is_finite() {
-                self.settle(m);
-                return;
-            }
-            // Only a cell next to the box can give the box a value.
-            loop {
-                let Some(i) = self.pop(UNREACHED) else {
-                    return;
-                };
-                let (ix, iy) = grid.coords(i);
-                let (ix, iy) = (ix as i64, iy as i64);
-                if (ix - cx).abs() <= k + 1 && (iy - cy).abs() <= k + 1 {
-                    break;
-                }
-            }
-        }
-    }
-
-    /// [`Field::at_point`] of the full field.
-    pub fn at_point(&mut self, grid: &Grid, p: (f64, f64)) -> f32 {
-        self.settle_at(grid, p);
-        self.field.at_point(grid, p)
-    }
-
-    /// [`Field::descend`] of the full field.
-    pub fn descend(&mut self, grid: &Grid, p: (f64, f64)) -> Option<Vec<(f64, f64)>> {
-        self.settle_at(grid, p);
-        self.field.descend(grid, p)
     }
 }
 
@@ -758,6 +567,7 @@ fn track_step(track: &Track) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::collections::BinaryHeap;
 
     #[test]
     fn braking_is_bounded_for_huge_speeds() {
@@ -792,11 +602,11 @@ mod tests {
         }
     }
 
-    /// The lazy field answers every query as the full one, in any order of queries: random
+    /// The goal-directed search answers every query as the full field, bit for bit: random
     /// source sets on the default map (near walls, in other components, off the grid), each
-    /// queried at many points (`at_point` and `descend`, interleaved).
+    /// queried at many points (`distance` and `descend`, interleaved, one scratch for all).
     #[test]
-    fn lazy_field_is_the_full_field() {
+    fn goal_search_is_the_full_field() {
         let s = crate::scenario::Scenario::default();
         let g = crate::map::generate(&s.map).unwrap().grid;
         let clearance = DriveLimits::from_scenario(&s).path_clearance();
@@ -808,9 +618,9 @@ mod tests {
                 crate::humans::chain::uniform(rng, -1.0, s.map.height + 1.0),
             )
         };
-        let mut partial = 0;
         // Every other field reuses the previous one's buffers.
-        let mut reused: Option<LazyField> = None;
+        let mut reused: Option<GoalSearch> = None;
+        let (mut near_touched, mut reachable) = (0, 0);
         for round in 0..40 {
             let sources: Vec<usize> = (0..1 + crate::humans::chain::below(&mut rng, 4))
                 .filter_map(|_| {
@@ -832,12 +642,12 @@ mod tests {
                 let got: Vec<u32> = full.dist.iter().map(|d| d.to_bits()).collect();
                 assert_eq!(got, want, "Field::new is not the textbook Dijkstra");
             }
-            let mut lazy = match reused.take() {
+            let mut search = match reused.take() {
                 Some(mut l) if round % 2 == 1 => {
                     l.reseed(&sources);
                     l
                 }
-                _ => LazyField::new(&g, costs.clone(), &sources),
+                _ => GoalSearch::new(&g, costs.clone(), &sources),
             };
             let c = g.centre(first);
             for k in 0..60 {
@@ -851,24 +661,26 @@ mod tests {
                 } else {
                     point(&mut rng)
                 };
-                if k == 20 {
-                    partial += usize::from(!lazy.heap.is_empty());
-                }
                 if k % 2 == 0 {
                     assert_eq!(
-                        lazy.at_point(&g, p).to_bits(),
+                        search.distance(&g, p).to_bits(),
                         full.at_point(&g, p).to_bits(),
                         "{p:?}"
                     );
                 } else {
-                    assert_eq!(lazy.descend(&g, p), full.descend(&g, p), "{p:?}");
+                    assert_eq!(search.descend(&g, p), full.descend(&g, p), "{p:?}");
+                }
+                if k == 19 {
+                    near_touched += search.touched();
+                    reachable += full.dist.iter().filter(|d| d.is_finite()).count();
                 }
             }
-            reused = Some(lazy);
+            reused = Some(search);
         }
+        // Twenty queries near the sources expand a small part of what the full field fills.
         assert!(
-            partial > 10,
-            "{partial} fields partial after the near queries"
+            near_touched * 4 < reachable,
+            "near queries touched {near_touched} of {reachable} cells"
         );
     }
 

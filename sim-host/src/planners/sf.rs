@@ -12,7 +12,7 @@
 //!   never seen has age `t + 1` (as if seen just before the episode).
 //! * **Score.** A robot `r` going to look at `j` scores `age_j − λ · travel_rj` (seconds),
 //!   with `travel_rj` the route to the estimate at full speed: the navigation's distance field
-//!   ([`Field`], the one WS and MCPP descend, in its wall-weighted metres) to the cells within
+//!   ([`Field`](nav::Field), the one WS and MCPP descend, in its wall-weighted metres) to the cells within
 //!   [`REACH`] of the estimate, read at the robot, over `v_max`. λ is [`TRAVEL_WEIGHT`].
 //!   An estimate's field is kept while the estimate stays in its grid cell (estimates move
 //!   only while their human is seen), and it is computed only for estimates that can still win:
@@ -20,11 +20,10 @@
 //!   [`ENTRY_SLACK`]) / v_max` bounds the score from above, and candidates are read in the
 //!   order of that bound until it falls below the best score found. The result is the exact
 //!   greedy assignment over every pair's route. Cost: a field for each estimate that moved
-//!   and can still win, which is most humans just lost from view near a robot — about one
-//!   per assignment (≈ 220 in a 500-step episode at n = 4: the pruning leaves few losers);
-//!   each is a [`LazyField`] (reusing the estimate's previous buffers), its Dijkstra expanded
-//!   only as far as the robots that read it (≈ 6 000 cells popped on average, an eighth of
-//!   the grid): ≈ 80 ms per episode at n = 4 on one core against WS's 15 ms.
+//!   and can still win — about one per assignment (≈ 220 in a 500-step episode at n = 4: the
+//!   pruning leaves few losers); each is a [`GoalSearch`] (reusing the estimate's previous
+//!   buffers), expanded only between the sources and the robots that read it (≈ 820 k cells
+//!   popped per episode): ≈ 70 ms per episode at n = 4 on one core against WS's 15 ms.
 //! * **Assignment.** Greedy ([`greedy_assign`]): among the robots that need a target and the
 //!   estimates no robot holds, the pair with the highest score is assigned first, then the
 //!   next, … (ties: lower robot index, then lower estimate index), so no two robots ever hold
@@ -41,7 +40,8 @@
 //!
 //! Everything is a function of the observation sequence (no randomness): the planner is
 //! deterministic.
-use super::nav::{self, simplify, DriveLimits, Follower, Kin, LazyField, NavCosts, Track};
+use super::goal_search::GoalSearch;
+use super::nav::{self, simplify, DriveLimits, Follower, Kin, NavCosts, Track};
 use super::{Command, EpisodeContext, Observation, Planner};
 use crate::map::Map;
 use cisense_runtime::belief::NEVER;
@@ -92,7 +92,7 @@ struct Leg {
 /// An estimate's route field, for the grid cell the estimate was in.
 struct Goal {
     cell: usize,
-    field: LazyField,
+    field: GoalSearch,
 }
 
 /// A finished target: `(robot, estimate, its age in steps when assigned, how it ended)`.
@@ -275,8 +275,9 @@ impl Planner for SfPlanner {
 }
 
 impl SfPlanner {
-    /// The route field of estimate `j` at `e` (cached while the estimate stays in its cell).
-    fn goal(&mut self, j: usize, e: (f64, f64)) -> Option<&mut LazyField> {
+    /// The route field of estimate `j` at `e` (cached while the estimate stays in its cell):
+    /// to the passable cells within [`REACH`] of it.
+    fn goal(&mut self, j: usize, e: (f64, f64)) -> Option<&mut GoalSearch> {
         let grid = &self.map.grid;
         let cell = grid.index_of(e.0, e.1)?;
         if self.goals.len() <= j {
@@ -305,7 +306,7 @@ impl SfPlanner {
                     g.field.reseed(&src);
                 }
                 None => {
-                    let field = LazyField::new(grid, self.costs.clone(), &src);
+                    let field = GoalSearch::new(grid, self.costs.clone(), &src);
                     self.goals[j] = Some(Goal { cell, field });
                 }
             }
@@ -328,7 +329,7 @@ impl SfPlanner {
         let v = self.limits.v_max.max(1e-6);
         let map = self.map.clone();
         let f = self.goal(j, (f64::from(e[0]), f64::from(e[1])))?;
-        let d = f64::from(f.at_point(&map.grid, (s.x, s.y)));
+        let d = f64::from(f.distance(&map.grid, (s.x, s.y)));
         d.is_finite().then(|| age - TRAVEL_WEIGHT * d / v)
     }
 
