@@ -14,7 +14,7 @@ use crate::planners::marl::{Acting, MarlModel, MarlPlanner, PolicyWeights};
 use crate::planners::mcpp::{self, McppPlan, McppPlanner};
 use crate::planners::nav::DriveLimits;
 use crate::planners::pm::{self, PmPlan, PmPlanner};
-use crate::planners::sf::SfPlanner;
+use crate::planners::sf::{SfPlanner, SfSite};
 use crate::planners::shield;
 use crate::planners::ws::{WsPlanner, WsSite};
 use crate::planners::wsd::WsdPlanner;
@@ -192,6 +192,7 @@ pub struct Baselines {
     scenario_cameras: Vec<Pose>,
     fc: Option<Placement>,
     ws: Option<Arc<WsSite>>,
+    sf: Option<Arc<SfSite>>,
     mcpp: BTreeMap<usize, Arc<McppPlan>>,
     pm: BTreeMap<usize, Arc<PmPlan>>,
     /// (method, team size) whose precomputation failed, with the reason: their planners are
@@ -217,6 +218,7 @@ impl Baselines {
             scenario_cameras,
             fc: None,
             ws: None,
+            sf: None,
             mcpp: BTreeMap::new(),
             pm: BTreeMap::new(),
             failed: BTreeMap::new(),
@@ -238,6 +240,10 @@ impl Baselines {
         let ws_family = [Method::Ws, Method::Wsd, Method::Wsc, Method::Wsdc];
         if ws_family.iter().any(|m| methods.contains(m)) {
             b.ws = Some(Arc::new(WsSite::new(&site)));
+        }
+        if methods.contains(&Method::Sf) {
+            let limits = DriveLimits::from_scenario(s);
+            b.sf = Some(Arc::new(SfSite::new(map.clone(), limits)));
         }
         if methods.contains(&Method::Mcpp) || methods.contains(&Method::Pm) {
             for &n in sizes.iter().filter(|&&n| n > 0) {
@@ -364,10 +370,7 @@ impl Baselines {
                 self.pm.get(&n).cloned().ok_or_else(missing)?,
                 map,
             )),
-            Method::Sf => Box::new(SfPlanner::new(
-                map,
-                DriveLimits::from_scenario(&self.site.scenario),
-            )),
+            Method::Sf => Box::new(SfPlanner::new(self.sf.clone().ok_or_else(missing)?)),
             Method::Random => Box::new(RandomPlanner::default()),
             Method::Still => Box::new(StillPlanner),
             Method::Marl => marl(blob()?, Acting::Shielded),

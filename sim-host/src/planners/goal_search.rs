@@ -35,10 +35,12 @@
 //! two from where it last read. With no target (`h = 0`) the search is Dijkstra, which
 //! [`Field::new`](super::nav::Field::new) runs to the end.
 //!
-//! Measured (n = 4, 100 scenarios, one thread, three interleaved runs): SF 78 → 70 ms per
-//! episode against the lazy Dijkstra it replaced (820 k pops per episode instead of 1.3 M, each
-//! dearer: most are reads of stale estimates across the building, where walls make the octile
-//! bound weak).
+//! The octile bound is weak indoors (walls, doors facing away, corridor detours); with the
+//! site's [`Landmarks`] the bound is the larger of the two, and reads of stale estimates
+//! across the building expand a band along the route instead of most of the floor between.
+//! Measured (n = 4, 60–100 scenarios, one thread, interleaved runs): SF ≈ 78 ms per episode with
+//! the lazy Dijkstra this replaced, ≈ 70 with the octile bound alone, ≈ 46 with 3 landmarks.
+use super::landmarks::Landmarks;
 use super::nav::{entry_cells, NavCosts, UNREACHED};
 use crate::map::grid::NEIGHBOURS;
 use crate::map::Grid;
@@ -82,12 +84,22 @@ pub struct GoalSearch {
     heap: BinaryHeap<Reverse<u64>>,
     /// What `h` aims at; `None`: nothing, `h = 0` (Dijkstra).
     target: Option<Target>,
+    /// Landmark distances for a tighter bound ([`Landmarks`]), if given.
+    landmarks: Option<Arc<Landmarks>>,
+    /// The target's landmark constants ([`Landmarks::aim`]).
+    aimed: Vec<(f32, f32)>,
 }
 
 impl GoalSearch {
     /// The field to `sources` (cell indices of `grid`; impassable ones are kept as sources
-    /// anyway), nothing expanded yet; `costs` must be of `grid`.
-    pub fn new(grid: &Grid, costs: Arc<NavCosts>, sources: &[usize]) -> GoalSearch {
+    /// anyway), nothing expanded yet; `costs` (and `landmarks`, which only speed the search up)
+    /// must be of `grid`.
+    pub fn new(
+        grid: &Grid,
+        costs: Arc<NavCosts>,
+        landmarks: Option<Arc<Landmarks>>,
+        sources: &[usize],
+    ) -> GoalSearch {
         let n = grid.nx * grid.ny;
         let mut s = GoalSearch {
             costs,
@@ -98,6 +110,8 @@ impl GoalSearch {
             touched: Vec::new(),
             heap: BinaryHeap::new(),
             target: None,
+            aimed: Vec::new(),
+            landmarks,
         };
         s.reseed(sources);
         s
@@ -247,6 +261,12 @@ impl GoalSearch {
             return;
         }
         self.target = target;
+        if let (Some(lm), Some((x0, y0, x1, y1))) = (&self.landmarks, target) {
+            let (nx, ny) = (self.nx as i64, (self.dist.len() / self.nx.max(1)) as i64);
+            let cells = (y0.max(0)..=y1.min(ny - 1))
+                .flat_map(|y| (x0.max(0)..=x1.min(nx - 1)).map(move |x| (y * nx + x) as usize));
+            lm.aim(cells, &mut self.aimed);
+        }
         let mut items = std::mem::take(&mut self.heap).into_vec();
         // Duplicates of an open cell get the same key: the second pops as stale.
         items.retain(|Reverse(k)| !self.closed[unkey(*k)]);
@@ -290,7 +310,7 @@ impl GoalSearch {
                 }
                 self.dist[j] = nd;
                 let (dx, dy) = NEIGHBOURS[dir];
-                let h = self.h_at(ix + dx, iy + dy);
+                let h = self.h_at(j, ix + dx, iy + dy);
                 self.heap.push(Reverse(key(nd + h, j)));
             }
         }
@@ -301,20 +321,24 @@ impl GoalSearch {
     #[inline]
     fn h(&self, i: usize) -> f32 {
         let (x, y) = self.coords(i);
-        self.h_at(x, y)
+        self.h_at(i, x, y)
     }
 
-    /// The heuristic at cell `(x, y)`: `(1 − ε)` × the octile distance to the target box,
-    /// metres (0 without a target).
+    /// The heuristic at cell `i` = `(x, y)`: `(1 − ε)` × the larger of the octile distance to
+    /// the target box and the landmark bounds, metres (0 without a target).
     #[inline]
-    fn h_at(&self, x: i64, y: i64) -> f32 {
+    fn h_at(&self, i: usize, x: i64, y: i64) -> f32 {
         let Some((x0, y0, x1, y1)) = self.target else {
             return 0.0;
         };
         let dx = (x0 - x).max(x - x1).max(0) as f64;
         let dy = (y0 - y).max(y - y1).max(0) as f64;
         let octile = dx.max(dy) + (std::f64::consts::SQRT_2 - 1.0) * dx.min(dy);
-        (self.unit * octile) as f32
+        let h = (self.unit * octile) as f32;
+        match &self.landmarks {
+            Some(lm) => h.max(lm.bound(i, &self.aimed) * (1.0 - EPSILON as f32)),
+            None => h,
+        }
     }
 
     /// `(x, y)` of cell `i`, by one 32-bit division where the grid allows.

@@ -21,6 +21,7 @@
 //! HIL and the trainer's `compare` all read.
 pub mod fc;
 pub mod goal_search;
+pub mod landmarks;
 pub mod marl;
 pub mod mcpp;
 pub mod nav;

@@ -84,7 +84,7 @@ impl Field {
     pub fn new(grid: &Grid, sources: &[usize], clearance: f64) -> Field {
         let costs = Arc::new(NavCosts::new(grid, clearance));
         Field {
-            dist: GoalSearch::new(grid, costs, sources).into_full(),
+            dist: GoalSearch::new(grid, costs, None, sources).into_full(),
             clearance,
         }
     }
@@ -618,6 +618,7 @@ mod tests {
                 crate::humans::chain::uniform(rng, -1.0, s.map.height + 1.0),
             )
         };
+        let lm = Arc::new(crate::planners::landmarks::Landmarks::new(&g, &costs));
         // Every other field reuses the previous one's buffers.
         let mut reused: Option<GoalSearch> = None;
         let (mut near_touched, mut reachable) = (0, 0);
@@ -647,7 +648,13 @@ mod tests {
                     l.reseed(&sources);
                     l
                 }
-                _ => GoalSearch::new(&g, costs.clone(), &sources),
+                // Every fourth field without the landmark bound.
+                _ => GoalSearch::new(
+                    &g,
+                    costs.clone(),
+                    (round % 4 != 0).then(|| lm.clone()),
+                    &sources,
+                ),
             };
             let c = g.centre(first);
             for k in 0..60 {

@@ -22,8 +22,9 @@
 //!   greedy assignment over every pair's route. Cost: a field for each estimate that moved
 //!   and can still win — about one per assignment (≈ 220 in a 500-step episode at n = 4: the
 //!   pruning leaves few losers); each is a [`GoalSearch`] (reusing the estimate's previous
-//!   buffers), expanded only between the sources and the robots that read it (≈ 820 k cells
-//!   popped per episode): ≈ 70 ms per episode at n = 4 on one core against WS's 15 ms.
+//!   buffers) bounded by the site's landmark distances ([`SfSite`]), expanded only between
+//!   the sources and the robots that read it: ≈ 44 ms per episode at n = 4 on one core
+//!   against WS's 15 ms.
 //! * **Assignment.** Greedy ([`greedy_assign`]): among the robots that need a target and the
 //!   estimates no robot holds, the pair with the highest score is assigned first, then the
 //!   next, … (ties: lower robot index, then lower estimate index), so no two robots ever hold
@@ -41,6 +42,7 @@
 //! Everything is a function of the observation sequence (no randomness): the planner is
 //! deterministic.
 use super::goal_search::GoalSearch;
+use super::landmarks::Landmarks;
 use super::nav::{self, simplify, DriveLimits, Follower, Kin, NavCosts, Track};
 use super::{Command, EpisodeContext, Observation, Planner};
 use crate::map::Map;
@@ -98,12 +100,34 @@ struct Goal {
 /// A finished target: `(robot, estimate, its age in steps when assigned, how it ended)`.
 pub type Finished = (usize, usize, u64, Outcome);
 
+/// What every SF planner on one site shares, computed once: the map's navigation costs at the
+/// path clearance and their landmark distances (the route fields' search bound).
+#[derive(Debug)]
+pub struct SfSite {
+    map: Arc<Map>,
+    limits: DriveLimits,
+    costs: Arc<NavCosts>,
+    landmarks: Arc<Landmarks>,
+}
+
+impl SfSite {
+    /// The site of `map` under the robot limits `limits`.
+    pub fn new(map: Arc<Map>, limits: DriveLimits) -> SfSite {
+        let costs = Arc::new(NavCosts::new(&map.grid, limits.path_clearance()));
+        SfSite {
+            landmarks: Arc::new(Landmarks::new(&map.grid, &costs)),
+            costs,
+            map,
+            limits,
+        }
+    }
+}
+
 /// The SF planner.
 pub struct SfPlanner {
     map: Arc<Map>,
     limits: DriveLimits,
-    /// The map's navigation costs at the path clearance, shared by every route field.
-    costs: Arc<NavCosts>,
+    site: Arc<SfSite>,
     legs: Vec<Option<Leg>>,
     /// Per estimate, its route field (see the module docs), `None` until first needed.
     goals: Vec<Option<Goal>>,
@@ -114,12 +138,12 @@ pub struct SfPlanner {
 }
 
 impl SfPlanner {
-    /// A planner on `map` under the robot limits `limits`.
-    pub fn new(map: Arc<Map>, limits: DriveLimits) -> SfPlanner {
+    /// A planner on a prepared site.
+    pub fn new(site: Arc<SfSite>) -> SfPlanner {
         SfPlanner {
-            costs: Arc::new(NavCosts::new(&map.grid, limits.path_clearance())),
-            map,
-            limits,
+            map: site.map.clone(),
+            limits: site.limits,
+            site,
             legs: Vec::new(),
             goals: Vec::new(),
             checked: Vec::new(),
@@ -306,7 +330,13 @@ impl SfPlanner {
                     g.field.reseed(&src);
                 }
                 None => {
-                    let field = GoalSearch::new(grid, self.costs.clone(), &src);
+                    let site = &self.site;
+                    let field = GoalSearch::new(
+                        grid,
+                        site.costs.clone(),
+                        Some(site.landmarks.clone()),
+                        &src,
+                    );
                     self.goals[j] = Some(Goal { cell, field });
                 }
             }
@@ -412,7 +442,10 @@ mod tests {
     use crate::world::Site;
 
     fn planner(site: &Site) -> SfPlanner {
-        SfPlanner::new(site.map.clone(), DriveLimits::from_scenario(&site.scenario))
+        SfPlanner::new(Arc::new(SfSite::new(
+            site.map.clone(),
+            DriveLimits::from_scenario(&site.scenario),
+        )))
     }
 
     fn matrix(s: &[Vec<Option<f64>>], needing: &[usize], held: &[bool]) -> Vec<(usize, usize)> {
