@@ -189,12 +189,15 @@ pub fn run_episode_with(
     let mut sums = RewardSums::default();
     let mut hasher = blake3::Hasher::new();
     hasher.update(b"cisense.episode.v1");
+    let mut step_bytes = Vec::new();
     for t in 0..=steps {
         let out = env.output();
         if !opts.skip_validation {
             validate(out, env.world().frame_limits())?;
         }
-        digest_step(&mut hasher, out, env.belief(), &env.reward());
+        digest_step(&mut step_bytes, out, env.belief(), &env.reward());
+        hasher.update(&step_bytes);
+        step_bytes.clear();
         let last = t == steps;
         if !last {
             commands.fill(Command::STILL);
@@ -255,58 +258,60 @@ fn validate(out: &StepOutput, limits: &cisense_runtime::FrameLimits) -> Result<(
     Ok(())
 }
 
-fn digest_step(h: &mut blake3::Hasher, out: &StepOutput, b: &TeamBelief, r: &StepReward) {
-    h.update(&out.step.to_le_bytes());
-    let det = |h: &mut blake3::Hasher, d: &cisense_runtime::Detection| {
-        h.update(&d.id.to_le_bytes());
+/// Appends one step's digest bytes to `h` (a buffer hashed once per step: the same byte
+/// stream as hashing each field, without a hasher call per field).
+fn digest_step(h: &mut Vec<u8>, out: &StepOutput, b: &TeamBelief, r: &StepReward) {
+    h.extend_from_slice(&out.step.to_le_bytes());
+    let det = |h: &mut Vec<u8>, d: &cisense_runtime::Detection| {
+        h.extend_from_slice(&d.id.to_le_bytes());
         for v in [d.x, d.y, d.heading, d.speed] {
-            h.update(&v.to_le_bytes());
+            h.extend_from_slice(&v.to_le_bytes());
         }
     };
     for f in &out.frames {
-        h.update(&[f.robot]);
+        h.extend_from_slice(&[f.robot]);
         for v in [f.x, f.y, f.heading, f.speed] {
-            h.update(&v.to_le_bytes());
+            h.extend_from_slice(&v.to_le_bytes());
         }
         for v in &f.lidar {
-            h.update(&v.to_le_bytes());
+            h.extend_from_slice(&v.to_le_bytes());
         }
-        h.update(&(f.detections.len() as u32).to_le_bytes());
+        h.extend_from_slice(&(f.detections.len() as u32).to_le_bytes());
         for d in &f.detections {
             det(h, d);
         }
     }
     for dets in &out.fixed {
-        h.update(&(dets.len() as u32).to_le_bytes());
+        h.extend_from_slice(&(dets.len() as u32).to_le_bytes());
         for d in dets {
             det(h, d);
         }
     }
     for (t, s) in out.truth.humans.iter().zip(&out.truth.seen_by) {
         for v in [t.x, t.y, t.heading, t.speed] {
-            h.update(&v.to_le_bytes());
+            h.extend_from_slice(&v.to_le_bytes());
         }
-        h.update(&[t.zone.unwrap_or(u8::MAX)]);
-        h.update(&s.to_le_bytes());
+        h.extend_from_slice(&[t.zone.unwrap_or(u8::MAX)]);
+        h.extend_from_slice(&s.to_le_bytes());
     }
     for r in &out.truth.robots {
         for v in [r.x, r.y, r.theta, r.v] {
-            h.update(&v.to_le_bytes());
+            h.extend_from_slice(&v.to_le_bytes());
         }
     }
     for p in b.positions() {
-        h.update(&p[0].to_le_bytes());
-        h.update(&p[1].to_le_bytes());
+        h.extend_from_slice(&p[0].to_le_bytes());
+        h.extend_from_slice(&p[1].to_le_bytes());
     }
     for c in b.occupancy() {
-        h.update(&c.to_le_bytes());
+        h.extend_from_slice(&c.to_le_bytes());
     }
     for row in b.flow().counts() {
         for c in row {
-            h.update(&c.to_le_bytes());
+            h.extend_from_slice(&c.to_le_bytes());
         }
     }
     for v in [r.tracking, r.occupancy, r.flow] {
-        h.update(&v.to_le_bytes());
+        h.extend_from_slice(&v.to_le_bytes());
     }
 }
