@@ -196,8 +196,10 @@ pub fn run_episode_with(
             validate(out, env.world().frame_limits())?;
         }
         digest_step(&mut step_bytes, out, env.belief(), &env.reward());
-        hasher.update(&step_bytes);
-        step_bytes.clear();
+        if step_bytes.len() >= DIGEST_FLUSH {
+            hasher.update(&step_bytes);
+            step_bytes.clear();
+        }
         let last = t == steps;
         if !last {
             commands.fill(Command::STILL);
@@ -233,7 +235,7 @@ pub fn run_episode_with(
         occupancy_error,
         flow_error,
         rewards: sums,
-        digest: hasher.finalize().to_hex().to_string(),
+        digest: hasher.update(&step_bytes).finalize().to_hex().to_string(),
     })
 }
 
@@ -258,8 +260,13 @@ fn validate(out: &StepOutput, limits: &cisense_runtime::FrameLimits) -> Result<(
     Ok(())
 }
 
-/// Appends one step's digest bytes to `h` (a buffer hashed once per step: the same byte
-/// stream as hashing each field, without a hasher call per field).
+/// Bytes of digest input gathered before they are hashed: BLAKE3 hashes many 1 KiB chunks at
+/// once with SIMD, one step's kilobyte or so one block at a time. The digest is of the byte
+/// stream, however it is split.
+const DIGEST_FLUSH: usize = 64 * 1024;
+
+/// Appends one step's digest bytes to `h` (the same byte stream as hashing each field, without
+/// a hasher call per field).
 fn digest_step(h: &mut Vec<u8>, out: &StepOutput, b: &TeamBelief, r: &StepReward) {
     h.extend_from_slice(&out.step.to_le_bytes());
     let det = |h: &mut Vec<u8>, d: &cisense_runtime::Detection| {
