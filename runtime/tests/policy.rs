@@ -227,6 +227,67 @@ fn messages_in_any_order_and_own_included_or_not() {
     }
 }
 
+/// The team's keys and values computed once (`team_kv`) give every robot the logits of its
+/// own `act_logits`, bit for bit: the full team, its own message missing, its own message
+/// stale (another step's state), and a team at capacity without it (an error, as `act`).
+#[test]
+fn shared_team_keys_give_each_robots_own_logits() {
+    let w = weights();
+    let ep = synth::episode(4, 5, 20, 5);
+    let mut pols: Vec<Policy> = (0..5).map(|_| Policy::new(&w)).collect();
+    let mut stale: Vec<Message> = Vec::new();
+    for (t, st) in ep.iter().take(4).enumerate() {
+        let msgs: Vec<Message> = pols
+            .iter_mut()
+            .zip(&st.frames)
+            .map(|(p, f)| p.observe(f, &st.prior))
+            .collect();
+        let team = pols[0].team_kv(&msgs).unwrap();
+        let without_0: Vec<Message> = msgs.iter().filter(|m| m.robot != 0).cloned().collect();
+        let team_without_0 = pols[0].team_kv(&without_0).unwrap();
+        for (r, p) in pols.iter_mut().enumerate() {
+            let want = p.clone().act_logits(&msgs).unwrap();
+            assert_eq!(
+                p.clone().act_logits_shared(&team).unwrap(),
+                want,
+                "t {t} robot {r}"
+            );
+            if r == 0 {
+                assert_eq!(p.clone().act_logits_shared(&team_without_0).unwrap(), want);
+            }
+            if !stale.is_empty() {
+                // Another step's message of this robot: `act` reads its state instead.
+                let mut old: Vec<Message> = msgs.clone();
+                old[r] = stale[r].clone();
+                let got = p.clone().act_logits_shared(&pols_team(&w, &old)).unwrap();
+                assert_eq!(got, p.clone().act_logits(&old).unwrap(), "stale, robot {r}");
+            }
+            p.act_logits_shared(&team).unwrap();
+        }
+        stale = msgs;
+    }
+    let (f, b) = some_frame();
+    let mut p = Policy::<32, 10>::new(&w);
+    let own = p.observe(&f, &b);
+    let full: Vec<Message> = (1..11u8).map(|r| with_robot(own.clone(), r)).collect();
+    let team = p.team_kv(&full).unwrap();
+    let before = p.state().clone();
+    assert_eq!(
+        p.act_logits_shared(&team),
+        Err(PolicyError::TooManyRobots { capacity: 10 })
+    );
+    assert_eq!(p.state(), &before, "state unchanged on error");
+    assert_eq!(
+        p.team_kv(&[full.clone(), vec![with_robot(own, 0)]].concat())
+            .err(),
+        Some(PolicyError::TooManyRobots { capacity: 10 })
+    );
+}
+
+fn pols_team(w: &Weights<'static>, msgs: &[Message]) -> cisense_runtime::policy::TeamKv<10> {
+    Policy::<32, 10>::new(w).team_kv(msgs).unwrap()
+}
+
 fn with_robot(mut m: Message, r: u8) -> Message {
     m.robot = r;
     m

@@ -74,4 +74,4 @@ pub mod synth;
 
 pub use blob::{BlobError, Weights};
 pub use float::{FloatLogits, FloatMessage, FloatPolicy, FloatWeights};
-pub use qpolicy::{Policy, PolicyError, QLogits, QProbe, QVals, RecurrentState};
+pub use qpolicy::{Policy, PolicyError, QLogits, QProbe, QVals, RecurrentState, TeamKv};

@@ -237,6 +237,67 @@ fn dummy_kv(w: &Weights<'_>) -> ([i16; D], Kv) {
     (dummy, kv)
 }
 
+/// A team's attention keys and values, one row per robot id ([`Policy::team_kv`]).
+#[derive(Clone, Debug)]
+pub struct TeamKv<const R: usize> {
+    n: usize,
+    ids: [u8; R],
+    /// Each row's `h_ego` bits (to recognise a robot's own row).
+    h: [[i16; D]; R],
+    kv: [Kv; R],
+}
+
+/// The first message of each robot id in `msgs` into `ids` / `h` (its state, in order); the
+/// row count. Counts first, so on error (more than `R` ids) no row is written.
+fn team_rows<'m, const R: usize>(
+    msgs: impl Iterator<Item = &'m Message> + Clone,
+    ids: &mut [u8; R],
+    h: &mut [&'m [i16; D]; R],
+) -> Result<usize, PolicyError> {
+    let mut n = 0usize;
+    for m in msgs.clone() {
+        if ids.iter().take(n).any(|r| *r == m.robot) {
+            continue;
+        }
+        let Some(id) = ids.get_mut(n) else {
+            return Err(PolicyError::TooManyRobots { capacity: R });
+        };
+        *id = m.robot;
+        n += 1;
+    }
+    let mut seen = 0usize;
+    for m in msgs {
+        let first = ids.iter().take(n).position(|r| *r == m.robot);
+        if first != Some(seen) {
+            continue;
+        }
+        if let Some(row) = h.get_mut(seen) {
+            *row = bits(&m.h_ego);
+        }
+        seen += 1;
+    }
+    Ok(n)
+}
+
+/// The team attention's keys and values of the states `hs` into `kvs`, in groups of up to five
+/// rows (`linear_tokens`).
+fn team_kv_rows(w: &Weights<'_>, hs: &[&[i16; D]], kvs: &mut [Kv], p: &mut impl QProbe) {
+    let n = hs.len().min(kvs.len());
+    in_groups(n, |i, g| {
+        let (xs, kvs) = (
+            hs.get(i..n).unwrap_or(&[]),
+            kvs.get_mut(i..).unwrap_or(&mut []),
+        );
+        match g {
+            1 => team_group::<1>(w, xs, kvs, p),
+            2 => team_group::<2>(w, xs, kvs, p),
+            3 => team_group::<3>(w, xs, kvs, p),
+            4 => team_group::<4>(w, xs, kvs, p),
+            _ => team_group::<5>(w, xs, kvs, p),
+        }
+    });
+}
+
 /// The recurrent state that persists between steps (what `reset` clears).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct RecurrentState {
@@ -452,54 +513,82 @@ impl<'w, const H: usize, const R: usize> Policy<'w, H, R> {
         msgs: &[Message],
         p: &mut impl QProbe,
     ) -> Result<QLogits, PolicyError> {
-        let w = self.w;
+        let own = self.own_message();
         let s = &mut self.scratch;
-        let own = Message {
+        let mut states: [&[i16; D]; R] = [bits(&own.h_ego); R];
+        let n = team_rows(
+            core::iter::once(&own).chain(msgs),
+            &mut s.team_ids,
+            &mut states,
+        )?;
+        team_kv_rows(self.w, &states[..n], &mut s.team, p);
+        Ok(self.attend_team(n, p))
+    }
+
+    /// The team's keys and values for `msgs` (the first message of each robot id, in order),
+    /// as every robot's `act` computes them: a host that runs the whole team computes them once
+    /// per step and gives them to each robot's [`Self::act_logits_shared`]. More than `R`
+    /// distinct robots → error.
+    pub fn team_kv(&self, msgs: &[Message]) -> Result<TeamKv<R>, PolicyError> {
+        let mut t = TeamKv {
+            n: 0,
+            ids: [0; R],
+            h: [[0; D]; R],
+            kv: [Kv::default(); R],
+        };
+        let zero = [0i16; D];
+        let mut states: [&[i16; D]; R] = [&zero; R];
+        t.n = team_rows(msgs.iter(), &mut t.ids, &mut states)?;
+        let states = states.get(..t.n).unwrap_or(&[]);
+        for (h, st) in t.h.iter_mut().zip(states) {
+            *h = **st;
+        }
+        team_kv_rows(self.w, states, &mut t.kv, &mut NoQProbe);
+        Ok(t)
+    }
+
+    /// [`Self::act_logits`] from the team's keys and values computed once ([`Self::team_kv`]
+    /// of the same messages): the same logits bit for bit. The team attention's result does not
+    /// depend on the rows' order, and this robot's own row is its state, as in `act`: a row of
+    /// its id that holds another state (a stale message) is recomputed from the state, a
+    /// missing one appended (more than `R` robots → error, state unchanged).
+    pub fn act_logits_shared(&mut self, team: &TeamKv<R>) -> Result<QLogits, PolicyError> {
+        let own = self.own_message();
+        let s = &mut self.scratch;
+        let n = team.n.min(R);
+        for (d, k) in s.team.iter_mut().zip(&team.kv).take(n) {
+            *d = *k;
+        }
+        let h = bits(&own.h_ego);
+        let own_row = team.ids.iter().take(n).position(|r| *r == own.robot);
+        let (row, rows) = match own_row {
+            Some(i) if team.h.get(i) == Some(h) => (None, n),
+            Some(i) => (Some(i), n),
+            None if n < R => (Some(n), n + 1),
+            None => return Err(PolicyError::TooManyRobots { capacity: R }),
+        };
+        if let Some(kv) = row.and_then(|i| s.team.get_mut(i..=i)) {
+            team_kv_rows(self.w, &[h], kv, &mut NoQProbe);
+        }
+        Ok(self.attend_team(rows, &mut NoQProbe))
+    }
+
+    /// This robot's message as the team attention reads it (the state; no detections).
+    fn own_message(&self) -> Message {
+        Message {
             robot: self.state.robot,
             step: self.state.step,
             h_ego: self.state.h_ego,
             // Attention reads only the state; the own detections are not needed here.
             detections: heapless::Vec::new(),
-        };
-        let mut n = 0usize;
-        // Count first, so the state is unchanged on error.
-        for m in core::iter::once(&own).chain(msgs) {
-            if s.team_ids.iter().take(n).any(|r| *r == m.robot) {
-                continue;
-            }
-            let Some(id) = s.team_ids.get_mut(n) else {
-                return Err(PolicyError::TooManyRobots { capacity: R });
-            };
-            *id = m.robot;
-            n += 1;
         }
-        // The first message of each robot fills its row, in team_ids order; the keys and
-        // values are then computed in groups of up to five rows (`linear_tokens`).
-        let mut states: [&[i16; D]; R] = [bits(&own.h_ego); R];
-        let mut seen = 0usize;
-        for m in core::iter::once(&own).chain(msgs) {
-            let first = s.team_ids.iter().take(n).position(|r| *r == m.robot);
-            if first != Some(seen) {
-                continue;
-            }
-            if let Some(st) = states.get_mut(seen) {
-                *st = bits(&m.h_ego);
-            }
-            seen += 1;
-        }
-        in_groups(seen, |i, g| {
-            let (xs, kvs) = (
-                states.get(i..seen).unwrap_or(&[]),
-                s.team.get_mut(i..).unwrap_or(&mut []),
-            );
-            match g {
-                1 => team_group::<1>(w, xs, kvs, p),
-                2 => team_group::<2>(w, xs, kvs, p),
-                3 => team_group::<3>(w, xs, kvs, p),
-                4 => team_group::<4>(w, xs, kvs, p),
-                _ => team_group::<5>(w, xs, kvs, p),
-            }
-        });
+    }
+
+    /// The rest of phase 2 over the first `n` rows of the scratch's team keys and values:
+    /// the query from `h_ego`, team attention, `GRU_int`, the two heads.
+    fn attend_team(&mut self, n: usize, p: &mut impl QProbe) -> QLogits {
+        let w = self.w;
+        let s = &mut self.scratch;
         let h_ego = bits(&self.state.h_ego);
         let mut q = [0i8; D];
         linear(&w.team.q, h_ego, &mut q, sat_i8);
@@ -529,6 +618,6 @@ impl<'w, const H: usize, const R: usize> Policy<'w, H, R> {
         linear(&w.head_turn, &h[..], &mut out.turn, sat_i32);
         p.record(Tensor::SpeedLogits, QVals::I32(&out.speed));
         p.record(Tensor::TurnLogits, QVals::I32(&out.turn));
-        Ok(out)
+        out
     }
 }

@@ -249,16 +249,24 @@ impl MarlPlanner<'_> {
         for (p, f) in self.quantised.iter_mut().zip(obs.frames) {
             self.messages.push(p.observe(f, obs.prior));
         }
+        // Every robot attends over the same team rows: their keys and values are computed once
+        // for the team (the runtime's `team_kv`) instead of once per robot — the same logits.
+        let team = self.quantised.first().map(|p| p.team_kv(&self.messages));
         for ((p, c), f) in self
             .quantised
             .iter_mut()
             .zip(out.iter_mut())
             .zip(obs.frames)
         {
+            let logits = match &team {
+                Some(Ok(t)) => p.act_logits_shared(t),
+                _ => p.act_logits(&self.messages),
+            };
+            let w = p.weights();
             let a = match (&self.shield, self.acting) {
-                (_, Acting::Sampled) => p.act_sampled(&self.messages, &mut self.rng),
-                (Some(sh), _) => p.act_logits(&self.messages).map(|l| sh.choose(f, &l)),
-                (None, _) => p.act(&self.messages),
+                (_, Acting::Sampled) => logits.map(|l| l.sample(w, &mut self.rng)),
+                (Some(sh), _) => logits.map(|l| sh.choose(f, &l)),
+                (None, _) => logits.map(|l| l.greedy()),
             };
             *c = Command::Discrete(a.unwrap_or(Action::STILL));
         }
