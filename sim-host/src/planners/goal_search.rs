@@ -41,7 +41,7 @@
 //! Measured (n = 4, 60–100 scenarios, one thread, interleaved runs): SF ≈ 78 ms per episode with
 //! the lazy Dijkstra this replaced, ≈ 70 with the octile bound alone, ≈ 46 with 3 landmarks.
 use super::landmarks::Landmarks;
-use super::nav::{entry_cells, NavCosts, UNREACHED};
+use super::nav::{descend_from, entry_cells, Descent, NavCosts, UNREACHED};
 use crate::map::grid::NEIGHBOURS;
 use crate::map::Grid;
 use std::cmp::Reverse;
@@ -153,34 +153,10 @@ impl GoalSearch {
     /// down to a source, as cell centres (starting at `p` itself); `None` if `p` cannot reach
     /// one.
     pub fn descend(&mut self, grid: &Grid, p: (f64, f64)) -> Option<Vec<(f64, f64)>> {
-        let mut i = self.entry(grid, p)?;
-        let mut out = vec![p];
-        for _ in 0..self.dist.len() {
-            if self.dist[i] == 0.0 {
-                break;
-            }
-            out.push(grid.centre(i));
-            // `i` is closed, so its neighbours read as on the full field (module docs).
-            let mut next = [0usize; 8];
-            let mut k = 0;
-            for (j, _) in grid.neighbours(i, |j| self.dist[j].is_finite()) {
-                next[k] = j;
-                k += 1;
-            }
-            let mut best = (self.dist[i], i);
-            for &j in &next[..k] {
-                self.resolve(j, best.0);
-                if self.dist[j] < best.0 {
-                    best = (self.dist[j], j);
-                }
-            }
-            if best.1 == i {
-                return None;
-            }
-            i = best.1;
-        }
-        out.push(grid.centre(i));
-        Some(out)
+        let entry = self.entry(grid, p)?;
+        // The entry is closed, and so is each cell the descent moves to, so their neighbours
+        // read as on the full field (module docs).
+        descend_from(self, grid, p, entry)
     }
 
     /// Searches until the cell `Field::entry` reads for `p` is known — the own cell when it is
@@ -348,6 +324,16 @@ impl GoalSearch {
             (Ok(i), Ok(nx)) if nx > 0 => (i64::from(i % nx), i64::from(i / nx)),
             _ => ((i % self.nx) as i64, (i / self.nx) as i64),
         }
+    }
+}
+
+impl Descent for GoalSearch {
+    fn value(&self, i: usize) -> f32 {
+        self.dist.get(i).copied().unwrap_or(UNREACHED)
+    }
+
+    fn resolve(&mut self, j: usize, bound: f32) {
+        GoalSearch::resolve(self, j, bound);
     }
 }
 

@@ -130,33 +130,72 @@ impl Field {
     /// The path from `p` down the field to a source, as cell centres (starting at `p` itself).
     /// `None` if `p` cannot reach any source.
     pub fn descend(&self, grid: &Grid, p: (f64, f64)) -> Option<Vec<(f64, f64)>> {
-        let mut i = self.entry(grid, p)?;
-        let mut out = vec![p];
-        let limit = self.dist.len();
-        for _ in 0..limit {
-            if self.dist[i] == 0.0 {
-                break;
-            }
-            out.push(grid.centre(i));
-            let mut best = (self.dist[i], i);
-            for (j, _) in grid.neighbours(i, |j| self.dist[j].is_finite()) {
-                if self.dist[j] < best.0 {
-                    best = (self.dist[j], j);
-                }
-            }
-            if best.1 == i {
-                return None;
-            }
-            i = best.1;
-        }
-        out.push(grid.centre(i));
-        Some(out)
+        let entry = self.entry(grid, p)?;
+        descend_from(&mut Full(self), grid, p, entry)
     }
 
     /// The clearance the field was built with.
     pub fn clearance(&self) -> f64 {
         self.clearance
     }
+}
+
+/// What a descent reads of a route field: each cell's value (finite: it has one), and, for
+/// a field searched only in part, the chance to make a neighbour's value exact before it is
+/// compared with `bound` ([`super::goal_search::GoalSearch`]).
+pub(super) trait Descent {
+    /// Cell `i`'s value.
+    fn value(&self, i: usize) -> f32;
+    /// Makes cell `j`'s value exact, or leaves one provably above `bound`.
+    fn resolve(&mut self, _j: usize, _bound: f32) {}
+}
+
+/// A full field: every value exact.
+struct Full<'a>(&'a Field);
+
+impl Descent for Full<'_> {
+    fn value(&self, i: usize) -> f32 {
+        self.0.at(i)
+    }
+}
+
+/// The descent rule, once for every kind of field: from `entry`, the steepest neighbour each
+/// step (the first in neighbour order among equals; diagonals by the corner rule on cells
+/// that hold a value) until a source; the path as cell centres after `p` itself, `None` if a
+/// cell has no lower neighbour.
+pub(super) fn descend_from(
+    f: &mut impl Descent,
+    grid: &Grid,
+    p: (f64, f64),
+    entry: usize,
+) -> Option<Vec<(f64, f64)>> {
+    let mut i = entry;
+    let mut out = vec![p];
+    for _ in 0..grid.nx * grid.ny {
+        if f.value(i) == 0.0 {
+            break;
+        }
+        out.push(grid.centre(i));
+        let mut next = [0usize; 8];
+        let mut k = 0;
+        for (j, _) in grid.neighbours(i, |j| f.value(j).is_finite()) {
+            next[k] = j;
+            k += 1;
+        }
+        let mut best = (f.value(i), i);
+        for &j in &next[..k] {
+            f.resolve(j, best.0);
+            if f.value(j) < best.0 {
+                best = (f.value(j), j);
+            }
+        }
+        if best.1 == i {
+            return None;
+        }
+        i = best.1;
+    }
+    out.push(grid.centre(i));
+    Some(out)
 }
 
 /// What a Dijkstra step reads of a cell at one clearance, read once per map instead of per
