@@ -11,8 +11,10 @@
 //! * **The wire layer** ([`frame`], [`message`], [`action`]): plain `Copy`/`Clone` data with
 //!   `serde` derives, encoded with postcard. Untrusted values go through one checked door
 //!   ([`Frame::validate`]); after it, nothing that reads a frame can fail.
-//! * **The geometry layer** ([`zone`]): a compact point → zone lookup built from rectangles,
-//!   handed in by the host (no heap; the belief needs no grid map — only the shield holds one).
+//! * **The geometry layer** ([`zone`], [`contact`]): a compact point → zone lookup built from
+//!   rectangles, handed in by the host (no heap; the belief needs no grid map — only the shield
+//!   holds one), and the one contact rule of a moving disc with a wall cell, which the shield
+//!   runs in `f32` and the simulator's world in `f64`.
 //! * **The belief layer** ([`belief`]): the team belief, the task estimates m_t = Φ(b_t) and the
 //!   reward r_t = clip(‖m_t − m_{t−1}‖₁, 0, r_max), exactly as `DESIGN.md` defines them.
 //! * **The safety layer** ([`shield`]): the wall shield between the policy's logits and the
@@ -56,6 +58,7 @@ extern crate std;
 pub mod action;
 pub mod belief;
 pub mod config;
+pub mod contact;
 pub mod frame;
 pub mod message;
 pub mod metrics;

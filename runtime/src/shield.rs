@@ -25,6 +25,7 @@
 //! positions are clamped or read as walls), so no input makes it panic or spin.
 use crate::action::{Action, SPEEDS, TURNS};
 use crate::config::MAX_MAP_BYTES;
+use crate::contact::disc_square_contact;
 use crate::frame::Frame;
 use crate::policy::QLogits;
 use core::fmt;
@@ -254,7 +255,7 @@ impl<const B: usize> WallMap<B> {
                     (ix + 1) as f32 * c,
                     (iy + 1) as f32 * c,
                 );
-                if rounded_square_hit(a, d, sq, r) {
+                if disc_square_contact(a, d, sq, r).is_some() {
                     return false;
                 }
             }
@@ -284,60 +285,6 @@ impl<const B: usize> WallMap<B> {
 
 /// Coordinates beyond this many metres are walls (and keep the casts in range).
 const FAR: f32 = 1.0e6;
-
-/// Whether a point moving `a + t·d`, `t ∈ [0, 1)`, makes contact with the square `sq` grown by
-/// `r` under the rule of [`WallMap::move_clear`] (the host's `rounded_square_hit`, in `f32`).
-fn rounded_square_hit(a: (f32, f32), d: (f32, f32), sq: (f32, f32, f32, f32), r: f32) -> bool {
-    let (x0, y0, x1, y1) = sq;
-    // Convex: two grown slabs and four corner discs, one interval along the line.
-    let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
-    let mut add = |iv: Option<(f32, f32)>| {
-        if let Some((l, h)) = iv {
-            lo = lo.min(l);
-            hi = hi.max(h);
-        }
-    };
-    add(box_interval(a, d, (x0 - r, y0, x1 + r, y1)));
-    add(box_interval(a, d, (x0, y0 - r, x1, y1 + r)));
-    for corner in [(x0, y0), (x1, y0), (x0, y1), (x1, y1)] {
-        add(disc_interval(a, d, corner, r));
-    }
-    if !(lo < hi) || hi <= 0.0 || lo >= 1.0 {
-        return false;
-    }
-    lo >= 0.0 || lo + hi > 0.0
-}
-
-/// The open interval of `t` with `a + t·d` strictly inside the box `(x0, y0, x1, y1)`.
-fn box_interval(a: (f32, f32), d: (f32, f32), b: (f32, f32, f32, f32)) -> Option<(f32, f32)> {
-    let (mut lo, mut hi) = (f32::NEG_INFINITY, f32::INFINITY);
-    for (p, v, l, h) in [(a.0, d.0, b.0, b.2), (a.1, d.1, b.1, b.3)] {
-        if v == 0.0 {
-            if !(p > l && p < h) {
-                return None;
-            }
-        } else {
-            let (t1, t2) = ((l - p) / v, (h - p) / v);
-            lo = lo.max(t1.min(t2));
-            hi = hi.min(t1.max(t2));
-        }
-    }
-    (lo < hi).then_some((lo, hi))
-}
-
-/// The open interval of `t` with `a + t·d` strictly inside the disc of radius `r` around `c`.
-fn disc_interval(a: (f32, f32), d: (f32, f32), c: (f32, f32), r: f32) -> Option<(f32, f32)> {
-    let f = (a.0 - c.0, a.1 - c.1);
-    let qa = d.0 * d.0 + d.1 * d.1;
-    let qb = f.0 * d.0 + f.1 * d.1;
-    let qc = f.0 * f.0 + f.1 * f.1 - r * r;
-    let disc = qb * qb - qa * qc;
-    if !(qa > 0.0 && disc > 0.0) {
-        return None;
-    }
-    let s = libm::sqrtf(disc);
-    Some(((-qb - s) / qa, (-qb + s) / qa))
-}
 
 /// A robot's state as the shield predicts it.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -5,6 +5,7 @@
 //! outside the grid is wall.
 use super::cells::CellSet;
 use crate::math;
+use cisense_runtime::contact::disc_square_contact;
 
 /// Occupancy grid with a Euclidean wall-distance field.
 #[derive(Clone, Debug, Default)]
@@ -222,8 +223,8 @@ impl Grid {
     /// or the move has length 0; contact at `lo` when `0 ≤ lo < 1`; a disc that already
     /// overlaps the cell (`lo < 0 < hi`) is in contact at 0 when the move goes deeper
     /// (`lo + hi > 0`) and free to leave otherwise; a centre off the grid is in contact at 0.
-    /// The runtime's wall shield
-    /// (`cisense_runtime::shield::WallMap::move_clear`) applies the same rule in `f32`.
+    /// The per-cell rule is [`cisense_runtime::contact::disc_square_contact`], which the
+    /// runtime's wall shield (`cisense_runtime::shield::WallMap::move_clear`) runs in `f32`.
     pub fn disc_contact(&self, a: (f64, f64), b: (f64, f64), radius: f64) -> Option<f64> {
         let d = (b.0 - a.0, b.1 - a.1);
         if self.cell_of(a.0, a.1).is_none() {
@@ -274,7 +275,7 @@ impl Grid {
                     (ix + 1) as f64 * c,
                     (iy + 1) as f64 * c,
                 );
-                if let Some(t) = rounded_square_hit(a, d, sq, r) {
+                if let Some(t) = disc_square_contact(a, d, sq, r) {
                     if hit.is_none_or(|h| t < h) {
                         hit = Some(t);
                     }
@@ -373,71 +374,6 @@ impl Grid {
 /// Whether `v` is a (normal) power of two: its significand bits are all zero.
 fn is_pow2(v: f64) -> bool {
     v.is_normal() && v.to_bits() & ((1u64 << 52) - 1) == 0
-}
-
-/// The contact time of a point moving `a + t·d` with the square `sq = (x0, y0, x1, y1)` grown
-/// by `r` (the rule of [`Grid::disc_contact`]).
-fn rounded_square_hit(
-    a: (f64, f64),
-    d: (f64, f64),
-    sq: (f64, f64, f64, f64),
-    r: f64,
-) -> Option<f64> {
-    let (x0, y0, x1, y1) = sq;
-    // The rounded square is convex: the union of two grown slabs and four corner discs, so the
-    // line meets it in one interval (the smallest entry, the largest exit of the pieces).
-    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-    let mut add = |iv: Option<(f64, f64)>| {
-        if let Some((l, h)) = iv {
-            lo = lo.min(l);
-            hi = hi.max(h);
-        }
-    };
-    add(box_interval(a, d, (x0 - r, y0, x1 + r, y1)));
-    add(box_interval(a, d, (x0, y0 - r, x1, y1 + r)));
-    for corner in [(x0, y0), (x1, y0), (x0, y1), (x1, y1)] {
-        add(disc_interval(a, d, corner, r));
-    }
-    if lo >= hi || hi <= 0.0 || lo >= 1.0 {
-        return None;
-    }
-    if lo >= 0.0 {
-        return Some(lo);
-    }
-    // Already overlapping: stopped only when the move goes deeper.
-    (lo + hi > 0.0).then_some(0.0)
-}
-
-/// The open interval of `t` with `a + t·d` strictly inside the box `(x0, y0, x1, y1)`.
-fn box_interval(a: (f64, f64), d: (f64, f64), b: (f64, f64, f64, f64)) -> Option<(f64, f64)> {
-    let (mut lo, mut hi) = (f64::NEG_INFINITY, f64::INFINITY);
-    for (p, v, l, h) in [(a.0, d.0, b.0, b.2), (a.1, d.1, b.1, b.3)] {
-        if v == 0.0 {
-            if !(p > l && p < h) {
-                return None;
-            }
-        } else {
-            let (t1, t2) = ((l - p) / v, (h - p) / v);
-            lo = lo.max(t1.min(t2));
-            hi = hi.min(t1.max(t2));
-        }
-    }
-    (lo < hi).then_some((lo, hi))
-}
-
-/// The open interval of `t` with `a + t·d` strictly inside the disc of radius `r` around `c`
-/// (`d ≠ 0`).
-fn disc_interval(a: (f64, f64), d: (f64, f64), c: (f64, f64), r: f64) -> Option<(f64, f64)> {
-    let f = (a.0 - c.0, a.1 - c.1);
-    let qa = d.0 * d.0 + d.1 * d.1;
-    let qb = f.0 * d.0 + f.1 * d.1;
-    let qc = f.0 * f.0 + f.1 * f.1 - r * r;
-    let disc = qb * qb - qa * qc;
-    if !(qa > 0.0 && disc > 0.0) {
-        return None;
-    }
-    let s = disc.sqrt();
-    Some(((-qb - s) / qa, (-qb + s) / qa))
 }
 
 /// Exact Euclidean distance transform (Felzenszwalb & Huttenlocher) from each cell centre to
