@@ -721,12 +721,7 @@ impl Planner for McppPlanner {
             let Some(run) = self.runners.get_mut(r) else {
                 continue;
             };
-            let kin = Kin {
-                x: s.x,
-                y: s.y,
-                theta: s.theta,
-                v: s.v,
-            };
+            let kin = Kin::from(s);
             let c = run.steer(&self.plan, &self.map, kin, |_| v_max);
             out[r] = Command::Continuous {
                 v_cmd: c.v,

@@ -11,9 +11,11 @@
 //!   for sharp corners ahead, turns in place when the error is large, and never commands a speed
 //!   whose stopping distance along the next heading would reach a wall.
 use super::goal_search::GoalSearch;
+use super::Command;
 use crate::map::cells::Passage;
 use crate::map::Grid;
 use crate::math;
+use crate::robots::RobotState;
 use crate::sensors::camera::wrap_pi;
 use std::sync::Arc;
 
@@ -396,6 +398,58 @@ pub struct Kin {
     pub theta: f64,
     /// Current speed, m/s.
     pub v: f64,
+}
+
+impl From<&RobotState> for Kin {
+    fn from(s: &RobotState) -> Kin {
+        Kin {
+            x: s.x,
+            y: s.y,
+            theta: s.theta,
+            v: s.v,
+        }
+    }
+}
+
+/// A robot's leg to its next goal, as WS's and SF's robots drive it: the route simplified to
+/// a track (0.25 m spacing) and the pure-pursuit follower on it.
+pub struct Leg {
+    /// The track.
+    pub track: Track,
+    /// The follower's progress along it.
+    pub follow: Follower,
+}
+
+impl Leg {
+    /// The leg along the grid route `path` for a robot at `p`.
+    pub fn along(path: &[(f64, f64)], p: (f64, f64)) -> Leg {
+        let track = Track::new(&simplify(path), false, 0.25);
+        let follow = Follower::new(&track, p);
+        Leg { track, follow }
+    }
+
+    /// Whether a robot at `p` has reached the leg's end.
+    pub fn done(&self, p: (f64, f64)) -> bool {
+        self.follow.done(&self.track, p)
+    }
+
+    /// This step's continuous command along the leg for a robot in `state`, at most `lim`'s
+    /// `v_max`.
+    pub fn command(&mut self, grid: &Grid, lim: &DriveLimits, state: &RobotState) -> Command {
+        let c = self
+            .follow
+            .steer(grid, lim, &self.track, Kin::from(state), lim.v_max);
+        Command::Continuous {
+            v_cmd: c.v,
+            delta_cmd: c.delta,
+        }
+    }
+}
+
+/// Each robot's planned path for pictures: its leg's track points, empty without a leg.
+pub fn leg_paths<'a>(legs: impl Iterator<Item = Option<&'a Leg>>) -> Vec<Vec<(f64, f64)>> {
+    legs.map(|l| l.map(|l| l.track.points.clone()).unwrap_or_default())
+        .collect()
 }
 
 impl Follower {

@@ -384,12 +384,7 @@ impl Planner for PmPlanner {
                 continue;
             };
             let prof = &self.plan.profiles[run.loop_id];
-            let kin = Kin {
-                x: s.x,
-                y: s.y,
-                theta: s.theta,
-                v: s.v,
-            };
+            let kin = Kin::from(s);
             let c = run.steer(m, &self.map, kin, |i| {
                 prof.speed.get(i).copied().unwrap_or(1.0)
             });

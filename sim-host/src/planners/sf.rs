@@ -43,7 +43,7 @@
 //! deterministic.
 use super::goal_search::GoalSearch;
 use super::landmarks::Landmarks;
-use super::nav::{self, simplify, DriveLimits, Follower, Kin, NavCosts, Track};
+use super::nav::{self, DriveLimits, NavCosts};
 use super::{Command, EpisodeContext, Observation, Planner};
 use crate::map::Map;
 use cisense_runtime::belief::NEVER;
@@ -87,8 +87,7 @@ struct Leg {
     target: usize,
     /// The estimate's age (steps) when it was assigned.
     age: u64,
-    track: Track,
-    follow: Follower,
+    route: nav::Leg,
 }
 
 /// An estimate's route field, for the grid cell the estimate was in.
@@ -249,8 +248,8 @@ impl Planner for SfPlanner {
             let ended = match &self.legs[r] {
                 None => None,
                 Some(l) if seen.get(l.target) == Some(&t) => Some(Outcome::Seen),
-                Some(l) if l.follow.done(&l.track, p) => Some(Outcome::Reached),
-                Some(l) if l.follow.stalled > STALL_STEPS => Some(Outcome::Stalled),
+                Some(l) if l.route.done(p) => Some(Outcome::Reached),
+                Some(l) if l.route.follow.stalled > STALL_STEPS => Some(Outcome::Stalled),
                 Some(_) => continue,
             };
             if let (Some(o), Some(l)) = (ended, self.legs[r].take()) {
@@ -268,33 +267,13 @@ impl Planner for SfPlanner {
         }
         for (r, s) in obs.robots.iter().enumerate().take(n) {
             if let Some(l) = &mut self.legs[r] {
-                let kin = Kin {
-                    x: s.x,
-                    y: s.y,
-                    theta: s.theta,
-                    v: s.v,
-                };
-                let lim = self.limits;
-                let c = l
-                    .follow
-                    .steer(&self.map.grid, &lim, &l.track, kin, lim.v_max);
-                out[r] = Command::Continuous {
-                    v_cmd: c.v,
-                    delta_cmd: c.delta,
-                };
+                out[r] = l.route.command(&self.map.grid, &self.limits, s);
             }
         }
     }
 
     fn planned_paths(&self) -> Vec<Vec<(f64, f64)>> {
-        self.legs
-            .iter()
-            .map(|l| {
-                l.as_ref()
-                    .map(|l| l.track.points.clone())
-                    .unwrap_or_default()
-            })
-            .collect()
+        nav::leg_paths(self.legs.iter().map(|l| l.as_ref().map(|l| &l.route)))
     }
 }
 
@@ -421,14 +400,11 @@ impl SfPlanner {
             let Some(path) = f.descend(&map.grid, p) else {
                 continue;
             };
-            let track = Track::new(&simplify(&path), false, 0.25);
-            let follow = Follower::new(&track, p);
             let last = obs.belief.last_seen().get(j).copied().unwrap_or(NEVER);
             self.legs[r] = Some(Leg {
                 age: self.age(last, j, obs.step),
                 target: j,
-                track,
-                follow,
+                route: nav::Leg::along(&path, p),
             });
         }
     }

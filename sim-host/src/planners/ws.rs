@@ -10,7 +10,7 @@
 //! every goal is reachable from every robot start by construction ([`WsSite::unreachable`]
 //! checks it). Robots drive with [`Follower`]: continuous commands within the robot limits.
 //! Randomness: `substream(seed, "planner.ws", robot)`.
-use super::nav::{simplify, DriveLimits, Field, Follower, Kin, Track};
+use super::nav::{self, DriveLimits, Field, Leg};
 use super::{Command, EpisodeContext, Observation, Planner};
 use crate::humans::chain::RoomChain;
 use crate::map::Map;
@@ -104,11 +104,6 @@ fn snap(map: &Map, p: (f64, f64), c: f64) -> (f64, f64) {
         }
     }
     best.map_or(p, |(_, i)| g.centre(i))
-}
-
-struct Leg {
-    track: Track,
-    follow: Follower,
 }
 
 /// The WS planner.
@@ -261,9 +256,7 @@ impl WsPlanner {
             self.at[r] = (next_room, k);
             let field = &ws.fields[next_room * per + k];
             if let Some(path) = field.descend(&ws.map.grid, p) {
-                let track = Track::new(&simplify(&path), false, 0.25);
-                let follow = Follower::new(&track, p);
-                self.legs[r] = Some(Leg { track, follow });
+                self.legs[r] = Some(Leg::along(&path, p));
                 return;
             }
         }
@@ -321,7 +314,7 @@ impl Planner for WsPlanner {
         for (r, s) in obs.robots.iter().enumerate().take(out.len()) {
             let p = (s.x, s.y);
             let finished = match &self.legs[r] {
-                Some(l) => l.follow.done(&l.track, p) || l.follow.stalled > 40,
+                Some(l) => l.done(p) || l.follow.stalled > 40,
                 None => true,
             };
             if finished {
@@ -339,32 +332,13 @@ impl Planner for WsPlanner {
                 }
             }
             if let Some(l) = &mut self.legs[r] {
-                let kin = Kin {
-                    x: s.x,
-                    y: s.y,
-                    theta: s.theta,
-                    v: s.v,
-                };
-                let c = l
-                    .follow
-                    .steer(&obs.map.grid, &lim, &l.track, kin, lim.v_max);
-                out[r] = Command::Continuous {
-                    v_cmd: c.v,
-                    delta_cmd: c.delta,
-                };
+                out[r] = l.command(&obs.map.grid, &lim, s);
             }
         }
     }
 
     fn planned_paths(&self) -> Vec<Vec<(f64, f64)>> {
-        self.legs
-            .iter()
-            .map(|l| {
-                l.as_ref()
-                    .map(|l| l.track.points.clone())
-                    .unwrap_or_default()
-            })
-            .collect()
+        nav::leg_paths(self.legs.iter().map(Option::as_ref))
     }
 }
 
