@@ -46,43 +46,31 @@ mod private {
     impl Sealed for f64 {}
 }
 
-impl Real for f32 {
-    const ZERO: f32 = 0.0;
-    const ONE: f32 = 1.0;
-    const INFINITY: f32 = f32::INFINITY;
-    const NEG_INFINITY: f32 = f32::NEG_INFINITY;
-    #[inline]
-    fn min(self, other: f32) -> f32 {
-        f32::min(self, other)
-    }
-    #[inline]
-    fn max(self, other: f32) -> f32 {
-        f32::max(self, other)
-    }
-    #[inline]
-    fn sqrt(self) -> f32 {
-        libm::sqrtf(self)
-    }
+/// `Real` for a float type whose square root is `libm::$sqrt`.
+macro_rules! real {
+    ($t:ty, $sqrt:ident) => {
+        impl Real for $t {
+            const ZERO: $t = 0.0;
+            const ONE: $t = 1.0;
+            const INFINITY: $t = <$t>::INFINITY;
+            const NEG_INFINITY: $t = <$t>::NEG_INFINITY;
+            #[inline]
+            fn min(self, other: $t) -> $t {
+                <$t>::min(self, other)
+            }
+            #[inline]
+            fn max(self, other: $t) -> $t {
+                <$t>::max(self, other)
+            }
+            #[inline]
+            fn sqrt(self) -> $t {
+                libm::$sqrt(self)
+            }
+        }
+    };
 }
-
-impl Real for f64 {
-    const ZERO: f64 = 0.0;
-    const ONE: f64 = 1.0;
-    const INFINITY: f64 = f64::INFINITY;
-    const NEG_INFINITY: f64 = f64::NEG_INFINITY;
-    #[inline]
-    fn min(self, other: f64) -> f64 {
-        f64::min(self, other)
-    }
-    #[inline]
-    fn max(self, other: f64) -> f64 {
-        f64::max(self, other)
-    }
-    #[inline]
-    fn sqrt(self) -> f64 {
-        libm::sqrt(self)
-    }
-}
+real!(f32, sqrtf);
+real!(f64, sqrt);
 
 /// The contact time `t ∈ [0, 1)` of a disc of radius `r` centred at `a + t·d` with the square
 /// `sq = (x0, y0, x1, y1)`, under the rule of the module docs; `None` when the move is clear

@@ -218,13 +218,11 @@ impl Grid {
     /// The exact wall contact of a disc of `radius` whose centre moves from `a` to `b`: the
     /// fraction `t ∈ [0, 1)` of the move at which the disc first touches a wall cell (the
     /// closed square of a wall cell, or anything outside the grid), or `None` when the whole
-    /// move is clear. The rule, per wall cell, on the line's interval `(lo, hi)` inside the
-    /// cell's square grown by the radius (a rounded square): no contact when `hi ≤ 0`, `lo ≥ 1`
-    /// or the move has length 0; contact at `lo` when `0 ≤ lo < 1`; a disc that already
-    /// overlaps the cell (`lo < 0 < hi`) is in contact at 0 when the move goes deeper
-    /// (`lo + hi > 0`) and free to leave otherwise; a centre off the grid is in contact at 0.
-    /// The per-cell rule is [`cisense_runtime::contact::disc_square_contact`], which the
-    /// runtime's wall shield (`cisense_runtime::shield::WallMap::move_clear`) runs in `f32`.
+    /// move is clear (so is a move of length 0); a centre off the grid is in contact at 0. The
+    /// rule per wall cell (a
+    /// disc already overlapping a wall may leave it) is
+    /// [`cisense_runtime::contact::disc_square_contact`], which the runtime's wall shield
+    /// (`cisense_runtime::shield::WallMap::move_clear`) runs in `f32`.
     pub fn disc_contact(&self, a: (f64, f64), b: (f64, f64), radius: f64) -> Option<f64> {
         let d = (b.0 - a.0, b.1 - a.1);
         if self.cell_of(a.0, a.1).is_none() {
