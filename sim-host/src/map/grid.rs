@@ -219,8 +219,7 @@ impl Grid {
     /// fraction `t ∈ [0, 1)` of the move at which the disc first touches a wall cell (the
     /// closed square of a wall cell, or anything outside the grid), or `None` when the whole
     /// move is clear (so is a move of length 0); a centre off the grid is in contact at 0. The
-    /// rule per wall cell (a
-    /// disc already overlapping a wall may leave it) is
+    /// rule per wall cell (a disc already overlapping a wall may leave it) is
     /// [`cisense_runtime::contact::disc_square_contact`], which the runtime's wall shield
     /// (`cisense_runtime::shield::WallMap::move_clear`) runs in `f32`.
     pub fn disc_contact(&self, a: (f64, f64), b: (f64, f64), radius: f64) -> Option<f64> {
