@@ -43,6 +43,50 @@ impl Owned {
     }
 }
 
+/// The bias add saturates on every path (the AVX2 kernel's eight-row blocks included): rows
+/// whose products sum near ±2^28 with biases near ±2^31, at the common shifts and the others.
+#[test]
+fn linear_saturates_the_bias_add_on_every_path() {
+    use cisense_runtime::policy::kernels::linear::{linear_portable, rescale};
+    use cisense_runtime::policy::kernels::sat_i32;
+    let (rows, cols) = (19, 64);
+    let w: Vec<i8> = (0..rows * cols)
+        .map(|i| if (i / cols) % 2 == 0 { 127 } else { -128 })
+        .collect();
+    let x = vec![i16::MAX; cols];
+    let bias: Vec<i32> = (0..rows)
+        .map(|r| match r % 4 {
+            0 => i32::MAX - 1000,
+            1 => i32::MIN + 1000,
+            2 => -(1 << 20),
+            _ => 1 << 20,
+        })
+        .collect();
+    for shift in [1u8, 15, 16, 24, 32, 33, 47, 62] {
+        let rq: Vec<Requant> = (0..rows)
+            .map(|r| Requant {
+                m: cisense_runtime::q::Q15::from_bits(16_384 + 800 * r as i16),
+                shift,
+            })
+            .collect();
+        let o = Owned::new(&w, &bias, &rq, cols);
+        let (mut a, mut b) = (vec![0i64; rows], vec![0i64; rows]);
+        linear(&o.view(), &x, &mut a, |v| v);
+        linear_portable(&o.view(), &x, &mut b, |v| v);
+        for r in 0..rows {
+            let acc = (0..cols).fold(0i32, |s, c| {
+                s.wrapping_add(i32::from(w[r * cols + c]) * i32::from(x[c]))
+            });
+            let want = i64::from(sat_i32(rescale(
+                acc.saturating_add(bias[r]),
+                rq[r].m.to_bits(),
+                shift,
+            )));
+            assert_eq!((a[r], b[r]), (want, want), "row {r}, shift {shift}");
+        }
+    }
+}
+
 /// Tables, exhaustively over every input: sigmoid ≤ 1e-4, tanh ≤ 5e-4, exp ≤ 6e-4 absolute
 /// (interpolation error of 1/16-wide segments plus Q0.15 rounding).
 #[test]
@@ -157,6 +201,15 @@ proptest! {
             prop_assert_eq!(a[r], want);
             prop_assert_eq!(b[r], want);
         }
+        // An output shorter or longer than the layer (extra entries untouched), an input
+        // longer than a row (the extra terms ignored).
+        let xl: Vec<i16> = (0..cols + 5).map(|_| next() as i16).collect();
+        let len = (rows + 2).saturating_sub(2 * short);
+        let (mut a, mut b) = (vec![7i64; len], vec![7i64; len]);
+        linear(&o.view(), &xl, &mut a, |v| v);
+        linear_portable(&o.view(), &xl, &mut b, |v| v);
+        prop_assert_eq!(&a, &b);
+        prop_assert!(a.iter().skip(rows).all(|v| *v == 7));
     }
 
     /// Softmax weights e_j / Σe within 2e-3 of the f64 softmax of the same Q.12 scores.

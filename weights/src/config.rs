@@ -77,6 +77,10 @@ pub enum Credit {
     Detections,
 }
 
+fn is_zero(x: &f64) -> bool {
+    *x == 0.0
+}
+
 impl Credit {
     fn is_team(&self) -> bool {
         *self == Credit::Team
@@ -119,6 +123,13 @@ pub struct TrainConfig {
     /// always runs the scenario's own map.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub map_seeds: Option<Span<u64>>,
+    /// With `map_seeds`: the share of episodes drawn on the scenario's *own* map (the
+    /// deployment building, the main suite's map 1), the rest uniformly from the range — so a
+    /// policy can be fitted to the building it is deployed in while the range keeps it general.
+    /// The evaluation's map seeds 2 and 3 must stay outside the range for the unseen-building
+    /// check to mean transfer. 0 (the default) draws only from the range.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub own_map_share: f64,
     /// The wall shield inside the training environment, exactly as on the robot
     /// (`cisense_runtime::shield`, what `cisense eval`'s `marl` runs): the policy samples an
     /// action and is credited with that action's log-probability; the world executes the
@@ -225,6 +236,7 @@ impl Default for TrainConfig {
             init_from: String::new(),
             robots: Span::one(5),
             map_seeds: None,
+            own_map_share: 0.0,
             shield: false,
             task_weights: [1.0, 0.0, 0.0],
             obs: ObsConfig::Belief,
@@ -412,6 +424,11 @@ impl TrainConfig {
             self.map_seeds
                 .is_none_or(|m| m.lo <= m.hi && m.hi - m.lo < 64),
             "map_seeds must be a range [lo, hi] of at most 64 buildings",
+        )?;
+        chk(
+            (0.0..=1.0).contains(&self.own_map_share)
+                && (self.own_map_share == 0.0 || self.map_seeds.is_some()),
+            "own_map_share must be in [0, 1], and above 0 only with map_seeds",
         )?;
         chk(
             self.task_weights.iter().all(|w| w.is_finite() && *w >= 0.0)

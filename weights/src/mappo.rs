@@ -760,6 +760,7 @@ pub const FIXED_ON_RESUME: &[&str] = &[
     "scenario",
     "robots",
     "map_seeds",
+    "own_map_share",
     "obs",
     "horizon",
     "num_envs",
@@ -786,6 +787,7 @@ pub fn train(
             && a.scenario == b.scenario
             && a.robots == b.robots
             && a.map_seeds == b.map_seeds
+            && a.own_map_share == b.own_map_share
             && a.horizon == b.horizon
             && a.num_envs == b.num_envs
             && a.rollout_steps == b.rollout_steps

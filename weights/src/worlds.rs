@@ -54,6 +54,8 @@ pub struct Worlds {
     pub buildings: Vec<Building>,
     /// Team sizes drawn from.
     pub robots: Span<usize>,
+    /// The share of episodes on the last building (the scenario's own map); 0 = none.
+    own_share: f64,
     seed: u64,
     envs: usize,
 }
@@ -62,10 +64,14 @@ impl Worlds {
     /// The buildings of `cfg` on the training scenario `scenario` (generated here, once; the
     /// scenario's own site is reused when the run trains on the scenario's own map).
     pub fn new(cfg: &TrainConfig, scenario: &Scenario, own: &Arc<Site>) -> Result<Worlds> {
-        let seeds: Vec<Option<u64>> = match cfg.map_seeds {
+        let mut seeds: Vec<Option<u64>> = match cfg.map_seeds {
             None => vec![None],
             Some(s) => (s.lo..=s.hi).map(Some).collect(),
         };
+        // The scenario's own map goes last: `draw` picks it with probability `own_map_share`.
+        if cfg.own_map_share > 0.0 {
+            seeds.push(None);
+        }
         // Generated in parallel (each building is a function of its map seed alone).
         let buildings = seeds
             .into_par_iter()
@@ -97,6 +103,7 @@ impl Worlds {
         Ok(Worlds {
             buildings,
             robots: cfg.robots,
+            own_share: cfg.own_map_share,
             seed: cfg.seed,
             envs: cfg.num_envs,
         })
@@ -107,7 +114,20 @@ impl Worlds {
         let k = episode * self.envs as u64 + env as u64;
         let mut rng = substream(self.seed, "train.world", k);
         let nb = self.buildings.len() as u64;
-        let building = (rng.next_u64() % nb.max(1)) as usize;
+        let building = if self.own_share > 0.0 {
+            // One draw more than a range-only run, so a share of 0 leaves old runs' draws as
+            // they were. u < share on 53 uniform bits.
+            let u = (rng.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64);
+            let range = nb - 1;
+            let r = rng.next_u64() % range.max(1);
+            if u < self.own_share {
+                range as usize
+            } else {
+                r as usize
+            }
+        } else {
+            (rng.next_u64() % nb.max(1)) as usize
+        };
         let span = (self.robots.hi - self.robots.lo + 1) as u64;
         let robots = self.robots.lo + (rng.next_u64() % span) as usize;
         Draw {
@@ -149,8 +169,63 @@ impl Worlds {
                 cameras: scenario_cameras(scenario, &site.map),
             }],
             robots: Span::one(scenario.robots.count),
+            own_share: 0.0,
             seed,
             envs,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The own map is the last building, drawn at about its share; without a share the draws
+    /// are the range-only formula of older runs (so their logs stay as they were).
+    #[test]
+    fn own_map_share_draws_the_deployment_building_at_its_share() {
+        let sc = Scenario::default();
+        let own = Arc::new(Site::generate(&sc).unwrap());
+        let range = TrainConfig {
+            map_seeds: Some(Span { lo: 100, hi: 101 }),
+            robots: Span { lo: 2, hi: 8 },
+            ..TrainConfig::default()
+        };
+        let with = TrainConfig {
+            own_map_share: 0.5,
+            ..range.clone()
+        };
+        with.validate().unwrap();
+        let a = Worlds::new(&range, &sc, &own).unwrap();
+        let b = Worlds::new(&with, &sc, &own).unwrap();
+        assert_eq!(a.buildings.len(), 2);
+        assert_eq!(b.buildings.len(), 3);
+        assert!(
+            Arc::ptr_eq(&b.buildings[2].site, &own),
+            "own map last, shared"
+        );
+        assert_eq!(b.buildings[0].scenario.map.seed, 100);
+        let mut own_draws = 0;
+        for ep in 0..500u64 {
+            let d = a.draw(3, ep);
+            let mut rng = substream(range.seed, "train.world", ep * 8 + 3);
+            assert_eq!(
+                d.building as u64,
+                rng.next_u64() % 2,
+                "range-only draw unchanged"
+            );
+            let e = b.draw(3, ep);
+            assert!(e.building < 3 && (2..=8).contains(&e.robots));
+            own_draws += usize::from(e.building == 2);
+        }
+        assert!(
+            (200..=300).contains(&own_draws),
+            "{own_draws} of 500 on the own map"
+        );
+        let bad = TrainConfig {
+            own_map_share: 0.5,
+            ..TrainConfig::default()
+        };
+        assert!(bad.validate().is_err(), "a share needs a range");
     }
 }

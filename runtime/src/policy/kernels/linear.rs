@@ -251,15 +251,28 @@ where
     linear_portable(l, x, out, conv)
 }
 
-/// The portable kernel compiled for AVX2, for x86-64 hosts that have it (the simulation host
-/// and the trainer run every learned episode through these kernels; the robot targets never
-/// build this). The same Rust, so the same wrapping i32 sums bit for bit
-/// (`tests/kernels.rs` compares [`linear`] with [`linear_portable`] and a scalar reference);
-/// the compiler only gets 16-lane sign extension and `vpmaddwd` for the dot products, which the
-/// x86-64 baseline (SSE2) lacks: ≈ 1.8× on a learned episode.
+/// The AVX2 kernel, for x86-64 hosts that have it (the simulation host and the trainer run
+/// every learned episode through these kernels; the robot targets never build this):
+/// `vpmaddwd` on the i8 weights widened to i16, eight rows per block. The same products and
+/// wrapping i32 sums as the portable kernel in another order, so the same bits
+/// (`tests/kernels.rs` compares [`linear`] with [`linear_portable`] and a scalar reference).
 #[cfg(all(feature = "std", target_arch = "x86_64"))]
 mod avx2 {
-    use super::{portable_body, QLinear};
+    use super::{dot_portable, portable_body, rescale_i32_in_range, QLinear};
+    use core::arch::x86_64::{
+        __m256i, _mm256_add_epi32, _mm256_add_epi64, _mm256_and_si256, _mm256_blend_epi32,
+        _mm256_blendv_epi8, _mm256_castsi256_si128, _mm256_cmpgt_epi32, _mm256_cvtepi16_epi32,
+        _mm256_cvtepi8_epi16, _mm256_cvtepu8_epi32, _mm256_extracti128_si256, _mm256_hadd_epi32,
+        _mm256_loadu_si256, _mm256_madd_epi16, _mm256_movemask_epi8, _mm256_mul_epi32,
+        _mm256_permute2x128_si256, _mm256_set1_epi32, _mm256_set1_epi64x, _mm256_setzero_si256,
+        _mm256_sllv_epi32, _mm256_srai_epi32, _mm256_srli_epi64, _mm256_storeu_si256,
+        _mm256_sub_epi32, _mm256_xor_si256, _mm_add_epi32, _mm_cvtsi128_si32, _mm_hadd_epi32,
+        _mm_loadl_epi64, _mm_loadu_si128,
+    };
+
+    /// Widest layer input the register kernel packs (the architecture's widest is
+    /// `GRU_IN` = 128); wider layers run the portable body.
+    const MAX_COLS: usize = 256;
 
     /// Whether this CPU has AVX2 (`std` caches the answer).
     #[inline]
@@ -267,13 +280,191 @@ mod avx2 {
         std::is_x86_feature_detected!("avx2")
     }
 
-    /// [`super::linear_portable`] with AVX2 enabled; callers check [`available`] first.
+    /// [`super::linear_portable`]'s result by `vpmaddwd`: the input packed once into
+    /// zero-padded i16, each weight row widened 16 at a time, eight rows per block summed
+    /// into one register by a `vphaddd` tree. Every product fits i32 and every sum wraps, so
+    /// the order of the terms changes no bit. Callers check [`available`] first.
     #[target_feature(enable = "avx2")]
     pub fn linear<I, O>(l: &QLinear<'_>, x: &[I], out: &mut [O], conv: impl Fn(i64) -> O)
     where
         I: Copy + Into<i32>,
     {
-        portable_body(l, x, out, conv)
+        if !madd(l, x, out, &conv) {
+            portable_body(l, x, out, conv)
+        }
+    }
+
+    /// The register kernel; `false` (nothing written) for a layer wider than [`MAX_COLS`]
+    /// or an input outside i16, which the portable body then runs.
+    #[target_feature(enable = "avx2")]
+    fn madd<I, O>(l: &QLinear<'_>, x: &[I], out: &mut [O], conv: &impl Fn(i64) -> O) -> bool
+    where
+        I: Copy + Into<i32>,
+    {
+        let cols = l.cols;
+        if cols == 0 || cols > MAX_COLS {
+            return false;
+        }
+        // x shorter than cols reads the missing terms as 0, as the portable body does; the
+        // padding up to whole 16-term chunks is 0 too, so a row's chunk may run into the next
+        // row's weights (times 0).
+        let mut xb = [0i16; MAX_COLS];
+        for (d, v) in xb.iter_mut().zip(x.iter().take(cols)) {
+            let Ok(v) = i16::try_from((*v).into()) else {
+                return false;
+            };
+            *d = v;
+        }
+        let chunks = cols.div_ceil(16);
+        let n = out
+            .len()
+            .min(l.w.len() / cols)
+            .min(l.bias.len() / 4)
+            .min(l.mult.len() / 2)
+            .min(l.shift.len());
+        let (w, wl, xp) = (l.w.as_ptr(), l.w.len(), xb.as_ptr());
+        // Row r's chunks read w[r·cols .. r·cols + 16·chunks]; the last rows of a layer whose
+        // width is not a multiple of 16 would read past it and are summed portably.
+        let fits = |r: usize| r * cols + 16 * chunks <= wl;
+        let mut sums = [0i32; 8];
+        let mut r = 0;
+        while r < n {
+            let k = (n - r).min(8);
+            if k == 8 && fits(r + 7) {
+                let mut acc = [_mm256_setzero_si256(); 8];
+                for c in 0..chunks {
+                    // SAFETY: 16·c + 16 ≤ 16·chunks ≤ MAX_COLS (xb's length), and every row of
+                    // the block fits (checked above).
+                    unsafe {
+                        let xv = _mm256_loadu_si256(xp.add(16 * c).cast());
+                        for (j, a) in acc.iter_mut().enumerate() {
+                            let p = w.add((r + j) * cols + 16 * c);
+                            let wv = _mm256_cvtepi8_epi16(_mm_loadu_si128(p.cast()));
+                            *a = _mm256_add_epi32(*a, _mm256_madd_epi16(wv, xv));
+                        }
+                    }
+                }
+                let sum = reduce8(&acc);
+                // SAFETY: rows r..r + 8 exist in bias (4 bytes each), mult (2) and shift (1):
+                // r + 8 ≤ n.
+                let done = unsafe {
+                    let b = _mm256_loadu_si256(l.bias.as_ptr().add(4 * r).cast());
+                    let m =
+                        _mm256_cvtepi16_epi32(_mm_loadu_si128(l.mult.as_ptr().add(2 * r).cast()));
+                    let sh = _mm256_cvtepu8_epi32(_mm_loadl_epi64(l.shift.as_ptr().add(r).cast()));
+                    requant8(sum, b, m, sh)
+                };
+                if let Some(v) = done {
+                    for (o, v) in out.iter_mut().skip(r).zip(v) {
+                        *o = conv(i64::from(v));
+                    }
+                    r += 8;
+                    continue;
+                }
+                sums = store(sum);
+            } else {
+                for (j, s) in sums.iter_mut().enumerate().take(k) {
+                    *s = if fits(r + j) {
+                        let mut a = _mm256_setzero_si256();
+                        for c in 0..chunks {
+                            // SAFETY: as in the block above, for this one row.
+                            unsafe {
+                                let xv = _mm256_loadu_si256(xp.add(16 * c).cast());
+                                let p = w.add((r + j) * cols + 16 * c);
+                                let wv = _mm256_cvtepi8_epi16(_mm_loadu_si128(p.cast()));
+                                a = _mm256_add_epi32(a, _mm256_madd_epi16(wv, xv));
+                            }
+                        }
+                        reduce1(a)
+                    } else {
+                        let row = l.w.get((r + j) * cols..(r + j + 1) * cols).unwrap_or(&[]);
+                        dot_portable(row, xb.get(..cols).unwrap_or(&[]))
+                    };
+                }
+            }
+            for (j, (s, o)) in sums.iter().take(k).zip(out.iter_mut().skip(r)).enumerate() {
+                let (Some(b), Some(m), Some(sh)) = (
+                    l.bias.get(4 * (r + j)..4 * (r + j) + 4),
+                    l.mult.get(2 * (r + j)..2 * (r + j) + 2),
+                    l.shift.get(r + j),
+                ) else {
+                    return true;
+                };
+                let b = i32::from_le_bytes(b.try_into().unwrap_or([0; 4]));
+                let m = i16::from_le_bytes(m.try_into().unwrap_or([0; 2]));
+                *o = conv(i64::from(rescale_i32_in_range(s.saturating_add(b), m, *sh)));
+            }
+            r += k;
+        }
+        true
+    }
+
+    /// The eight lane-sums of eight accumulators, row j in lane j (wrapping adds).
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn reduce8(a: &[__m256i; 8]) -> __m256i {
+        let [a0, a1, a2, a3, a4, a5, a6, a7] = *a;
+        // Per 128-bit half: [r0, r1, r2, r3] partial sums of the low (then high) four lanes.
+        let t0 = _mm256_hadd_epi32(_mm256_hadd_epi32(a0, a1), _mm256_hadd_epi32(a2, a3));
+        let t1 = _mm256_hadd_epi32(_mm256_hadd_epi32(a4, a5), _mm256_hadd_epi32(a6, a7));
+        let lo = _mm256_permute2x128_si256::<0x20>(t0, t1);
+        let hi = _mm256_permute2x128_si256::<0x31>(t0, t1);
+        _mm256_add_epi32(lo, hi)
+    }
+
+    /// The eight lanes.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn store(v: __m256i) -> [i32; 8] {
+        let mut o = [0i32; 8];
+        // SAFETY: `o` is 32 bytes.
+        unsafe { _mm256_storeu_si256(o.as_mut_ptr().cast(), v) };
+        o
+    }
+
+    /// `rescale_i32_in_range(acc.saturating_add(bias), m, shift)` in eight lanes, when every
+    /// shift is in 16..=32 (the common path of [`super::rescale_i32_in_range`]:
+    /// `round(acc · (m << (32 − s)) / 2^32)`, the high word of a 64-bit product plus 2^31);
+    /// `None` otherwise, and the caller runs the scalar rule.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn requant8(acc: __m256i, bias: __m256i, m: __m256i, shift: __m256i) -> Option<[i32; 8]> {
+        let in_range = _mm256_and_si256(
+            _mm256_cmpgt_epi32(shift, _mm256_set1_epi32(15)),
+            _mm256_cmpgt_epi32(_mm256_set1_epi32(33), shift),
+        );
+        if _mm256_movemask_epi8(in_range) != -1 {
+            return None;
+        }
+        // Saturating i32 add: on overflow (both operands' signs differ from the sum's) the
+        // bound of acc's sign.
+        let t = _mm256_add_epi32(acc, bias);
+        let over = _mm256_srai_epi32::<31>(_mm256_and_si256(
+            _mm256_xor_si256(acc, t),
+            _mm256_xor_si256(bias, t),
+        ));
+        let bound = _mm256_xor_si256(_mm256_srai_epi32::<31>(acc), _mm256_set1_epi32(i32::MAX));
+        let a = _mm256_blendv_epi8(t, bound, over);
+        // m ≥ 0 and k = 32 − s ≤ 16: m << k < 2^31.
+        let m2 = _mm256_sllv_epi32(m, _mm256_sub_epi32(_mm256_set1_epi32(32), shift));
+        let half = _mm256_set1_epi64x(1 << 31);
+        let even = _mm256_add_epi64(_mm256_mul_epi32(a, m2), half);
+        let odd = _mm256_add_epi64(
+            _mm256_mul_epi32(_mm256_srli_epi64::<32>(a), _mm256_srli_epi64::<32>(m2)),
+            half,
+        );
+        // High words: the even lanes' shifted down into place, the odd lanes' already there.
+        let r = _mm256_blend_epi32::<0b1010_1010>(_mm256_srli_epi64::<32>(even), odd);
+        Some(store(r))
+    }
+
+    /// The lane-sum of one accumulator (wrapping).
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn reduce1(a: __m256i) -> i32 {
+        let s = _mm_add_epi32(_mm256_castsi256_si128(a), _mm256_extracti128_si256::<1>(a));
+        let s = _mm_hadd_epi32(s, s);
+        _mm_cvtsi128_si32(_mm_hadd_epi32(s, s))
     }
 }
 
