@@ -259,6 +259,7 @@ where
 #[cfg(all(feature = "std", target_arch = "x86_64"))]
 mod avx2 {
     use super::{dot_portable, portable_body, rescale_i32_in_range, QLinear};
+    use crate::policy::arch::GRU_IN;
     use core::arch::x86_64::{
         __m256i, _mm256_add_epi32, _mm256_add_epi64, _mm256_and_si256, _mm256_blend_epi32,
         _mm256_blendv_epi8, _mm256_castsi256_si128, _mm256_cmpgt_epi32, _mm256_cvtepi16_epi32,
@@ -270,9 +271,12 @@ mod avx2 {
         _mm_loadl_epi64, _mm_loadu_si128,
     };
 
-    /// Widest layer input the register kernel packs (the architecture's widest is
-    /// `GRU_IN` = 128); wider layers run the portable body.
-    const MAX_COLS: usize = 256;
+    /// Widest layer input the register kernel packs: the architecture's widest
+    /// ([`GRU_IN`]); a wider layer runs the portable body. The packed copy is zeroed on every
+    /// call, so it is no larger than needed.
+    const MAX_COLS: usize = GRU_IN;
+    // Whole 16-term chunks of the packed copy are read.
+    const _: () = assert!(MAX_COLS % 16 == 0);
 
     /// Whether this CPU has AVX2 (`std` caches the answer).
     #[inline]
