@@ -276,7 +276,7 @@ mod avx2 {
     /// call, so it is no larger than needed.
     const MAX_COLS: usize = GRU_IN;
     // Whole 16-term chunks of the packed copy are read.
-    const _: () = assert!(MAX_COLS % 16 == 0);
+    const _: () = assert!(MAX_COLS.is_multiple_of(16));
 
     /// Whether this CPU has AVX2 (`std` caches the answer).
     #[inline]
