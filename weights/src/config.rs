@@ -119,8 +119,9 @@ pub struct TrainConfig {
     /// Buildings: an inclusive range `[lo, hi]` of map seeds from which each episode draws
     /// its building (the sites are generated once and shared); absent = the scenario's own
     /// `map.seed`. Keep it disjoint from the evaluation's map seeds (1 for the main suite,
-    /// 2 and 3 for the unseen-building check) so evaluation measures transfer. Validation
-    /// always runs the scenario's own map.
+    /// 2 and 3 for the unseen-building check) so evaluation measures transfer; the main
+    /// suite's map joins the mix only through `own_map_share`. Validation always runs the
+    /// scenario's own map.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub map_seeds: Option<Span<u64>>,
     /// With `map_seeds`: the share of episodes drawn on the scenario's *own* map (the

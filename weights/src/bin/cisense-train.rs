@@ -175,7 +175,7 @@ fn run(cli: Cli) -> Result<()> {
             let cfg = apply_set(cfg, &set, resume)?;
             let tr = train(cfg, &dir, &root, resume, &opts)?;
             println!(
-                "{}: {} updates, {} env steps, {:.0} s in updates; resume with\n  cisense train --resume {}",
+                "{}: {} updates, {} env steps, {:.0} s in updates; resume with\n  cisense-train train --resume {}",
                 dir.display(),
                 tr.st.update,
                 tr.st.env_steps,
