@@ -179,6 +179,23 @@ impl<'a> QLinear<'a> {
         self.cols
     }
 
+    /// Row `o`'s int32 bias (`None` past the last row).
+    #[inline]
+    pub fn bias_at(&self, o: usize) -> Option<i32> {
+        let b = self.bias.get(4 * o..4 * o + 4)?;
+        Some(i32::from_le_bytes(b.try_into().ok()?))
+    }
+
+    /// Row `o`'s requantisation (`None` past the last row).
+    #[inline]
+    pub fn requant_at(&self, o: usize) -> Option<Requant> {
+        let m = self.mult.get(2 * o..2 * o + 2)?;
+        Some(Requant {
+            m: Q15::from_le_bytes(m.try_into().ok()?),
+            shift: *self.shift.get(o)?,
+        })
+    }
+
     /// Per-row requantisation parameters.
     pub fn requants(&self) -> impl Iterator<Item = Requant> + 'a {
         self.mult
@@ -342,9 +359,7 @@ mod avx2 {
                     unsafe {
                         let xv = _mm256_loadu_si256(xp.add(16 * c).cast());
                         for (j, a) in acc.iter_mut().enumerate() {
-                            let p = w.add((r + j) * cols + 16 * c);
-                            let wv = _mm256_cvtepi8_epi16(_mm_loadu_si128(p.cast()));
-                            *a = _mm256_add_epi32(*a, _mm256_madd_epi16(wv, xv));
+                            *a = chunk(*a, w.add((r + j) * cols + 16 * c), xv);
                         }
                     }
                 }
@@ -374,9 +389,7 @@ mod avx2 {
                             // SAFETY: as in the block above, for this one row.
                             unsafe {
                                 let xv = _mm256_loadu_si256(xp.add(16 * c).cast());
-                                let p = w.add((r + j) * cols + 16 * c);
-                                let wv = _mm256_cvtepi8_epi16(_mm_loadu_si128(p.cast()));
-                                a = _mm256_add_epi32(a, _mm256_madd_epi16(wv, xv));
+                                a = chunk(a, w.add((r + j) * cols + 16 * c), xv);
                             }
                         }
                         reduce1(a)
@@ -387,20 +400,30 @@ mod avx2 {
                 }
             }
             for (j, (s, o)) in sums.iter().take(k).zip(out.iter_mut().skip(r)).enumerate() {
-                let (Some(b), Some(m), Some(sh)) = (
-                    l.bias.get(4 * (r + j)..4 * (r + j) + 4),
-                    l.mult.get(2 * (r + j)..2 * (r + j) + 2),
-                    l.shift.get(r + j),
-                ) else {
+                let (Some(b), Some(rq)) = (l.bias_at(r + j), l.requant_at(r + j)) else {
                     return true;
                 };
-                let b = i32::from_le_bytes(b.try_into().unwrap_or([0; 4]));
-                let m = i16::from_le_bytes(m.try_into().unwrap_or([0; 2]));
-                *o = conv(i64::from(rescale_i32_in_range(s.saturating_add(b), m, *sh)));
+                *o = conv(i64::from(rescale_i32_in_range(
+                    s.saturating_add(b),
+                    rq.m.to_bits(),
+                    rq.shift,
+                )));
             }
             r += k;
         }
         true
+    }
+
+    /// `acc` plus the eight pair-sums of 16 weights at `w` (widened to i16) times `x`.
+    ///
+    /// # Safety
+    /// `w` must point at 16 readable bytes.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    unsafe fn chunk(acc: __m256i, w: *const u8, x: __m256i) -> __m256i {
+        // SAFETY: the caller's contract.
+        let wv = _mm256_cvtepi8_epi16(unsafe { _mm_loadu_si128(w.cast()) });
+        _mm256_add_epi32(acc, _mm256_madd_epi16(wv, x))
     }
 
     /// The eight lane-sums of eight accumulators, row j in lane j (wrapping adds).
