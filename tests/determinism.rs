@@ -46,7 +46,8 @@ const PINNED: &str = "bdae3f609ef709d89913b773143c03b5449803d767783a48a0681669a6
 /// when the exporter's weights began to be rounded against their inputs' moments (GPTQ,
 /// `policy::export::rounding`; it was `34a9171d…e65e`). `sf` pinned when its route fields
 /// became a goal-directed search (`planners::goal_search`: the same episodes as the lazy
-/// Dijkstra before it, checked on the main suite's 750 SF episodes).
+/// Dijkstra before it, checked on the main suite's 750 SF episodes). `marl` again when the
+/// shipped blob became the from-scratch belief-mode policy (session 22; it was `3858060a…3b57`).
 const PINNED_PLANNERS: [(&str, u64, &str); 6] = [
     (
         "ws",
@@ -76,7 +77,7 @@ const PINNED_PLANNERS: [(&str, u64, &str); 6] = [
     (
         "marl",
         13,
-        "3858060aa02e665a1a893a91c16243c9cdb3d9603c835cfcc67f744d7a453b57",
+        "b0a598663147d1af1ecb91dc58ceb089252e2e5a3164e5fa9d9b181907301383",
     ),
 ];
 
