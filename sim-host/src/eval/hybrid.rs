@@ -213,8 +213,9 @@ fn markdown(done: &[Done]) -> String {
         "# hybrid suite — budget {BUDGET} sensors, {} scenarios per mix, seeds {}..{}, T = {}\n\n\
          Fixed cameras: the first k of FC's greedy placement. Mean ± std over scenarios; in \
          brackets the paired difference (± SE, same seeds) against the same method's F0+M5 and \
-         against F5+M0 (FC). The MARL rows run the shipped n = 5 policy zero-shot (no policy \
-         trained per mix yet).\n",
+         against F5+M0 (FC). The MARL rows run the shipped n = 5 policy zero-shot, the \
+         MARL (per mix) rows, where shipped, the mix's own fine-tuned policy \
+         (`weights/policies/marl-f{{k}}m{{5−k}}.cisw`).\n",
         cfg.scenarios,
         cfg.seed_base,
         cfg.seed_base + cfg.scenarios as u64,
