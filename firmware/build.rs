@@ -169,8 +169,12 @@ fn main() {
              /// FNV-1a of every message and greedy action, computed on the host by build.rs.\n\
              pub const GOLDEN_POLICY_DIGEST: u32 = {h:#010x};\n\
              /// FNV-1a of the linked blob.\n\
-             pub const BLOB_FNV: u32 = {blob_fnv:#010x};\n",
-            frames.len() / GOLDEN_ROBOTS
+             pub const BLOB_FNV: u32 = {blob_fnv:#010x};\n\
+             /// Whether the linked blob reads the team belief (one token per human of the\n\
+             /// belief) rather than the paper's observation (this frame's detections).\n\
+             pub const BLOB_BELIEF_MODE: bool = {};\n",
+            frames.len() / GOLDEN_ROBOTS,
+            w.obs == cisense_runtime::policy::arch::Obs::Belief
         ),
     )
     .expect("write golden_policy.rs");

@@ -108,8 +108,9 @@ for b in "${BOARDS[@]}"; do
 done
 
 echo
-echo "==> footprint per board (bytes; instructions = guest instructions per call, bench case: 5 robots, 5 humans each,"
-echo "    every act behind the wall shield of a 320 × 160 map; robot-step = observe + act; insn/MAC over the whole step)"
+echo "==> footprint per board (bytes; instructions = guest instructions per call, bench case: 5 robots, 5 humans detected"
+echo "    each of 20 in the belief (a belief-mode blob reads a token for each of the 20), every act behind the wall"
+echo "    shield of a 320 × 160 map; robot-step = observe + act; insn/MAC over the whole step)"
 echo "| board           | core                   |   flash | s. RAM |  stack | RAM tot |  observe |  act (shield)          | robot-step | insn/MAC |"
 echo "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|"
 printf '%s\n' "${ROWS[@]}"

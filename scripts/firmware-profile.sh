@@ -3,7 +3,7 @@
 # (scripts/qemu-insn-count.c, `prof=`), each executed instruction attributed to the innermost
 # source file of its (inlined) call chain that is runtime code, libm or compiler-builtins
 # (llvm-addr2line -i over the ELF's debug info). The bench is 50 belief steps and 250 observe +
-# 250 act calls (5 robots, 5 humans each, behind the wall shield); the policy calls are ≈ 98 %
+# 250 act calls (5 robots, 5 humans detected each of 20 in the belief, behind the wall shield); the policy calls are ≈ 98 %
 # of it. Needs llvm-addr2line or GNU addr2line (not part of CI).
 # Usage: scripts/firmware-profile.sh [--lines] [board] (default mps2-an386; see firmware-build.sh);
 # --lines attributes to file:line instead of file (where inside a kernel the time goes);

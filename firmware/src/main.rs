@@ -293,14 +293,22 @@ fn bench(node: &mut TeamNode) {
             }
         }
     }
+    // The human tokens a policy step reads: a belief-mode blob one per human of the team
+    // belief (the golden episode's `golden::HUMANS`), a paper-mode one each frame's detections.
+    let tokens = if policy_slot::BLOB_BELIEF_MODE {
+        golden::HUMANS
+    } else {
+        BENCH_HUMANS
+    };
     heprintln!(
-        "cisense-fw: bench: belief_steps={} detections={} policy_robots={} policy_humans={} policy_macs={} dense_macs={}",
+        "cisense-fw: bench: belief_steps={} detections={} policy_robots={} policy_humans={} policy_tokens={} policy_macs={} dense_macs={}",
         golden::GOLDEN_STEPS,
         detections,
         BENCH_ROBOTS,
         BENCH_HUMANS,
-        arch::macs(BENCH_HUMANS, usize::from(BENCH_ROBOTS)),
-        arch::dense_macs(BENCH_HUMANS, usize::from(BENCH_ROBOTS))
+        tokens,
+        arch::macs(tokens, usize::from(BENCH_ROBOTS)),
+        arch::dense_macs(tokens, usize::from(BENCH_ROBOTS))
     );
 }
 
