@@ -3,26 +3,30 @@
 //! `marl-n5.cisw` until session 22. That checkpoint is the weight average of seven snapshots
 //! (updates 377 … 443) of the MAPPO leg `runs/marl-n5-mappo`, whose start is the DAgger run's
 //! update 150 with the logit priors of `runs/marl-n5-wsdci-prior`; both links are checked here.
-use cisense_weights::checkpoint;
-use std::path::Path;
+use cisense_weights::checkpoint::{self, TrainState};
+use std::path::{Path, PathBuf};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+/// The committed checkpoint of `weights/runs/<name>`.
+fn run(name: &str) -> TrainState {
+    checkpoint::load(
+        &root()
+            .join("weights/runs")
+            .join(name)
+            .join(checkpoint::FILE),
+    )
+    .unwrap_or_else(|e| panic!("runs/{name}: {e}"))
+}
 
 /// The MAPPO leg's start is the DAgger run's update 150 plus the two logit priors chosen on the
 /// selection scenarios (`weights/README.md`), nothing else.
 #[test]
 fn mappo_start_is_update_150_with_the_priors() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
-    let src = checkpoint::load(
-        &root
-            .join("weights/runs/marl-n5-wsdci")
-            .join(checkpoint::FILE),
-    )
-    .expect("source checkpoint");
-    let shipped = checkpoint::load(
-        &root
-            .join("weights/runs/marl-n5-wsdci-prior")
-            .join(checkpoint::FILE),
-    )
-    .expect("shipped checkpoint");
+    let src = run("marl-n5-wsdci");
+    let shipped = run("marl-n5-wsdci-prior");
     assert_eq!(src.update, 150);
     let want = checkpoint::speed_prior(&src, 0.6).unwrap();
     let want = checkpoint::turn_prior(&want, 1.2).unwrap();
@@ -37,19 +41,8 @@ fn mappo_start_is_update_150_with_the_priors() {
 #[test]
 fn shipped_average_comes_from_the_mappo_leg() {
     use cisense_weights::config::{RewardDetections, RewardKind};
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
-    let leg = checkpoint::load(
-        &root
-            .join("weights/runs/marl-n5-mappo")
-            .join(checkpoint::FILE),
-    )
-    .expect("leg checkpoint");
-    let avg = checkpoint::load(
-        &root
-            .join("weights/runs/marl-n5-mappo-swa")
-            .join(checkpoint::FILE),
-    )
-    .expect("average");
+    let leg = run("marl-n5-mappo");
+    let avg = run("marl-n5-mappo-swa");
     for c in [&leg.config, &avg.config] {
         assert_eq!(c.reward, RewardKind::Error);
         assert_eq!(c.reward_detections, RewardDetections::Team);
@@ -61,8 +54,9 @@ fn shipped_average_comes_from_the_mappo_leg() {
     assert!(leg.update > avg.update);
     assert_eq!(leg.actor.specs, avg.actor.specs);
     assert_ne!(leg.actor.data, avg.actor.data);
-    let log = std::fs::read_to_string(root.join("weights/runs/marl-n5-mappo/log.csv")).unwrap();
-    let dagger = std::fs::read_to_string(root.join("weights/runs/marl-n5-wsdci/log.csv")).unwrap();
+    let log = std::fs::read_to_string(root().join("weights/runs/marl-n5-mappo/log.csv")).unwrap();
+    let dagger =
+        std::fs::read_to_string(root().join("weights/runs/marl-n5-wsdci/log.csv")).unwrap();
     // The leading columns (update, global step, wall time, phase, episode reward) of both
     // schemas; the leg's log gained `losses/aux_memory` later in the row.
     let lead = |s: &str| -> Vec<String> {
