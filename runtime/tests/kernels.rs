@@ -212,6 +212,88 @@ proptest! {
         prop_assert!(a.iter().skip(rows).all(|v| *v == 7));
     }
 
+    /// The token kernel (`linear_tokens`: on x86-64 hosts with AVX2 each weight chunk widened
+    /// once for all inputs, on DSP cores SMLAD over interleaved inputs) gives every input
+    /// exactly the portable kernel's outputs, for one to five inputs, every row with its own
+    /// multiplier and shift (so an eight-row block mixes the requantiser's shift ranges),
+    /// widths that are and are not multiples of 16, and outputs of the layer's length or
+    /// shorter.
+    #[test]
+    fn linear_tokens_equal_the_portable_kernel_per_input(
+        rows in 1usize..40,
+        cols in 1usize..140,
+        seed in any::<u64>(),
+        short in 0usize..3,
+    ) {
+        use cisense_runtime::policy::kernels::linear::{linear_portable, linear_tokens};
+        let mut s = seed;
+        let mut next = || { s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407); (s >> 33) as u32 };
+        let w: Vec<i8> = (0..rows * cols).map(|_| next() as i8).collect();
+        let bias: Vec<i32> = (0..rows).map(|_| (next() as i32) >> (next() % 24)).collect();
+        let rq: Vec<Requant> = (0..rows)
+            .map(|_| Requant { m: cisense_runtime::q::Q15::from_bits((1 << 14) + (next() % (1 << 14)) as i16), shift: 1 + (next() % 62) as u8 })
+            .collect();
+        let o = Owned::new(&w, &bias, &rq, cols);
+        let l = o.view();
+        let x: Vec<Vec<i16>> = (0..5).map(|_| (0..cols).map(|_| next() as i16).collect()).collect();
+        let len = rows.saturating_sub(short);
+        let want: Vec<Vec<i64>> = x.iter().map(|x| {
+            let mut out = vec![7i64; len];
+            linear_portable(&l, x, &mut out, |v| v);
+            out
+        }).collect();
+        let mut got = vec![vec![7i64; len]; 5];
+        {
+            let [g0, g1, g2, g3, g4] = &mut got[..] else { unreachable!() };
+            linear_tokens(&l, [&x[0][..]], [&mut g0[..]], |v| v);
+            prop_assert_eq!(&*g0, &want[0]);
+            linear_tokens(&l, [&x[0][..], &x[1][..]], [&mut g0[..], &mut g1[..]], |v| v);
+            prop_assert_eq!(&*g1, &want[1]);
+            linear_tokens(&l, [&x[0][..], &x[1][..], &x[2][..]], [&mut g0[..], &mut g1[..], &mut g2[..]], |v| v);
+            prop_assert_eq!(&*g2, &want[2]);
+            linear_tokens(&l, [&x[0][..], &x[1][..], &x[2][..], &x[3][..]], [&mut g0[..], &mut g1[..], &mut g2[..], &mut g3[..]], |v| v);
+            prop_assert_eq!(&*g3, &want[3]);
+            linear_tokens(
+                &l,
+                [&x[0][..], &x[1][..], &x[2][..], &x[3][..], &x[4][..]],
+                [&mut g0[..], &mut g1[..], &mut g2[..], &mut g3[..], &mut g4[..]],
+                |v| v,
+            );
+        }
+        prop_assert_eq!(&got, &want);
+    }
+
+    /// The requantisation at its rounding boundaries: accumulators (the biases, the input
+    /// being 0) placed within a few units of `(k + ½) · 2^s / m` for every shift, eight rows
+    /// with their own multipliers and shifts per block, so the vector requantiser of the
+    /// AVX2 kernel meets the ties and near-ties of each shift range; the dispatching kernel
+    /// equals the portable one on every row.
+    #[test]
+    fn requantisation_at_its_rounding_boundaries(seed in any::<u64>()) {
+        use cisense_runtime::policy::kernels::linear::linear_portable;
+        let mut s = seed;
+        let mut next = || { s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407); s >> 11 };
+        let rows = 64;
+        let mut bias = Vec::new();
+        let mut rq = Vec::new();
+        for r in 0..rows {
+            let shift = 1 + ((r as u64 * 7 + next()) % 62) as u8;
+            let m = (1i64 << 14) + (next() % (1 << 14)) as i64;
+            let reach = ((1i64 << 31) * m) >> shift.min(60); // |k| · 2^s / m below 2^31
+            let k = (next() as i64 % (reach.max(1) + 1)) * if next() % 2 == 0 { 1 } else { -1 };
+            let tie = ((2 * k + 1) << shift.min(62) as i64 >> 1) as f64 / m as f64;
+            let acc = (tie.round() as i64 + (next() % 5) as i64 - 2).clamp(i32::MIN.into(), i32::MAX.into());
+            bias.push(acc as i32);
+            rq.push(Requant { m: cisense_runtime::q::Q15::from_bits(m as i16), shift });
+        }
+        let w = vec![0i8; rows];
+        let o = Owned::new(&w, &bias, &rq, 1);
+        let (mut a, mut b) = (vec![0i64; rows], vec![0i64; rows]);
+        linear(&o.view(), &[0i16], &mut a, |v| v);
+        linear_portable(&o.view(), &[0i16], &mut b, |v| v);
+        prop_assert_eq!(a, b);
+    }
+
     /// Softmax weights e_j / Σe within 2e-3 of the f64 softmax of the same Q.12 scores.
     #[test]
     fn softmax_against_f64(scores in prop::collection::vec(-40_000i32..40_000, 1..34)) {

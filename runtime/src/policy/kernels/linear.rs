@@ -278,14 +278,16 @@ mod avx2 {
     use super::{dot_portable, portable_body, rescale_i32_in_range, QLinear};
     use crate::policy::arch::GRU_IN;
     use core::arch::x86_64::{
-        __m256i, _mm256_add_epi32, _mm256_add_epi64, _mm256_and_si256, _mm256_blend_epi32,
-        _mm256_blendv_epi8, _mm256_castsi256_si128, _mm256_cmpgt_epi32, _mm256_cvtepi16_epi32,
-        _mm256_cvtepi8_epi16, _mm256_cvtepu8_epi32, _mm256_extracti128_si256, _mm256_hadd_epi32,
-        _mm256_loadu_si256, _mm256_madd_epi16, _mm256_movemask_epi8, _mm256_mul_epi32,
-        _mm256_permute2x128_si256, _mm256_set1_epi32, _mm256_set1_epi64x, _mm256_setzero_si256,
-        _mm256_sllv_epi32, _mm256_srai_epi32, _mm256_srli_epi64, _mm256_storeu_si256,
-        _mm256_sub_epi32, _mm256_xor_si256, _mm_add_epi32, _mm_cvtsi128_si32, _mm_hadd_epi32,
-        _mm_loadl_epi64, _mm_loadu_si128,
+        __m256i, _mm256_add_epi32, _mm256_add_epi64, _mm256_and_si256, _mm256_andnot_si256,
+        _mm256_blend_epi32, _mm256_blendv_epi8, _mm256_castsi256_si128, _mm256_cmpgt_epi32,
+        _mm256_cmpgt_epi64, _mm256_cvtepi16_epi32, _mm256_cvtepi8_epi16, _mm256_cvtepu8_epi32,
+        _mm256_extracti128_si256, _mm256_hadd_epi32, _mm256_loadu_si256, _mm256_madd_epi16,
+        _mm256_movemask_epi8, _mm256_mul_epi32, _mm256_or_si256, _mm256_permute2x128_si256,
+        _mm256_set1_epi32, _mm256_set1_epi64x, _mm256_setzero_si256, _mm256_slli_epi64,
+        _mm256_sllv_epi32, _mm256_sllv_epi64, _mm256_srai_epi32, _mm256_srli_epi64,
+        _mm256_srlv_epi64, _mm256_storeu_si256, _mm256_sub_epi32, _mm256_sub_epi64,
+        _mm256_xor_si256, _mm_add_epi32, _mm_cvtsi128_si32, _mm_hadd_epi32, _mm_loadl_epi64,
+        _mm_loadu_si128,
     };
 
     /// Widest layer input the register kernel packs: the architecture's widest
@@ -322,36 +324,66 @@ mod avx2 {
     where
         I: Copy + Into<i32>,
     {
+        let Some(xb) = packed(l, x) else {
+            return false;
+        };
+        rows_from(l, &xb, 0, usable_rows(l, out.len()), out, conv);
+        true
+    }
+
+    /// The input as zero-padded i16, or `None` for a layer wider than [`MAX_COLS`] (or of
+    /// no columns) or an input outside i16. `x` shorter than `cols` reads the missing terms
+    /// as 0, as the portable body does; the padding up to whole 16-term chunks is 0 too, so a
+    /// row's chunk may run into the next row's weights (times 0).
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn packed<I: Copy + Into<i32>>(l: &QLinear<'_>, x: &[I]) -> Option<[i16; MAX_COLS]> {
         let cols = l.cols;
         if cols == 0 || cols > MAX_COLS {
-            return false;
+            return None;
         }
-        // x shorter than cols reads the missing terms as 0, as the portable body does; the
-        // padding up to whole 16-term chunks is 0 too, so a row's chunk may run into the next
-        // row's weights (times 0).
         let mut xb = [0i16; MAX_COLS];
         for (d, v) in xb.iter_mut().zip(x.iter().take(cols)) {
-            let Ok(v) = i16::try_from((*v).into()) else {
-                return false;
-            };
-            *d = v;
+            *d = i16::try_from((*v).into()).ok()?;
         }
-        let chunks = cols.div_ceil(16);
-        let n = out
-            .len()
-            .min(l.w.len() / cols)
+        Some(xb)
+    }
+
+    /// Rows the layer, its requantisers and an output of `out_len` all hold.
+    #[inline]
+    fn usable_rows(l: &QLinear<'_>, out_len: usize) -> usize {
+        out_len
+            .min(l.w.len() / l.cols.max(1))
             .min(l.bias.len() / 4)
             .min(l.mult.len() / 2)
-            .min(l.shift.len());
-        let (w, wl, xp) = (l.w.as_ptr(), l.w.len(), xb.as_ptr());
-        // Row r's chunks read w[r·cols .. r·cols + 16·chunks]; the last rows of a layer whose
-        // width is not a multiple of 16 would read past it and are summed portably.
-        let fits = |r: usize| r * cols + 16 * chunks <= wl;
+            .min(l.shift.len())
+    }
+
+    /// Whether row `r`'s chunks (`w[r·cols .. r·cols + 16·chunks]`) lie inside the layer:
+    /// the last rows of a layer whose width is not a multiple of 16 would read past it and
+    /// are summed portably.
+    #[inline]
+    fn fits(l: &QLinear<'_>, r: usize) -> bool {
+        r * l.cols + 16 * l.cols.div_ceil(16) <= l.w.len()
+    }
+
+    /// Rows `r0..n` of `out` from the packed input `xb`, eight per block where they fit.
+    #[target_feature(enable = "avx2")]
+    fn rows_from<O>(
+        l: &QLinear<'_>,
+        xb: &[i16; MAX_COLS],
+        r0: usize,
+        n: usize,
+        out: &mut [O],
+        conv: &impl Fn(i64) -> O,
+    ) {
+        let (cols, chunks) = (l.cols, l.cols.div_ceil(16));
+        let (w, xp) = (l.w.as_ptr(), xb.as_ptr());
         let mut sums = [0i32; 8];
-        let mut r = 0;
+        let mut r = r0;
         while r < n {
             let k = (n - r).min(8);
-            if k == 8 && fits(r + 7) {
+            if k == 8 && fits(l, r + 7) {
                 let mut acc = [_mm256_setzero_si256(); 8];
                 for c in 0..chunks {
                     // SAFETY: 16·c + 16 ≤ 16·chunks ≤ MAX_COLS (xb's length), and every row of
@@ -363,55 +395,151 @@ mod avx2 {
                         }
                     }
                 }
-                let sum = reduce8(&acc);
-                // SAFETY: rows r..r + 8 exist in bias (4 bytes each), mult (2) and shift (1):
-                // r + 8 ≤ n.
-                let done = unsafe {
-                    let b = _mm256_loadu_si256(l.bias.as_ptr().add(4 * r).cast());
-                    let m =
-                        _mm256_cvtepi16_epi32(_mm_loadu_si128(l.mult.as_ptr().add(2 * r).cast()));
-                    let sh = _mm256_cvtepu8_epi32(_mm_loadl_epi64(l.shift.as_ptr().add(r).cast()));
-                    requant8(sum, b, m, sh)
-                };
-                if let Some(v) = done {
-                    for (o, v) in out.iter_mut().skip(r).zip(v) {
-                        *o = conv(i64::from(v));
-                    }
-                    r += 8;
-                    continue;
-                }
-                sums = store(sum);
-            } else {
-                for (j, s) in sums.iter_mut().enumerate().take(k) {
-                    *s = if fits(r + j) {
-                        let mut a = _mm256_setzero_si256();
-                        for c in 0..chunks {
-                            // SAFETY: as in the block above, for this one row.
-                            unsafe {
-                                let xv = _mm256_loadu_si256(xp.add(16 * c).cast());
-                                a = chunk(a, w.add((r + j) * cols + 16 * c), xv);
-                            }
+                finish8(l, r, reduce8(&acc), out, conv);
+                r += 8;
+                continue;
+            }
+            for (j, s) in sums.iter_mut().enumerate().take(k) {
+                *s = if fits(l, r + j) {
+                    let mut a = _mm256_setzero_si256();
+                    for c in 0..chunks {
+                        // SAFETY: as in the block above, for this one row.
+                        unsafe {
+                            let xv = _mm256_loadu_si256(xp.add(16 * c).cast());
+                            a = chunk(a, w.add((r + j) * cols + 16 * c), xv);
                         }
-                        reduce1(a)
-                    } else {
-                        let row = l.w.get((r + j) * cols..(r + j + 1) * cols).unwrap_or(&[]);
-                        dot_portable(row, xb.get(..cols).unwrap_or(&[]))
-                    };
-                }
-            }
-            for (j, (s, o)) in sums.iter().take(k).zip(out.iter_mut().skip(r)).enumerate() {
-                let (Some(b), Some(rq)) = (l.bias_at(r + j), l.requant_at(r + j)) else {
-                    return true;
+                    }
+                    reduce1(a)
+                } else {
+                    let row = l.w.get((r + j) * cols..(r + j + 1) * cols).unwrap_or(&[]);
+                    dot_portable(row, xb.get(..cols).unwrap_or(&[]))
                 };
-                *o = conv(i64::from(rescale_i32_in_range(
-                    s.saturating_add(b),
-                    rq.m.to_bits(),
-                    rq.shift,
-                )));
             }
+            finish_scalar(l, r, sums.get(..k).unwrap_or(&[]), out, conv);
             r += k;
         }
-        true
+    }
+
+    /// `out[r .. r + 8]` from the eight row sums in `sum` (row r + j in lane j): the
+    /// vector requantisation, or the scalar rule where a shift is outside its range.
+    /// Rows r..r + 8 must be below [`usable_rows`].
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn finish8<O>(
+        l: &QLinear<'_>,
+        r: usize,
+        sum: __m256i,
+        out: &mut [O],
+        conv: &impl Fn(i64) -> O,
+    ) {
+        // SAFETY: rows r..r + 8 exist in bias (4 bytes each), mult (2) and shift (1): the
+        // caller's bound.
+        let done = unsafe {
+            let b = _mm256_loadu_si256(l.bias.as_ptr().add(4 * r).cast());
+            let m = _mm256_cvtepi16_epi32(_mm_loadu_si128(l.mult.as_ptr().add(2 * r).cast()));
+            let sh = _mm256_cvtepu8_epi32(_mm_loadl_epi64(l.shift.as_ptr().add(r).cast()));
+            requant8(sum, b, m, sh)
+        };
+        match done {
+            Some(v) => {
+                for (o, v) in out.iter_mut().skip(r).zip(v) {
+                    *o = conv(i64::from(v));
+                }
+            }
+            None => finish_scalar(l, r, &store(sum), out, conv),
+        }
+    }
+
+    /// `out[r + j] = conv(rescale(sums[j] + bias, m, shift))` by the scalar rule.
+    #[inline]
+    fn finish_scalar<O>(
+        l: &QLinear<'_>,
+        r: usize,
+        sums: &[i32],
+        out: &mut [O],
+        conv: &impl Fn(i64) -> O,
+    ) {
+        for (j, (s, o)) in sums.iter().zip(out.iter_mut().skip(r)).enumerate() {
+            let (Some(b), Some(rq)) = (l.bias_at(r + j), l.requant_at(r + j)) else {
+                return;
+            };
+            *o = conv(i64::from(rescale_i32_in_range(
+                s.saturating_add(b),
+                rq.m.to_bits(),
+                rq.shift,
+            )));
+        }
+    }
+
+    /// See [`super::linear_tokens`]: each 16-weight chunk is loaded and widened once for all
+    /// `T` inputs (two rows at a time against every input: 2·T accumulators, at most 10 of
+    /// the 16 registers), the row sums of eight rows then requantised per input as in
+    /// [`linear`]. The same products and wrapping sums, so each output is `linear`'s bit for
+    /// bit (`tests/kernels.rs`). Callers check [`available`] first.
+    #[target_feature(enable = "avx2")]
+    pub fn linear_tokens<const T: usize, I, O>(
+        l: &QLinear<'_>,
+        xs: [&[I]; T],
+        mut outs: [&mut [O]; T],
+        conv: impl Fn(i64) -> O,
+    ) where
+        I: Copy + Into<i32>,
+    {
+        let mut xb = [[0i16; MAX_COLS]; T];
+        let mut ok = (1..=5).contains(&T);
+        for (b, x) in xb.iter_mut().zip(xs) {
+            match packed(l, x) {
+                Some(p) => *b = p,
+                None => ok = false,
+            }
+        }
+        if !ok {
+            for (x, out) in xs.into_iter().zip(outs) {
+                linear(l, x, out, &conv);
+            }
+            return;
+        }
+        let n = usable_rows(l, outs.iter().map(|o| o.len()).min().unwrap_or(0));
+        let (cols, chunks) = (l.cols, l.cols.div_ceil(16));
+        let w = l.w.as_ptr();
+        let mut r = 0;
+        while r + 8 <= n && fits(l, r + 7) {
+            // Per input, the four row pairs' first reduction step (as in `reduce8`).
+            let mut pairs = [[_mm256_setzero_si256(); 4]; T];
+            for p in 0..4 {
+                let (w0, w1) = ((r + 2 * p) * cols, (r + 2 * p + 1) * cols);
+                let mut a0 = [_mm256_setzero_si256(); T];
+                let mut a1 = [_mm256_setzero_si256(); T];
+                for c in 0..chunks {
+                    // SAFETY: both rows of the block fit (checked above), and 16·c + 16 ≤
+                    // MAX_COLS, each packed input's length.
+                    unsafe {
+                        let v0 = _mm256_cvtepi8_epi16(_mm_loadu_si128(w.add(w0 + 16 * c).cast()));
+                        let v1 = _mm256_cvtepi8_epi16(_mm_loadu_si128(w.add(w1 + 16 * c).cast()));
+                        for ((a0, a1), b) in a0.iter_mut().zip(a1.iter_mut()).zip(&xb) {
+                            let xv = _mm256_loadu_si256(b.as_ptr().add(16 * c).cast());
+                            *a0 = _mm256_add_epi32(*a0, _mm256_madd_epi16(v0, xv));
+                            *a1 = _mm256_add_epi32(*a1, _mm256_madd_epi16(v1, xv));
+                        }
+                    }
+                }
+                for ((pr, a0), a1) in pairs.iter_mut().zip(a0).zip(a1) {
+                    if let Some(h) = pr.get_mut(p) {
+                        *h = _mm256_hadd_epi32(a0, a1);
+                    }
+                }
+            }
+            for (pr, out) in pairs.iter().zip(outs.iter_mut()) {
+                let [h0, h1, h2, h3] = *pr;
+                finish8(l, r, halves(h0, h1, h2, h3), out, &conv);
+            }
+            r += 8;
+        }
+        // The rest (rows not a multiple of 8, or the last rows of a width that is not a
+        // multiple of 16): per input.
+        for (b, out) in xb.iter().zip(outs.iter_mut()) {
+            rows_from(l, b, r, n, out, &conv);
+        }
     }
 
     /// `acc` plus the eight pair-sums of 16 weights at `w` (widened to i16) times `x`.
@@ -431,9 +559,22 @@ mod avx2 {
     #[target_feature(enable = "avx2")]
     fn reduce8(a: &[__m256i; 8]) -> __m256i {
         let [a0, a1, a2, a3, a4, a5, a6, a7] = *a;
+        halves(
+            _mm256_hadd_epi32(a0, a1),
+            _mm256_hadd_epi32(a2, a3),
+            _mm256_hadd_epi32(a4, a5),
+            _mm256_hadd_epi32(a6, a7),
+        )
+    }
+
+    /// The eight row sums from the four row pairs' first `vphaddd` (rows 2p and 2p + 1 in
+    /// `hp`), row j in lane j.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn halves(h0: __m256i, h1: __m256i, h2: __m256i, h3: __m256i) -> __m256i {
         // Per 128-bit half: [r0, r1, r2, r3] partial sums of the low (then high) four lanes.
-        let t0 = _mm256_hadd_epi32(_mm256_hadd_epi32(a0, a1), _mm256_hadd_epi32(a2, a3));
-        let t1 = _mm256_hadd_epi32(_mm256_hadd_epi32(a4, a5), _mm256_hadd_epi32(a6, a7));
+        let t0 = _mm256_hadd_epi32(h0, h1);
+        let t1 = _mm256_hadd_epi32(h2, h3);
         let lo = _mm256_permute2x128_si256::<0x20>(t0, t1);
         let hi = _mm256_permute2x128_si256::<0x31>(t0, t1);
         _mm256_add_epi32(lo, hi)
@@ -449,16 +590,19 @@ mod avx2 {
         o
     }
 
-    /// `rescale_i32_in_range(acc.saturating_add(bias), m, shift)` in eight lanes, when every
-    /// shift is in 16..=32 (the common path of [`super::rescale_i32_in_range`]:
-    /// `round(acc · (m << (32 − s)) / 2^32)`, the high word of a 64-bit product plus 2^31);
-    /// `None` otherwise, and the caller runs the scalar rule.
+    /// `rescale_i32_in_range(acc.saturating_add(bias), m, shift)` in eight lanes, for every
+    /// shift in `1..=62` (what [`QLinear::checked`] guarantees; `None` otherwise, and the
+    /// caller runs the scalar rule): the i64 formula `sat_i32((p + 2^(s−1)) >> s)` with
+    /// `p = acc · m`, which the scalar rule equals for every input (`tests/kernels.rs`).
+    /// AVX2 has no 64-bit arithmetic shift, so the sum is offset by 2^62 (|p| < 2^46 keeps
+    /// it positive and below 2^63), shifted logically, and 2^(62 − s) taken off again:
+    /// floor division commutes with adding a multiple of the divisor.
     #[inline]
     #[target_feature(enable = "avx2")]
     fn requant8(acc: __m256i, bias: __m256i, m: __m256i, shift: __m256i) -> Option<[i32; 8]> {
         let in_range = _mm256_and_si256(
-            _mm256_cmpgt_epi32(shift, _mm256_set1_epi32(15)),
-            _mm256_cmpgt_epi32(_mm256_set1_epi32(33), shift),
+            _mm256_cmpgt_epi32(shift, _mm256_setzero_si256()),
+            _mm256_cmpgt_epi32(_mm256_set1_epi32(63), shift),
         );
         if _mm256_movemask_epi8(in_range) != -1 {
             return None;
@@ -472,17 +616,73 @@ mod avx2 {
         ));
         let bound = _mm256_xor_si256(_mm256_srai_epi32::<31>(acc), _mm256_set1_epi32(i32::MAX));
         let a = _mm256_blendv_epi8(t, bound, over);
-        // m ≥ 0 and k = 32 − s ≤ 16: m << k < 2^31.
-        let m2 = _mm256_sllv_epi32(m, _mm256_sub_epi32(_mm256_set1_epi32(32), shift));
+        let wide = _mm256_cmpgt_epi32(_mm256_set1_epi32(16), shift);
+        if _mm256_movemask_epi8(_mm256_or_si256(
+            wide,
+            _mm256_cmpgt_epi32(shift, _mm256_set1_epi32(48)),
+        )) == 0
+        {
+            return Some(store(high_word(a, m, shift)));
+        }
+        // Even lanes in the 64-bit elements as they are, odd lanes moved down.
+        let low = _mm256_set1_epi64x(0xffff_ffff);
+        let even = round64(_mm256_mul_epi32(a, m), _mm256_and_si256(shift, low));
+        let odd = round64(
+            _mm256_mul_epi32(_mm256_srli_epi64::<32>(a), _mm256_srli_epi64::<32>(m)),
+            _mm256_srli_epi64::<32>(shift),
+        );
+        // Low words: the even lanes' already in place, the odd lanes' shifted up.
+        let r = _mm256_blend_epi32::<0b1010_1010>(even, _mm256_slli_epi64::<32>(odd));
+        Some(store(r))
+    }
+
+    /// The usual case of [`requant8`], every shift in `16..=48`: the scaled multiplies of
+    /// [`super::rescale_i32_in_range`] — for `s ≤ 32` the high word of
+    /// `a · (m << (32 − s)) + 2^31`, for `s > 32` that of `a · (m << (48 − s))`, then
+    /// `(hi + 2^15) >> 16` — whose results need no saturation.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn high_word(a: __m256i, m: __m256i, shift: __m256i) -> __m256i {
+        let far = _mm256_cmpgt_epi32(shift, _mm256_set1_epi32(32));
+        // k = 32 − s, or 48 − s for the far shifts (0 ≤ k ≤ 16; m · 2^k < 2^31).
+        let k = _mm256_sub_epi32(
+            _mm256_blendv_epi8(_mm256_set1_epi32(32), _mm256_set1_epi32(48), far),
+            shift,
+        );
+        let m2 = _mm256_sllv_epi32(m, k);
+        // The rounding 2^31 (bit 31 of each 64-bit product) for the near shifts only: the
+        // even lane's mask covers that bit where it is, the odd lane's is moved down to it.
         let half = _mm256_set1_epi64x(1 << 31);
-        let even = _mm256_add_epi64(_mm256_mul_epi32(a, m2), half);
+        let half_even = _mm256_andnot_si256(far, half);
+        let half_odd = _mm256_andnot_si256(_mm256_srli_epi64::<32>(far), half);
+        let even = _mm256_add_epi64(_mm256_mul_epi32(a, m2), half_even);
         let odd = _mm256_add_epi64(
             _mm256_mul_epi32(_mm256_srli_epi64::<32>(a), _mm256_srli_epi64::<32>(m2)),
-            half,
+            half_odd,
         );
         // High words: the even lanes' shifted down into place, the odd lanes' already there.
-        let r = _mm256_blend_epi32::<0b1010_1010>(_mm256_srli_epi64::<32>(even), odd);
-        Some(store(r))
+        let hi = _mm256_blend_epi32::<0b1010_1010>(_mm256_srli_epi64::<32>(even), odd);
+        let far_r = _mm256_srai_epi32::<16>(_mm256_add_epi32(hi, _mm256_set1_epi32(1 << 15)));
+        _mm256_blendv_epi8(hi, far_r, far)
+    }
+
+    /// `sat_i32((p + 2^(s−1)) >> s)` in four 64-bit lanes, `|p| < 2^46`, `s` in `1..=62`.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn round64(p: __m256i, s: __m256i) -> __m256i {
+        let one = _mm256_set1_epi64x(1);
+        let off = _mm256_set1_epi64x(1 << 62);
+        let half = _mm256_sllv_epi64(one, _mm256_sub_epi64(s, one));
+        let q = _mm256_sub_epi64(
+            _mm256_srlv_epi64(_mm256_add_epi64(_mm256_add_epi64(p, half), off), s),
+            _mm256_srlv_epi64(off, s),
+        );
+        let (hi, lo) = (
+            _mm256_set1_epi64x(i64::from(i32::MAX)),
+            _mm256_set1_epi64x(i64::from(i32::MIN)),
+        );
+        let q = _mm256_blendv_epi8(q, hi, _mm256_cmpgt_epi64(q, hi));
+        _mm256_blendv_epi8(q, lo, _mm256_cmpgt_epi64(lo, q))
     }
 
     /// The lane-sum of one accumulator (wrapping).
@@ -499,7 +699,8 @@ mod avx2 {
 /// messages), each output exactly `linear`'s. On DSP cores, for `T` = 2 to
 /// `dsp::MAX_TOKENS` (5) at the architecture's token widths, 2 or 3 at others, every weight
 /// word is loaded and unpacked once for all inputs (0.95 instructions per MAC in the loop for
-/// five, against 1.34 for one input); otherwise it is `T` [`linear`] calls.
+/// five, against 1.34 for one input); on x86-64 hosts with AVX2 each 16-weight chunk is
+/// widened once for all inputs ([`avx2`]); otherwise it is `T` [`linear`] calls.
 #[inline]
 pub fn linear_tokens<const T: usize, I, O>(
     l: &QLinear<'_>,
@@ -513,6 +714,14 @@ pub fn linear_tokens<const T: usize, I, O>(
     {
         if l.cols <= dsp::MAX_COLS && (2..=dsp::MAX_TOKENS).contains(&T) {
             dsp::linear_tokens(l, xs, outs, conv);
+            return;
+        }
+    }
+    #[cfg(all(feature = "std", target_arch = "x86_64"))]
+    {
+        if avx2::available() {
+            // SAFETY: the CPU has AVX2 (checked just above).
+            unsafe { avx2::linear_tokens(l, xs, outs, conv) };
             return;
         }
     }
