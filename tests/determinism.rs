@@ -47,7 +47,9 @@ const PINNED: &str = "bdae3f609ef709d89913b773143c03b5449803d767783a48a0681669a6
 /// `policy::export::rounding`; it was `34a9171d…e65e`). `sf` pinned when its route fields
 /// became a goal-directed search (`planners::goal_search`: the same episodes as the lazy
 /// Dijkstra before it, checked on the main suite's 750 SF episodes). `marl` again when the
-/// shipped blob became the from-scratch belief-mode policy (session 22; it was `3858060a…3b57`).
+/// shipped blob became the from-scratch belief-mode policy (session 22; it was `3858060a…3b57`),
+/// and when its attention queries and keys became 12-bit (quantisation scheme 2, session 23;
+/// it was `b0a59866…1383`).
 const PINNED_PLANNERS: [(&str, u64, &str); 6] = [
     (
         "ws",
@@ -77,7 +79,7 @@ const PINNED_PLANNERS: [(&str, u64, &str); 6] = [
     (
         "marl",
         13,
-        "b0a598663147d1af1ecb91dc58ceb089252e2e5a3164e5fa9d9b181907301383",
+        "4ec9c888a28ae74fe42cdb7f1614332f033d8a99ffbf916f7db98e7fff71e9d9",
     ),
 ];
 

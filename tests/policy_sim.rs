@@ -85,7 +85,7 @@ fn tracks_in(site: &std::sync::Arc<Site>, scenario: &Scenario, obs: Obs) {
     // logit errors are no larger (mean 0.014, max 0.062), but attention over every human of
     // the belief flattens a random network's logits (near ties 562 of 10,020 robot-steps, vs
     // 327), so more greedy picks flip on errors of that size. Held to 97.5 %; the figure that
-    // matters is the shipped belief policy's (98.85 %, `weights/tests/shipped.rs`).
+    // matters is the shipped belief policy's (99.45 %, `weights/tests/shipped.rs`).
     let floor = match obs {
         Obs::Paper => 0.99,
         Obs::Belief => 0.975,

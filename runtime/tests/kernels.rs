@@ -311,16 +311,19 @@ proptest! {
     }
 
     /// Attention: each output within 0.5 % of max|v| (+1 LSB) of f64 attention over the same
-    /// integer q, k, v with the real score multiplier.
+    /// integer q, k (12-bit, the full ±2047 range), v with the real score multiplier (scaled
+    /// so the scores span what int8 queries and keys gave at 1e-3…0.5).
     #[test]
-    fn attention_against_f64(n in 1usize..34, seed in any::<u64>(), smult in 1e-3f64..0.5) {
+    fn attention_against_f64(n in 1usize..34, seed in any::<u64>(), smult in (1e-3f64 / 256.0)..(0.5 / 256.0)) {
+        use cisense_runtime::policy::kernels::QK_MAX;
         let mut s = seed;
         let mut next = || { s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407); (s >> 33) as u32 };
-        let mut q = [0i8; D];
-        q.iter_mut().for_each(|v| *v = next() as i8);
+        let span = 2 * u32::from(QK_MAX as u16) + 1;
+        let mut q = [0i16; D];
+        q.iter_mut().for_each(|v| *v = (next() % span) as i16 - QK_MAX);
         let toks: Vec<Kv> = (0..n).map(|_| {
             let mut kv = Kv::default();
-            kv.k.iter_mut().for_each(|v| *v = next() as i8);
+            kv.k.iter_mut().for_each(|v| *v = (next() % span) as i16 - QK_MAX);
             kv.v.iter_mut().for_each(|v| *v = next() as i16);
             kv
         }).collect();

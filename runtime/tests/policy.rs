@@ -454,6 +454,13 @@ fn blob_door_rejects_with_typed_errors() {
     let mut b = good.clone();
     b[6] = 9;
     assert_eq!(Weights::from_bytes(&b).unwrap_err(), BlobError::Scheme(9));
+    // Scheme 1 (int8 attention queries and keys: the same layout, other scales) is refused
+    // too, with what to do, not silently read at the 12-bit scheme's scales.
+    let mut b = good.clone();
+    b[6] = 1;
+    let e = Weights::from_bytes(&b).unwrap_err();
+    assert_eq!(e, BlobError::Scheme(1));
+    assert!(e.to_string().contains("re-export"), "{e}");
     let mut b = good.clone();
     b[12] = 32;
     assert_eq!(

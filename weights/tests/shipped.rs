@@ -2,8 +2,8 @@
 //! `weights/policies/marl-n5.cisw` must be byte for byte the export of
 //! `weights/runs/marl-scratch-credit-own-u682/checkpoint.bin` (calibration and agreement episodes
 //! are seeded, so export is deterministic), with the greedy float ≡ int agreement
-//! `weights/README.md` states (98.85 %: short of issue 19's 99 %, asserted ≥ 98.8 % so that a
-//! change that moves it shows here). That checkpoint is update 682 of the leg
+//! `weights/README.md` states (99.45 % since the attention queries and keys became 12-bit;
+//! issue 19 asks ≥ 99 %). That checkpoint is update 682 of the leg
 //! `runs/marl-scratch-credit-own` (sessions 20–21), which started from update 1354 of a chain
 //! of three runs of one from-scratch configuration (no teacher, no imitation term, no
 //! `init_from`): `marl-scratch-credit` (to u1038), `-lr1e4` (to u1200), `-lr3e5` (to u1354).
@@ -59,7 +59,7 @@ fn shipped_blob_is_the_export_of_the_committed_run() {
         st.update
     );
     let rate = ex.agreement.rate();
-    assert!(rate >= 0.988, "greedy agreement {rate:.4}");
+    assert!(rate >= 0.99, "greedy agreement {rate:.4}");
 }
 
 /// No teacher anywhere in the chain: every run's configuration has no behaviour cloning and no

@@ -37,9 +37,9 @@
 //! | ego MLP | 22 → 64 → 64, ReLU | int8 inputs (1/127), int16 activations |
 //! | human MLP (shared, per human token) | 10 → 64 → 64, ReLU | int8 inputs, int16 tokens |
 //! | dummy token | 64 | int16 at the token scale, from the blob |
-//! | cross-attention, 4 heads, query h_rob | K, V over live tokens | int8 q/k, int16 v, Q.12 scores, Q0.15 weights |
+//! | cross-attention, 4 heads, query h_rob | K, V over live tokens | 12-bit q/k (in i16), int16 v, Q.12 scores, Q0.15 weights |
 //! | GRU_ego over h_rob ∥ c_hum | 128 → 64 | int16 in, Q3.12 gates, Q0.15 state = the [`Message`] |
-//! | team attention, 4 heads, query h_ego | K, V over team (1…R) | Q0.15 in, int8 q/k, int16 v |
+//! | team attention, 4 heads, query h_ego | K, V over team (1…R) | Q0.15 in, 12-bit q/k, int16 v |
 //! | GRU_int over h_ego ∥ c_ego | 128 → 64 | as GRU_ego |
 //! | heads | 64 → 3 (speed), 64 → 3 (turn) | Q.12 int32 logits |
 //!

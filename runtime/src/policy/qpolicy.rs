@@ -3,7 +3,7 @@ use super::arch::{Tensor, D, EGO_IN, GATES, GRU_IN, HUM_IN, N_SPEEDS, N_TURNS};
 use super::blob::Weights;
 use super::features::{ego_features, human_tokens, quantise_features};
 use super::kernels::{
-    attention, gru_cell, linear, linear_tokens, relu_i16, sat_i16, sat_i32, sat_i8, softmax_q15, Kv,
+    attention, gru_cell, linear, linear_tokens, relu_i16, sat_i16, sat_i32, sat_qk, softmax_q15, Kv,
 };
 use crate::action::Action;
 use crate::belief::TeamBelief;
@@ -167,7 +167,7 @@ fn human_group<const G: usize>(
         &w.cross.k,
         tr,
         kvs.each_mut().map(|kv| &mut kv.k[..]),
-        sat_i8,
+        sat_qk,
     );
     linear_tokens(
         &w.cross.v,
@@ -179,7 +179,7 @@ fn human_group<const G: usize>(
         p.record(Tensor::HumIn, QVals::I8(x));
         p.record(Tensor::Hum1, QVals::I16(t1));
         p.record(Tensor::Token, QVals::I16(tok));
-        p.record(Tensor::CrossK, QVals::I8(&kv.k));
+        p.record(Tensor::CrossK, QVals::I16(&kv.k));
         p.record(Tensor::CrossV, QVals::I16(&kv.v));
     }
     G
@@ -206,7 +206,7 @@ fn team_group<const G: usize>(
         &w.team.k,
         hr,
         kvs.each_mut().map(|kv| &mut kv.k[..]),
-        sat_i8,
+        sat_qk,
     );
     linear_tokens(
         &w.team.v,
@@ -215,7 +215,7 @@ fn team_group<const G: usize>(
         sat_i16,
     );
     for kv in kvs.iter() {
-        p.record(Tensor::TeamK, QVals::I8(&kv.k));
+        p.record(Tensor::TeamK, QVals::I16(&kv.k));
         p.record(Tensor::TeamV, QVals::I16(&kv.v));
     }
     G
@@ -232,7 +232,7 @@ fn dummy_kv(w: &Weights<'_>) -> ([i16; D], Kv) {
         };
     }
     let mut kv = Kv::default();
-    linear(&w.cross.k, &dummy, &mut kv.k, sat_i8);
+    linear(&w.cross.k, &dummy, &mut kv.k, sat_qk);
     linear(&w.cross.v, &dummy, &mut kv.v, sat_i16);
     (dummy, kv)
 }
@@ -448,12 +448,12 @@ impl<'w, const H: usize, const R: usize> Policy<'w, H, R> {
         });
         let (dummy, dummy_kv) = &self.dummy;
         p.record(Tensor::Token, QVals::I16(dummy));
-        p.record(Tensor::CrossK, QVals::I8(&dummy_kv.k));
+        p.record(Tensor::CrossK, QVals::I16(&dummy_kv.k));
         p.record(Tensor::CrossV, QVals::I16(&dummy_kv.v));
 
-        let mut q = [0i8; D];
-        linear(&w.cross.q, &h_rob, &mut q, sat_i8);
-        p.record(Tensor::CrossQ, QVals::I8(&q));
+        let mut q = [0i16; D];
+        linear(&w.cross.q, &h_rob, &mut q, sat_qk);
+        p.record(Tensor::CrossQ, QVals::I16(&q));
         let tokens = s.humans.iter().take(n).chain(core::iter::once(dummy_kv));
         let mut a = [0i16; D];
         attention(&q, tokens, w.cross.score, &w.exp, &mut a);
@@ -590,9 +590,9 @@ impl<'w, const H: usize, const R: usize> Policy<'w, H, R> {
         let w = self.w;
         let s = &mut self.scratch;
         let h_ego = bits(&self.state.h_ego);
-        let mut q = [0i8; D];
-        linear(&w.team.q, h_ego, &mut q, sat_i8);
-        p.record(Tensor::TeamQ, QVals::I8(&q));
+        let mut q = [0i16; D];
+        linear(&w.team.q, h_ego, &mut q, sat_qk);
+        p.record(Tensor::TeamQ, QVals::I16(&q));
         let mut a = [0i16; D];
         attention(&q, s.team.iter().take(n), w.team.score, &w.exp, &mut a);
         let mut x = [0i16; GRU_IN];

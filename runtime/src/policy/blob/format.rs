@@ -15,10 +15,14 @@ pub const VERSION: u16 = 2;
 /// The format before belief-conditioned observation (6 per-detection features, no mode):
 /// refused with [`BlobError::Version`], whose message says to re-export.
 pub const VERSION_PAPER_ONLY: u16 = 1;
-/// Scheme 1: int8 symmetric weights with per-row scales, int16 activations (int8 for inputs,
-/// attention queries and keys; Q0.15 for recurrent state), int32 accumulators and biases, Q15 multiplier + shift requantisation,
-/// Q3.12 gate pre-activations, 257-entry Q0.15 activation tables.
-pub const SCHEME_INT8_Q15: u16 = 1;
+/// Scheme 2: int8 symmetric weights with per-row scales, int16 activations (int8 for inputs,
+/// 12-bit in i16 for attention queries and keys, Q0.15 for recurrent state), int32
+/// accumulators and biases, Q15 multiplier + shift requantisation, Q3.12 gate
+/// pre-activations, 257-entry Q0.15 activation tables.
+pub const SCHEME_QK12: u16 = 2;
+/// Scheme 1: as scheme 2 with int8 attention queries and keys (the same payload layout, other
+/// scales): refused with [`BlobError::Scheme`], whose message says to re-export.
+pub const SCHEME_QK8: u16 = 1;
 /// Header length in bytes.
 pub const HEADER_LEN: usize = 32;
 
@@ -79,6 +83,11 @@ impl fmt::Display for BlobError {
             Self::Version(v) => write!(
                 f,
                 "unsupported blob format version {v} (reader knows {VERSION})"
+            ),
+            Self::Scheme(SCHEME_QK8) => write!(
+                f,
+                "quantisation scheme {SCHEME_QK8} has int8 attention queries and keys (reader \
+                 knows {SCHEME_QK12}: 12-bit): re-export it from its checkpoint"
             ),
             Self::Scheme(s) => write!(f, "unsupported quantisation scheme {s}"),
             Self::Arch(n) => write!(f, "blob architecture differs from this build: `{n}`"),
@@ -323,7 +332,7 @@ pub fn header(payload: &[u8]) -> [u8; HEADER_LEN] {
     };
     put(0, &MAGIC);
     put(4, &VERSION.to_le_bytes());
-    put(6, &SCHEME_INT8_Q15.to_le_bytes());
+    put(6, &SCHEME_QK12.to_le_bytes());
     for (at, _, v) in ARCH {
         put(at, &v.to_le_bytes());
     }
@@ -387,7 +396,7 @@ impl<'a> Weights<'a> {
             v => return Err(BlobError::Version(v)),
         }
         match u16_at(head, 6) {
-            SCHEME_INT8_Q15 => {}
+            SCHEME_QK12 => {}
             s => return Err(BlobError::Scheme(s)),
         }
         for (at, name, v) in ARCH {

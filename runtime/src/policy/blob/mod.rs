@@ -13,7 +13,7 @@
 //! |---|---|---|
 //! | 0 | 4 | magic `b"CISW"` |
 //! | 4 | 2 | format version (`2`; `1`, the paper-only format, is refused with a message to re-export) |
-//! | 6 | 2 | quantisation scheme (`1`, see [`SCHEME_INT8_Q15`]) |
+//! | 6 | 2 | quantisation scheme (`2`, see [`SCHEME_QK12`]; `1`, int8 queries and keys, is refused with a message to re-export) |
 //! | 8 | 2 × 4 | `EGO_IN`, `HUM_IN`, `D`, `HEADS` (u16 each) |
 //! | 16 | 1 × 2 | speeds, turns (u8) |
 //! | 18 | 2 | table length (`257`) |
@@ -43,5 +43,5 @@
 pub mod format;
 
 pub use format::{
-    BlobError, Weights, HEADER_LEN, MAGIC, SCHEME_INT8_Q15, VERSION, VERSION_PAPER_ONLY,
+    BlobError, Weights, HEADER_LEN, MAGIC, SCHEME_QK12, SCHEME_QK8, VERSION, VERSION_PAPER_ONLY,
 };

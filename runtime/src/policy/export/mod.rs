@@ -9,7 +9,7 @@
 //! Scales (symmetric, zero-point 0): weights per output row `max|w_row| / 127`, each weight's
 //! grid point chosen by error-compensating rounding against its layer's input statistics
 //! ([`rounding`], GPTQ) rather than to nearest; activations
-//! `max|a| / 32767` (int16) or `/ 127` (int8 queries and keys) over the calibration set; inputs 1/127; recurrent state 2^-15; gates 2^-12;
+//! `max|a| / 32767` (int16) or `/ 2047` (the 12-bit queries and keys) over the calibration set; inputs 1/127; recurrent state 2^-15; gates 2^-12;
 //! logits 2^-12. Tensors that are concatenated into one GRU input share one scale (the larger
 //! of the two ranges), so their producers requantise straight into it and the GRU sees a
 //! single int16 vector.
@@ -114,7 +114,7 @@ pub fn calibrate<T: AsRef<[f32]>>(
 pub fn scales(cal: &Calibration) -> [f32; N_TENSORS] {
     let m = |t: Tensor| cal.max_abs.get(t.index()).copied().unwrap_or(1.0).max(1e-4);
     let mut s = [0.0f32; N_TENSORS];
-    // int16 activations use ±32767, int8 ones (inputs, queries, keys) ±127.
+    // int16 activations use ±32767, the int8 inputs ±127, the 12-bit queries and keys ±2047.
     let x1 = m(Tensor::HRob).max(m(Tensor::CHum)) / 32767.0;
     let x2 = 1.0f32.max(m(Tensor::CEgo)) / 32767.0;
     for t in Tensor::ALL {
@@ -124,7 +124,9 @@ pub fn scales(cal: &Calibration) -> [f32; N_TENSORS] {
             Tensor::CEgo => x2,
             Tensor::HEgo | Tensor::HInt => 1.0 / 32768.0,
             Tensor::SpeedLogits | Tensor::TurnLogits => 1.0 / 4096.0,
-            Tensor::CrossQ | Tensor::CrossK | Tensor::TeamQ | Tensor::TeamK => m(t) / 127.0,
+            Tensor::CrossQ | Tensor::CrossK | Tensor::TeamQ | Tensor::TeamK => {
+                m(t) / f32::from(crate::policy::kernels::QK_MAX)
+            }
             other => m(other) / 32767.0,
         };
         if let Some(d) = s.get_mut(t.index()) {

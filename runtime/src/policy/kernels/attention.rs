@@ -1,15 +1,16 @@
-//! Multi-head dot-product attention of one int8 query over int8 keys and int16 values.
+//! Multi-head dot-product attention of one query over keys (both 12-bit, in i16:
+//! [`super::QK_MAX`]) and int16 values.
 use super::super::arch::{D, HEADS, HEAD_DIM};
 use super::linear::Requant;
 use super::sat_i32;
 use super::softmax::div_round;
 use super::table::Table;
 
-/// One token's projected key and value (int8).
+/// One token's projected key (12-bit, in i16) and value (int16).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Kv {
-    /// Key row.
-    pub k: [i8; D],
+    /// Key row (|k| ≤ [`super::QK_MAX`]).
+    pub k: [i16; D],
     /// Value row (int16).
     pub v: [i16; D],
 }
@@ -23,11 +24,13 @@ impl Default for Kv {
     }
 }
 
+/// `q · k` over one head; for entries within ±[`super::QK_MAX`] every partial sum stays
+/// below 2^26 (wrapping, defined, if a caller broke that bound).
 #[inline]
-fn dot(a: &[i8], b: &[i8]) -> i32 {
+fn dot(a: &[i16], b: &[i16]) -> i32 {
     let mut acc: i32 = 0;
     for (x, y) in a.iter().zip(b) {
-        acc = acc.wrapping_add(i32::from(*x) * i32::from(*y));
+        acc = acc.wrapping_add(i32::from(*x).wrapping_mul(i32::from(*y)));
     }
     acc
 }
@@ -43,8 +46,13 @@ fn dot(a: &[i8], b: &[i8]) -> i32 {
 /// Every sum is an exact integer sum and the max is order-free, so permuting the tokens gives
 /// the same bits. With no tokens the output is zero.
 #[inline]
-pub fn attention<'t, I>(q: &[i8; D], tokens: I, score: Requant, exp: &Table<'_>, out: &mut [i16; D])
-where
+pub fn attention<'t, I>(
+    q: &[i16; D],
+    tokens: I,
+    score: Requant,
+    exp: &Table<'_>,
+    out: &mut [i16; D],
+) where
     I: Iterator<Item = &'t Kv> + Clone,
 {
     for ((qh, oh), h) in q

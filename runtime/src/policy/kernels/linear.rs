@@ -92,7 +92,7 @@ fn rescale_i32_in_range(acc: i32, m: i16, shift: u8) -> i32 {
     }
     let k = 48u32.wrapping_sub(s);
     if k <= 15 {
-        // 33 ≤ s ≤ 48 (the int8 queries' and keys' rows): the same scaling to 2^48, where
+        // 33 ≤ s ≤ 48 (rows of a small multiplier): the same scaling to 2^48, where
         // 2^47 is a multiple of 2^32, so the rounding adds to the high word of acc · m' (one
         // SMMUL), |m'| ≤ 2^30 and |result| < 2^14.
         let m2 = i32::from(m) << k;

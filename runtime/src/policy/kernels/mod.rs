@@ -3,7 +3,8 @@
 //! Conventions (TFLite / gemmlowp / CMSIS-NN style, all symmetric, zero-point 0):
 //! * weights int8 with one scale per output row; activations int16 (TFLite's "16x8" mode:
 //!   the M4 multiplies 16-bit lanes anyway, so int16 activations cost no extra MACs) except
-//!   attention queries and keys, which are int8 so a 16-wide q·k stays far inside i32;
+//!   attention queries and keys, which are 12-bit in i16 ([`QK_MAX`]) so a 16-wide q·k stays
+//!   inside i32;
 //!   accumulators int32, biases int32 at the accumulator's scale;
 //! * one requantisation per output: `round(acc · m / 2^shift)` with a Q15 multiplier
 //!   `m ∈ [2^14, 2^15)` (an `i16`, the operand of the Cortex-M4's `SMULWB`-class multiplies)
@@ -34,6 +35,18 @@ pub use gru::gru_cell;
 pub use linear::{linear, linear_tokens, QLinear, Requant};
 pub use softmax::{softmax_q15, Softmax};
 pub use table::{Table, TableKind};
+
+/// Saturates to the attention queries' and keys' 12-bit range (±[`QK_MAX`], stored as i16).
+#[inline]
+pub fn sat_qk(v: i64) -> i16 {
+    v.clamp(-i64::from(QK_MAX), i64::from(QK_MAX)) as i16
+}
+
+/// Largest magnitude of an attention query or key entry: 12 bits, so a head's 16-term
+/// `q · k` stays below 16 · 2047² < 2^26 in an i32. (At 8 bits the cross-attention's queries
+/// and keys alone cost ≈ 0.9 % greedy agreement with the float policy; at 12 bits the
+/// activations' share is 0.06 %: `docs/experiments.md`, session 23.)
+pub const QK_MAX: i16 = 2047;
 
 /// Saturates to int8.
 #[inline]
