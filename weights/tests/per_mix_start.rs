@@ -3,23 +3,10 @@
 //! `marl-n5.cisw` until session 22. That checkpoint is the weight average of seven snapshots
 //! (updates 377 … 443) of the MAPPO leg `runs/marl-n5-mappo`, whose start is the DAgger run's
 //! update 150 with the logit priors of `runs/marl-n5-wsdci-prior`; both links are checked here.
-use cisense_weights::checkpoint::{self, TrainState};
-use std::path::{Path, PathBuf};
+use cisense_weights::checkpoint;
 
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
-}
-
-/// The committed checkpoint of `weights/runs/<name>`.
-fn run(name: &str) -> TrainState {
-    checkpoint::load(
-        &root()
-            .join("weights/runs")
-            .join(name)
-            .join(checkpoint::FILE),
-    )
-    .unwrap_or_else(|e| panic!("runs/{name}: {e}"))
-}
+mod common;
+use common::{root, run};
 
 /// The MAPPO leg's start is the DAgger run's update 150 plus the two logit priors chosen on the
 /// selection scenarios (`weights/README.md`), nothing else.

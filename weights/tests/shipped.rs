@@ -8,26 +8,14 @@
 //! of three runs of one from-scratch configuration (no teacher, no imitation term, no
 //! `init_from`): `marl-scratch-credit` (to u1038), `-lr1e4` (to u1200), `-lr3e5` (to u1354).
 use cisense_sim_host::world::Site;
-use cisense_weights::checkpoint::{self, TrainState as State};
+use cisense_weights::checkpoint::TrainState as State;
 use cisense_weights::config::{Credit, ObsConfig};
 use cisense_weights::export::export_blob;
 use cisense_weights::rollout::norm_of;
 use cisense_weights::rollout::scenarios;
-use std::path::{Path, PathBuf};
 
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
-}
-
-fn run(name: &str) -> State {
-    checkpoint::load(
-        &root()
-            .join("weights/runs")
-            .join(name)
-            .join(checkpoint::FILE),
-    )
-    .unwrap_or_else(|e| panic!("runs/{name}: {e}"))
-}
+mod common;
+use common::{root, run};
 
 fn log(name: &str) -> String {
     std::fs::read_to_string(root().join("weights/runs").join(name).join("log.csv")).unwrap()
