@@ -12,8 +12,8 @@ spec() {
   case "$1" in
     mps2-an386)     echo "thumbv7em-none-eabihf mps2-an386 target" ;;
     mps2-an500)     echo "thumbv7em-none-eabihf mps2-an500 target" ;;
-    mps2-an505)     echo "thumbv8m.main-none-eabihf mps2-an505 target/m33 -Ctarget-cpu=cortex-m33" ;;
-    mps3-an547)     echo "thumbv8m.main-none-eabihf mps3-an547 target/m55 -Ctarget-cpu=cortex-m55" ;;
+    mps2-an505)     echo "thumbv8m.main-none-eabihf mps2-an505 target/m33 -C target-cpu=cortex-m33" ;;
+    mps3-an547)     echo "thumbv8m.main-none-eabihf mps3-an547 target/m55 -C target-cpu=cortex-m55" ;;
     mps2-an385)     echo "thumbv7m-none-eabi mps2-an385 target" ;;
     mps2-an385-v6m) echo "thumbv6m-none-eabi mps2-an385 target" ;;
     riscv-virt)     echo "riscv32imac-unknown-none-elf riscv-virt target" ;;

@@ -183,3 +183,45 @@ impl std::fmt::Display for Board {
         f.write_str(self.name())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `scripts/firmware-build.sh` repeats this table in bash; each board's target, feature,
+    /// target directory and RUSTFLAGS must be these, string for string: cargo fingerprints
+    /// RUSTFLAGS as written, so `-Ctarget-cpu=…` there against `-C target-cpu=…` here rebuilt
+    /// the M33 and M55 firmware from scratch at every switch between the script and the tests.
+    #[test]
+    fn the_build_script_has_this_table() {
+        let script = std::fs::read_to_string(
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../scripts/firmware-build.sh"),
+        )
+        .expect("read scripts/firmware-build.sh");
+        let rows: Vec<(String, String)> = script
+            .lines()
+            .filter_map(|l| {
+                let (name, rest) = l.trim().split_once(')')?;
+                let name = name.trim();
+                Board::ALL.iter().find(|b| b.name() == name)?;
+                let spec = rest
+                    .trim_start()
+                    .strip_prefix("echo \"")?
+                    .split_once('"')?
+                    .0;
+                Some((name.to_string(), spec.to_string()))
+            })
+            .collect();
+        assert_eq!(rows.len(), Board::ALL.len(), "{rows:?}");
+        for b in Board::ALL {
+            let want = [b.target(), b.feature(), b.target_dir(), b.rustflags()]
+                .iter()
+                .filter(|s| !s.is_empty())
+                .copied()
+                .collect::<Vec<_>>()
+                .join(" ");
+            let got = rows.iter().find(|(n, _)| n == b.name());
+            assert_eq!(got.map(|r| r.1.as_str()), Some(want.as_str()), "{b}");
+        }
+    }
+}
