@@ -4,7 +4,8 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-step() { printf '\n==> %s\n' "$*"; }
+# Each step prints the seconds since the start (where CI's time goes).
+step() { printf '\n==> [%4d s] %s\n' "$SECONDS" "$*"; }
 
 # The robot-computer classes the runtime and the firmware are built for: Cortex-M0+ (no FPU,
 # no atomic read-modify-write), M3 (no FPU), M4F/M7, M33/M55, RV32IMAC.
@@ -77,4 +78,4 @@ FUZZ_SECONDS="${FUZZ_SECONDS:-20}" ./scripts/fuzz-smoke.sh
 # ---------------------------------------------------------------------------------------------
 
 echo
-echo "all checks passed"
+echo "all checks passed in $SECONDS s"

@@ -138,14 +138,6 @@ pub struct TrainConfig {
     /// stop). Validation then runs the shielded greedy policy. Training and deployment see the
     /// same dynamics.
     pub shield: bool,
-    /// With `shield`: a term `coef × −log P(safe)` in the actor's loss, where `P(safe)` is
-    /// the probability the policy puts on the joint actions the shield would let through in
-    /// the visited state (`Shield::safe` for each of the 3 × 3; rows where no action is safe
-    /// are left out). The executed dynamics and the PPO surrogate are untouched, so the term
-    /// only teaches the policy to need the shield less: `marl-raw`, the policy run without
-    /// it, is what it is for. 0 (the default) = no term.
-    #[serde(skip_serializing_if = "is_zero")]
-    pub safe_coef: f64,
     /// Weights of the three tasks' rewards `[tracking, occupancy, flow]`; the team's reward is
     /// `Σ w_k r_k` (the paper's weighted sum). Units: the tracking reward is metres of L1
     /// change of the estimated positions per step (clipped at the scenario's
@@ -247,7 +239,6 @@ impl Default for TrainConfig {
             map_seeds: None,
             own_map_share: 0.0,
             shield: false,
-            safe_coef: 0.0,
             task_weights: [1.0, 0.0, 0.0],
             obs: ObsConfig::Belief,
             horizon: 0,
@@ -439,12 +430,6 @@ impl TrainConfig {
             (0.0..=1.0).contains(&self.own_map_share)
                 && (self.own_map_share == 0.0 || self.map_seeds.is_some()),
             "own_map_share must be in [0, 1], and above 0 only with map_seeds",
-        )?;
-        chk(
-            self.safe_coef.is_finite()
-                && self.safe_coef >= 0.0
-                && (self.safe_coef == 0.0 || self.shield),
-            "safe_coef must be finite and ≥ 0, and above 0 only with shield = true",
         )?;
         chk(
             self.task_weights.iter().all(|w| w.is_finite() && *w >= 0.0)

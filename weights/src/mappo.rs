@@ -27,15 +27,12 @@ use crate::config::{Credit, TrainConfig};
 use crate::error::{Result, TrainError};
 use crate::gae::{gae, ValueNorm};
 use crate::log::{csv_row, truncate_log, Metrics, LOG_COLUMNS};
-use crate::model::{self, ActorOut, CriticBatch, Net};
+use crate::model::{self, CriticBatch, Net};
 use crate::params::{clip_grad_norm, Adam, ParamStore, CRITIC_HUM_IN, CRITIC_SELF};
-use crate::rollout::{
-    actor_batch, norm_of, rollout_env, scenarios, EnvBuf, RolloutCtx, Slot, ALL_SAFE,
-};
+use crate::rollout::{actor_batch, norm_of, rollout_env, scenarios, EnvBuf, RolloutCtx, Slot};
 use crate::validate::{validate, ValResult};
 use crate::warmstart::{self, Phase};
 use crate::worlds::Worlds;
-use burn::tensor::activation::softmax;
 use burn::tensor::{Device, Tensor};
 use cisense_runtime::policy::arch::{D, N_SPEEDS, N_TURNS};
 use cisense_runtime::policy::features::Norm;
@@ -288,10 +285,6 @@ impl Trainer {
         let robot_steps: usize = self.bufs.iter().map(|b| b.agents * t_len).sum();
         let shielded: u64 = self.bufs.iter().map(|b| b.shielded).sum();
         mx.set("charts/shielded_frac", shielded as f64 / robot_steps as f64);
-        if cfg.shield {
-            let g: u64 = self.bufs.iter().map(|b| b.greedy_unsafe).sum();
-            mx.set("charts/greedy_unsafe_frac", g as f64 / robot_steps as f64);
-        }
         mx.set(
             "charts/team_size",
             self.bufs.iter().map(|b| b.agents as f64).sum::<f64>() / e_len as f64,
@@ -381,7 +374,7 @@ impl Trainer {
             .flat_map(|e| (0..t_len / l).map(move |c| (e, c)))
             .collect();
         let mut rng = substream(cfg.seed, "train.shuffle", self.st.update);
-        let mut sums = [0.0f64; STEP_METRICS.len()];
+        let mut sums = [0.0f64; 9];
         let mut count = 0.0f64;
         for _epoch in 0..cfg.epochs {
             shuffle(&mut chunks, &mut rng);
@@ -444,7 +437,7 @@ impl Trainer {
         phase: &Phase,
         adv_norm: (f32, f32),
         vraw: &[Vec<f32>],
-    ) -> Result<[f64; STEP_METRICS.len()]> {
+    ) -> Result<[f64; 9]> {
         let cfg = self.st.config.clone();
         let l = cfg.chunk_len;
         let sorted = by_team_size(sel, &self.bufs);
@@ -470,7 +463,7 @@ impl Trainer {
             .install(|| parts.par_iter().map(|p| shard_grad(&cx, p)).collect());
         let mut ga = vec![0.0f32; self.st.actor.len()];
         let mut gc = vec![0.0f32; self.st.critic.len()];
-        let mut pre = [0.0f64; SHARD_METRICS];
+        let mut pre = [0.0f64; 7];
         for o in &outs {
             for (a, b) in ga.iter_mut().zip(&o.ga) {
                 *a += b;
@@ -487,9 +480,6 @@ impl Trainer {
         } else if phase.imitation <= 0.0 {
             pre[2] = f64::NAN;
         }
-        if cfg.safe_coef <= 0.0 {
-            pre[7] = f64::NAN;
-        }
         let na = clip_grad_norm(&mut ga, cfg.max_grad_norm);
         let nc = clip_grad_norm(&mut gc, cfg.max_grad_norm);
         if !(na.is_finite() && nc.is_finite()) {
@@ -504,9 +494,9 @@ impl Trainer {
         self.st
             .adam_critic
             .step(&mut self.st.critic.data, &gc, cfg.lr, b1, b2, eps);
-        let mut out = [f64::from(na); STEP_METRICS.len()];
-        out[..SHARD_METRICS].copy_from_slice(&pre);
-        out[SHARD_METRICS + 1] = f64::from(nc);
+        let mut out = [f64::from(na); 9];
+        out[..7].copy_from_slice(&pre);
+        out[8] = f64::from(nc);
         Ok(out)
     }
 }
@@ -569,11 +559,8 @@ struct ShardCtx<'a> {
 struct ShardOut {
     ga: Vec<f32>,
     gc: Vec<f32>,
-    metrics: [f64; SHARD_METRICS],
+    metrics: [f64; 7],
 }
-
-/// The metrics a shard computes: the first [`STEP_METRICS`] (the gradient norms follow).
-const SHARD_METRICS: usize = 8;
 
 /// Forward and backward over the chunks `sel` (one shard of a minibatch).
 fn shard_grad(cx: &ShardCtx<'_>, sel: &[(usize, usize)]) -> ShardOut {
@@ -601,10 +588,6 @@ fn shard_grad(cx: &ShardCtx<'_>, sel: &[(usize, usize)]) -> ShardOut {
     let mut lab_s = vec![0u8; rows];
     let mut lab_t = vec![0u8; rows];
     let mut old_logp = vec![0.0f32; rows];
-    // Per row the shield's mask over the 3 × 3 joint actions, and whether the row counts
-    // for the safe-mass term (some but not all actions refused).
-    let mut safe = vec![1.0f32; rows * N_SPEEDS * N_TURNS];
-    let mut w_safe = vec![0.0f32; rows];
     let mut adv = vec![0.0f32; rows];
     let mut w = vec![0.0f32; rows];
     // Value targets `[S, cols]`; with per-robot values the padding robots' weight is 0.
@@ -624,16 +607,6 @@ fn shard_grad(cx: &ShardCtx<'_>, sel: &[(usize, usize)]) -> ShardOut {
                 lab_s[o] = b.label_speed[row];
                 lab_t[o] = b.label_turn[row];
                 old_logp[o] = b.logp[row];
-                let mask = b.safe[row];
-                if mask != 0 && mask != ALL_SAFE {
-                    w_safe[o] = 1.0;
-                    for (j, v) in safe[o * N_SPEEDS * N_TURNS..(o + 1) * N_SPEEDS * N_TURNS]
-                        .iter_mut()
-                        .enumerate()
-                    {
-                        *v = f32::from(mask >> j & 1);
-                    }
-                }
                 adv[o] = (b.advantage(t, i) - adv_mean) / (adv_std + 1e-5);
                 w[o] = 1.0;
             }
@@ -689,7 +662,6 @@ fn shard_grad(cx: &ShardCtx<'_>, sel: &[(usize, usize)]) -> ShardOut {
         || -(warmstart::label_logp(&out, &lab_s, &lab_t, &dev) * w_t.clone()).sum() / rt;
     // The loss: behaviour cloning (imitation + value) during the warm start, else the
     // clipped surrogate − entropy bonus + value, plus the decaying imitation term.
-    let mut safe_l = 0.0;
     let (loss, ploss, bcloss) = if cx.phase.cloning {
         let bcl = imitation();
         let b = scalar(&bcl);
@@ -699,13 +671,8 @@ fn shard_grad(cx: &ShardCtx<'_>, sel: &[(usize, usize)]) -> ShardOut {
         let s1 = ratio.clone() * adv_t.clone();
         let s2 = ratio.clone().clamp(1.0 - cfg.clip, 1.0 + cfg.clip) * adv_t;
         let pl = -(s1.min_pair(s2) * w_t.clone()).sum() / rt;
-        let mut loss = pl.clone() - ent_s.clone() * cfg.ent_speed - ent_t.clone() * cfg.ent_turn
+        let loss = pl.clone() - ent_s.clone() * cfg.ent_speed - ent_t.clone() * cfg.ent_turn
             + vloss.clone() * cfg.value_coef;
-        if cfg.safe_coef > 0.0 {
-            let sl = safe_loss(&out, safe, w_safe, rt, &dev);
-            safe_l = scalar(&sl);
-            loss = loss + sl * cfg.safe_coef as f32;
-        }
         let p = scalar(&pl);
         if cx.phase.imitation > 0.0 {
             let bcl = imitation();
@@ -736,7 +703,6 @@ fn shard_grad(cx: &ShardCtx<'_>, sel: &[(usize, usize)]) -> ShardOut {
         scalar(&ent_t),
         kl / f64::from(rt),
         cf / f64::from(rt),
-        safe_l,
     ];
     let grads = loss.backward();
     ShardOut {
@@ -746,20 +712,8 @@ fn shard_grad(cx: &ShardCtx<'_>, sel: &[(usize, usize)]) -> ShardOut {
     }
 }
 
-/// The safe-mass term `−Σ_rows w · log P(safe) / rt`: `P(safe) = Σ_{s,t} mask[s, t] · π(s) ·
-/// π(t)` over the two heads' softmaxes, `mask` `[R · 3 · 3]` the shield's (1 = let through).
-fn safe_loss(out: &ActorOut, mask: Vec<f32>, w: Vec<f32>, rt: f32, dev: &Device) -> Tensor<1> {
-    let r = w.len();
-    let ps = softmax(out.speed.clone(), 1);
-    let pt = softmax(out.turn.clone(), 1).reshape([r, 1, N_TURNS]);
-    let m = model::tensor(mask, [r, N_SPEEDS, N_TURNS], dev);
-    let by_speed = (m * pt).sum_dim(2).reshape([r, N_SPEEDS]);
-    let p_safe = (by_speed * ps).sum_dim(1).reshape([r]);
-    -((p_safe + 1e-6).log() * model::tensor(w, [r], dev)).sum() / rt
-}
-
 /// The per-minibatch metrics, averaged over the update's minibatches.
-const STEP_METRICS: [&str; SHARD_METRICS + 2] = [
+const STEP_METRICS: [&str; 9] = [
     "losses/policy_loss",
     "losses/value_loss",
     "losses/bc_loss",
@@ -767,7 +721,6 @@ const STEP_METRICS: [&str; SHARD_METRICS + 2] = [
     "losses/entropy_turn",
     "losses/approx_kl",
     "losses/clipfrac",
-    "losses/safe_loss",
     "losses/grad_norm_actor",
     "losses/grad_norm_critic",
 ];
@@ -930,25 +883,6 @@ pub fn default_dir(root: &Path, cfg: &TrainConfig) -> PathBuf {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// The safe-mass term on hand-worked heads: speed uniform (⅓ each), turn ¼ / ½ / ¼, the
-    /// shield letting through (speed 0, turn 1) and every turn at speed 2: P(safe) = ⅓ · ½ +
-    /// ⅓ = ½, so the first row adds −ln ½; the second row (weight 0) adds nothing; ÷ rt = 2.
-    #[test]
-    fn safe_loss_is_minus_the_log_of_the_safe_mass() {
-        let dev = Device::flex();
-        let ln2 = std::f32::consts::LN_2;
-        let out = ActorOut {
-            speed: model::tensor(vec![0.0, 0.0, 0.0, 5.0, 0.0, 0.0], [2, N_SPEEDS], &dev),
-            turn: model::tensor(vec![0.0, ln2, 0.0, 0.0, 0.0, 9.0], [2, N_TURNS], &dev),
-            h_int: model::tensor(vec![0.0; 2 * D], [2, D], &dev),
-        };
-        let mut mask = vec![0.0f32; 2 * N_SPEEDS * N_TURNS];
-        mask[1] = 1.0;
-        mask[6..9].fill(1.0);
-        let l = scalar(&safe_loss(&out, mask, vec![1.0, 0.0], 2.0, &dev));
-        assert!((l - f64::from(ln2) / 2.0).abs() < 1e-5, "{l}");
-    }
 
     /// Shards hold one team size each (no padding robots), are halved until there are `k`,
     /// and a one-size minibatch splits as it always did: the two halves, in order.

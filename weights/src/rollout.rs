@@ -199,12 +199,6 @@ pub struct EnvBuf {
     pub task_rewards: [f64; 3],
     /// Robot-steps of this rollout whose sampled action the shield replaced.
     pub shielded: u64,
-    /// Behind the shield: the joint actions it lets through in the visited state `[T, N]`,
-    /// bit `3 · speed + turn` ([`safe_mask`]); all nine bits without a shield.
-    pub safe: Vec<u16>,
-    /// Robot-steps of this rollout whose greedy action the shield would refuse (what the
-    /// policy run without the shield, `marl-raw`, would try to execute).
-    pub greedy_unsafe: u64,
 }
 
 impl EnvBuf {
@@ -264,8 +258,6 @@ impl EnvBuf {
             agents: n,
             task_rewards: [0.0; 3],
             shielded: 0,
-            safe: vec![ALL_SAFE; t * n],
-            greedy_unsafe: 0,
         }
     }
 }
@@ -404,35 +396,14 @@ pub fn shielded(sh: &Shield, f: &Frame, l: &FloatLogits, a: Action) -> Action {
     if sh.safe(State::of(f), a) {
         return a;
     }
-    sh.choose(f, &on_grid(l))
-}
-
-/// The f32 logits on the quantised heads' 2⁻¹² grid (how the shield and the greedy argmax
-/// rank them on the robot).
-fn on_grid(l: &FloatLogits) -> QLogits {
     let q = |v: &f32| (v * 4096.0).round() as i32;
-    QLogits {
-        speed: l.speed.each_ref().map(q),
-        turn: l.turn.each_ref().map(q),
-    }
-}
-
-/// Every joint action let through: the mask of a row without a shield.
-pub const ALL_SAFE: u16 = (1 << (N_SPEEDS * N_TURNS)) - 1;
-
-/// The joint actions the shield lets through for a robot whose frame is `f`: bit
-/// `N_TURNS · speed + turn` set when `Shield::safe`.
-pub fn safe_mask(sh: &Shield, f: &Frame) -> u16 {
-    let s = State::of(f);
-    let mut m = 0u16;
-    for si in 0..N_SPEEDS as u8 {
-        for ti in 0..N_TURNS as u8 {
-            if Action::new(si, ti).is_ok_and(|a| sh.safe(s, a)) {
-                m |= 1 << (usize::from(si) * N_TURNS + usize::from(ti));
-            }
-        }
-    }
-    m
+    sh.choose(
+        f,
+        &QLogits {
+            speed: l.speed.each_ref().map(q),
+            turn: l.turn.each_ref().map(q),
+        },
+    )
 }
 
 /// The team's reward of one step: `Σ w_k r_k` over the three tasks (the config's
@@ -562,7 +533,6 @@ pub fn rollout_env<T: AsRef<[f32]>>(
     let mut before: Vec<[f32; 2]> = Vec::with_capacity(m);
     buf.task_rewards = [0.0; 3];
     buf.shielded = 0;
-    buf.greedy_unsafe = 0;
     for t in 0..cx.steps {
         if t % cx.chunk == 0 {
             let c = t / cx.chunk;
@@ -624,18 +594,8 @@ pub fn rollout_env<T: AsRef<[f32]>>(
             buf.logits[row * k + N_SPEEDS..(row + 1) * k].copy_from_slice(&l.turn);
             let a = Action::new(s, t_).unwrap_or(Action::STILL);
             let a = match &env.shield {
-                Some(sh) => {
-                    let mask = safe_mask(sh, &out.frames[i]);
-                    let g = on_grid(l).greedy();
-                    let bit = usize::from(g.speed_index()) * N_TURNS + usize::from(g.turn_index());
-                    buf.greedy_unsafe += u64::from(mask & (1 << bit) == 0);
-                    buf.safe[row] = mask;
-                    shielded(sh, &out.frames[i], l, a)
-                }
-                None => {
-                    buf.safe[row] = ALL_SAFE;
-                    a
-                }
+                Some(sh) => shielded(sh, &out.frames[i], l, a),
+                None => a,
             };
             buf.shielded += u64::from(a != Action::new(s, t_).unwrap_or(Action::STILL));
             commands[i] = Command::Discrete(a);

@@ -45,9 +45,6 @@ const PINNED: [(&str, u64, u64); 2] = [
     ("team", 0x90da_ba06_bd49_da13, 0xfb92_daa2_0eff_167c),
 ];
 
-/// Log columns added after the pin (empty in these unshielded runs, which they do not change).
-const ADDED_AFTER_PIN: [&str; 2] = ["charts/greedy_unsafe_frac", "losses/safe_loss"];
-
 #[test]
 #[ignore = "machine-dependent digests (burn's kernels dispatch on CPU features)"]
 fn training_matches_the_pinned_digests() {
@@ -114,7 +111,7 @@ fn training_matches_the_pinned_digests() {
         let header: Vec<&str> = log.lines().next().unwrap().split(',').collect();
         for l in log.lines().skip(1) {
             for (v, c) in l.split(',').zip(&header) {
-                if !is_timing_column(c) && !ADDED_AFTER_PIN.contains(c) {
+                if !is_timing_column(c) {
                     fnv(&mut hl, c.as_bytes());
                     fnv(&mut hl, v.as_bytes());
                 }

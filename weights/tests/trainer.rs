@@ -355,7 +355,6 @@ fn scratch_run_resumes_exactly_with_ranges_shield_and_shards() {
     let cfg = TrainConfig {
         total_steps: 4 * 100 * 3,
         epochs: 1,
-        safe_coef: 0.5,
         ..scratch_config(tmp.path())
     };
     let opts = LegOptions {
@@ -415,53 +414,6 @@ fn scratch_run_resumes_exactly_with_ranges_shield_and_shards() {
         ta.st.actor.data == tc.st.actor.data,
         "thread count changed the run"
     );
-}
-
-/// The safe-mass term (`safe_coef`) lowers how often the greedy action is one the shield
-/// would refuse — what the policy run without the shield (`marl-raw`) executes — against the
-/// same run without it; its loss is logged, and left empty when the term is off.
-#[test]
-fn safe_term_teaches_the_policy_to_need_the_shield_less() {
-    let tmp = tempfile::tempdir().unwrap();
-    let cfg = TrainConfig {
-        total_steps: 4 * 100 * 8,
-        lr: 1e-3,
-        epochs: 2,
-        ..scratch_config(tmp.path())
-    };
-    let opts = LegOptions {
-        no_validation: true,
-        ..LegOptions::default()
-    };
-    let run = |coef: f64, name: &str| {
-        let dir = tmp.path().join(name);
-        let c = TrainConfig {
-            safe_coef: coef,
-            ..cfg.clone()
-        };
-        train(c, &dir, Path::new("."), false, &opts).unwrap();
-        std::fs::read_to_string(dir.join("log.csv")).unwrap()
-    };
-    let col = |text: &str, name: &str| -> Vec<String> {
-        let k = LOG_COLUMNS.iter().position(|c| *c == name).unwrap();
-        text.lines()
-            .skip(1)
-            .map(|l| l.split(',').nth(k).unwrap_or("").to_string())
-            .collect()
-    };
-    let num = |v: Vec<String>| -> Vec<f64> { v.iter().map(|x| x.parse().unwrap()).collect() };
-    let (off, on) = (run(0.0, "off"), run(2.0, "on"));
-    assert!(col(&off, "losses/safe_loss").iter().all(String::is_empty));
-    let sl = num(col(&on, "losses/safe_loss"));
-    assert!(sl.iter().all(|v| v.is_finite() && *v >= 0.0), "{sl:?}");
-    let (g_off, g_on) = (
-        num(col(&off, "charts/greedy_unsafe_frac")),
-        num(col(&on, "charts/greedy_unsafe_frac")),
-    );
-    eprintln!("greedy unsafe: off {g_off:?}\n               on  {g_on:?}");
-    let late = |g: &[f64]| g[g.len() - 3..].iter().sum::<f64>() / 3.0;
-    assert_eq!(g_off[0], g_on[0], "the first rollout is the same policy");
-    assert!(late(&g_on) < 0.5 * late(&g_off), "{g_on:?} vs {g_off:?}");
 }
 
 #[test]
