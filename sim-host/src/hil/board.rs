@@ -102,11 +102,14 @@ impl Board {
     }
 
     /// Cargo's target directory, relative to `firmware/`: builds with other RUSTFLAGS get
-    /// their own, so switching boards does not rebuild the dependencies.
+    /// their own, so switching boards does not rebuild the dependencies; the RISC-V board has
+    /// its own too, so that `scripts/firmware-build.sh` builds it beside the Arm boards (cargo
+    /// locks a target directory for one build at a time).
     pub fn target_dir(self) -> &'static str {
         match self {
             Board::Mps2An505 => "target/m33",
             Board::Mps3An547 => "target/m55",
+            Board::RiscvVirt => "target/rv32",
             _ => "target",
         }
     }
