@@ -39,7 +39,11 @@ fi
 slurmctld -V
 
 step "cisense (release)"
-cargo build --release -p cisense-sim-host --bin cisense
+# `--workspace`, not `-p cisense-sim-host`: the trainer's dependencies (burn) turn on features
+# of shared crates (num-traits, bytemuck, half), so a build of sim-host alone resolves other
+# features and builds a second variant of sim-host (and of those crates, where cargo has not
+# built them before) beside the one `cargo test --workspace --release` has just built.
+cargo build --release --workspace --bin cisense
 [ -x "$CISENSE" ]
 
 # ---- a one-node cluster ----------------------------------------------------------------------

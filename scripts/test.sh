@@ -60,7 +60,7 @@ step "portable determinism: the determinism digests on aarch64 (cross-compiled, 
 
 step "trace for outsiders: docs/recompute_errors.py (system python3, stdlib) recomputes a fresh trace's errors"
 command -v python3 >/dev/null 2>&1 || { export DEBIAN_FRONTEND=noninteractive; apt-get update -qq; apt-get install -y -qq --no-install-recommends python3; }
-cargo build -p cisense-sim-host --release --bin cisense
+cargo build --workspace --release --bin cisense # the tests' feature set (scripts/slurm-sweep.sh)
 tr_dir=$(mktemp -d)
 for p in random ws; do
   ./target/release/cisense run --planner "$p" --robots 5 --seed 1000000003 --trace "$tr_dir/$p.jsonl" >"$tr_dir/$p.txt"
