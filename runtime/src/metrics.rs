@@ -7,7 +7,7 @@
 //!
 //! An episode's score is the mean of each over its steps (the host's scorer does that).
 use crate::belief::flow::FlowTracker;
-use crate::belief::{l1_counts, occupancy_counts, BeliefError, TeamBelief};
+use crate::belief::{l1_counts, BeliefError, TeamBelief};
 use crate::config::{MAX_HUMANS, MAX_ZONES, MAX_ZONE_RECTS};
 use crate::zone::ZoneMap;
 use serde::{Deserialize, Serialize};
@@ -81,11 +81,17 @@ impl<const M: usize, const Z: usize> GroundTruth<M, Z> {
         {
             return Err(BeliefError::NonFinite(i));
         }
+        // One zone lookup per human serves both the flow tracker and the occupancy count
+        // (`occupancy_counts`' rule: a bin beyond the capacity is not counted).
+        self.occupancy = [0; Z];
         for (j, (slot, p)) in self.positions.iter_mut().zip(positions).enumerate() {
             *slot = *p;
-            self.flow.place(j, self.zones.zone_of(p[0], p[1]), step);
+            let zone = self.zones.zone_of(p[0], p[1]);
+            if let Some(n) = self.occupancy.get_mut(self.zones.bin_of_zone(zone)) {
+                *n = n.saturating_add(1);
+            }
+            self.flow.place(j, zone, step);
         }
-        self.occupancy = occupancy_counts(&self.zones, positions);
         Ok(())
     }
 

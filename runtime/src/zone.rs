@@ -127,8 +127,14 @@ impl<const R: usize, const Z: usize> ZoneMap<R, Z> {
     /// The bin of a point: its zone, or the corridor bin.
     #[inline]
     pub fn bin_of(&self, x: f32, y: f32) -> usize {
-        self.zone_of(x, y)
-            .map_or(self.zones as usize, |z| z as usize)
+        self.bin_of_zone(self.zone_of(x, y))
+    }
+
+    /// The bin of a [`zone_of`](Self::zone_of) result (so one lookup serves the flow tracker,
+    /// which takes the zone, and the occupancy count, which takes the bin).
+    #[inline]
+    pub fn bin_of_zone(&self, zone: Option<u8>) -> usize {
+        zone.map_or(self.zones as usize, usize::from)
     }
 }
 

@@ -287,8 +287,12 @@ impl<const M: usize, const Z: usize> TeamBelief<M, Z> {
                 *c = c.saturating_add(1);
             }
         }
-        // Tracking: m = stacked positions.
+        // Tracking: m = stacked positions. Occupancy is kept up to date per moved human (its
+        // old bin −1, its new bin +1): the same counts as `occupancy_counts` over all positions
+        // (a test holds the two equal), for two zone lookups per detected human instead of one
+        // per human per step.
         let flow_before = *self.flow.counts();
+        let mut occ = self.occupancy;
         let mut tracking = 0.0f32;
         for (j, ((p, seen), (s, c))) in self
             .positions
@@ -304,12 +308,21 @@ impl<const M: usize, const Z: usize> TeamBelief<M, Z> {
             let k = f32::from(*c);
             let new = [s[0] / k, s[1] / k];
             tracking += (new[0] - p[0]).abs() + (new[1] - p[1]).abs();
+            let was = self.zones.bin_of(p[0], p[1]);
+            let zone = self.zones.zone_of(new[0], new[1]);
+            let now = self.zones.bin_of_zone(zone);
+            if was != now {
+                if let Some(n) = occ.get_mut(was) {
+                    *n = n.saturating_sub(1);
+                }
+                if let Some(n) = occ.get_mut(now) {
+                    *n = n.saturating_add(1);
+                }
+            }
             *p = new;
             *seen = step;
-            self.flow.place(j, self.zones.zone_of(new[0], new[1]), step);
+            self.flow.place(j, zone, step);
         }
-        // Occupancy from the updated positions.
-        let occ = occupancy_counts(&self.zones, self.positions());
         let occupancy = l1_counts(&occ, &self.occupancy);
         self.occupancy = occ;
         let flow = self.flow.l1(&flow_before);
@@ -491,5 +504,34 @@ mod tests {
             TeamBelief::<2, 4>::new(BeliefConfig::default(), z, &[[0.0, f32::NAN]]).unwrap_err(),
             BeliefError::NonFinite(0)
         );
+    }
+
+    proptest::proptest! {
+        /// The occupancy kept per moved human equals a recount of every position, step after
+        /// step (positions on, beside and across the fixture's zone edges), for the estimate
+        /// and for the truth (`GroundTruth` counts in its own loop).
+        #[test]
+        fn kept_occupancy_is_a_recount(
+            steps in proptest::collection::vec(
+                proptest::collection::vec((0u16..3, -2.0f32..32.0, -2.0f32..14.0), 0..5),
+                1..40,
+            )
+        ) {
+            let mut b = belief();
+            let mut truth = crate::metrics::GroundTruth::<4, 4>::new(
+                b.zone_map().clone(),
+                b.positions(),
+            )
+            .unwrap();
+            for (t, dets) in steps.iter().enumerate() {
+                let dets: heapless::Vec<Detection, 8> =
+                    dets.iter().map(|&(id, x, y)| det(id, x.round(), y)).collect();
+                b.update(t as u32 + 1, &dets).unwrap();
+                let recount = occupancy_counts(b.zone_map(), b.positions());
+                proptest::prop_assert_eq!(b.occupancy(), &recount[..b.zone_map().bins()]);
+                truth.update(t as u32 + 1, b.positions()).unwrap();
+                proptest::prop_assert_eq!(truth.occupancy(), b.occupancy());
+            }
+        }
     }
 }
