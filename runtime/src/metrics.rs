@@ -45,6 +45,9 @@ pub struct GroundTruth<const M: usize = MAX_HUMANS, const Z: usize = MAX_ZONES> 
     zones: ZoneMap<MAX_ZONE_RECTS, Z>,
     humans: usize,
     positions: [[f32; 2]; M],
+    /// Each human's zone at the latest update (`None`: corridor), the one lookup per human
+    /// that the occupancy count, the flow tracker and the host's trace and digest all read.
+    human_zones: [Option<u8>; M],
     occupancy: [u16; Z],
     flow: FlowTracker<M, Z>,
 }
@@ -59,6 +62,7 @@ impl<const M: usize, const Z: usize> GroundTruth<M, Z> {
             zones,
             humans: 0,
             positions: [[0.0; 2]; M],
+            human_zones: [None; M],
             occupancy: [0; Z],
             flow: FlowTracker::default(),
         };
@@ -81,12 +85,20 @@ impl<const M: usize, const Z: usize> GroundTruth<M, Z> {
         {
             return Err(BeliefError::NonFinite(i));
         }
-        // One zone lookup per human serves both the flow tracker and the occupancy count
-        // (`occupancy_counts`' rule: a bin beyond the capacity is not counted).
+        // One zone lookup per human serves the flow tracker, the occupancy count
+        // (`occupancy_counts`' rule: a bin beyond the capacity is not counted) and
+        // [`GroundTruth::human_zones`].
         self.occupancy = [0; Z];
-        for (j, (slot, p)) in self.positions.iter_mut().zip(positions).enumerate() {
+        for (j, ((slot, z), p)) in self
+            .positions
+            .iter_mut()
+            .zip(self.human_zones.iter_mut())
+            .zip(positions)
+            .enumerate()
+        {
             *slot = *p;
             let zone = self.zones.zone_of(p[0], p[1]);
+            *z = zone;
             if let Some(n) = self.occupancy.get_mut(self.zones.bin_of_zone(zone)) {
                 *n = n.saturating_add(1);
             }
@@ -98,6 +110,12 @@ impl<const M: usize, const Z: usize> GroundTruth<M, Z> {
     /// True positions.
     pub fn positions(&self) -> &[[f32; 2]] {
         self.positions.get(..self.humans).unwrap_or(&[])
+    }
+
+    /// Each human's true zone (`None`: corridor), in id order: [`ZoneMap::zone_of`] of its
+    /// true position.
+    pub fn human_zones(&self) -> &[Option<u8>] {
+        self.human_zones.get(..self.humans).unwrap_or(&[])
     }
 
     /// True occupancy (zones then corridor).
@@ -143,11 +161,18 @@ mod tests {
         let start = [[1.0, 1.0], [25.0, 5.0]];
         let mut b: TeamBelief<4, 4> =
             TeamBelief::new(BeliefConfig::default(), z.clone(), &start).unwrap();
-        let mut g: GroundTruth<4, 4> = GroundTruth::new(z, &start).unwrap();
+        let mut g: GroundTruth<4, 4> = GroundTruth::new(z.clone(), &start).unwrap();
         assert_eq!(g.errors(&b), StepErrors::default());
+        assert_eq!(g.human_zones(), [z.zone_of(1.0, 1.0), z.zone_of(25.0, 5.0)]);
         // Truth: human 1 walks through the corridor into zone 0; the team does not see it.
         g.update(1, &[[1.0, 1.0], [17.0, 5.0]]).unwrap();
+        assert_eq!(
+            g.human_zones(),
+            [z.zone_of(1.0, 1.0), None],
+            "17, 5 is corridor"
+        );
         g.update(2, &[[1.0, 1.0], [5.0, 5.0]]).unwrap();
+        assert_eq!(g.human_zones(), [z.zone_of(1.0, 1.0), Some(0)]);
         b.update(2, &[]).unwrap();
         let e = g.errors(&b);
         assert_eq!(e.tracking, 10.0); // (0 + 20) / 2

@@ -195,7 +195,13 @@ pub fn run_episode_with(
         if !opts.skip_validation {
             validate(out, env.world().frame_limits())?;
         }
-        digest_step(&mut step_bytes, out, env.belief(), &env.reward());
+        digest_step(
+            &mut step_bytes,
+            out,
+            env.truth(),
+            env.belief(),
+            &env.reward(),
+        );
         if step_bytes.len() >= DIGEST_FLUSH {
             hasher.update(&step_bytes);
             step_bytes.clear();
@@ -267,7 +273,13 @@ const DIGEST_FLUSH: usize = 64 * 1024;
 
 /// Appends one step's digest bytes to `h` (the same byte stream as hashing each field, without
 /// a hasher call per field).
-fn digest_step(h: &mut Vec<u8>, out: &StepOutput, b: &TeamBelief, r: &StepReward) {
+fn digest_step(
+    h: &mut Vec<u8>,
+    out: &StepOutput,
+    truth: &GroundTruth,
+    b: &TeamBelief,
+    r: &StepReward,
+) {
     h.extend_from_slice(&out.step.to_le_bytes());
     let det = |h: &mut Vec<u8>, d: &cisense_runtime::Detection| {
         h.extend_from_slice(&d.id.to_le_bytes());
@@ -294,11 +306,12 @@ fn digest_step(h: &mut Vec<u8>, out: &StepOutput, b: &TeamBelief, r: &StepReward
             det(h, d);
         }
     }
-    for (t, s) in out.truth.humans.iter().zip(&out.truth.seen_by) {
+    let zones = truth.human_zones();
+    for ((t, s), z) in out.truth.humans.iter().zip(&out.truth.seen_by).zip(zones) {
         for v in [t.x, t.y, t.heading, t.speed] {
             h.extend_from_slice(&v.to_le_bytes());
         }
-        h.extend_from_slice(&[t.zone.unwrap_or(u8::MAX)]);
+        h.extend_from_slice(&[z.unwrap_or(u8::MAX)]);
         h.extend_from_slice(&s.to_le_bytes());
     }
     for r in &out.truth.robots {

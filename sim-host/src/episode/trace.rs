@@ -140,10 +140,11 @@ impl<W: Write> TraceWriter<W> {
             .humans
             .iter()
             .zip(&t.seen_by)
+            .zip(v.truth.human_zones())
             .enumerate()
-            .map(|(j, (h, s))| {
+            .map(|(j, ((h, s), zone))| {
                 json!({"id": j, "x": h.x, "y": h.y, "heading": h.heading, "speed": h.speed,
-                       "zone": h.zone, "visible": *s != 0, "seen_by": seen(*s)})
+                       "zone": zone, "visible": *s != 0, "seen_by": seen(*s)})
             })
             .collect();
         let kin = world.kinematics();

@@ -23,8 +23,9 @@
 //! * [`StepOutput::fixed`]: the same for each fixed camera (same `Camera`, same noise), its
 //!   detections only. [`StepOutput::team`] is every detection of the step in one list (robots
 //!   in index order, then fixed cameras) — what the team belief is fed.
-//! * [`StepOutput::truth`]: true human positions, headings, speeds and zones, which sensors saw
-//!   each human, and the true robot states.
+//! * [`StepOutput::truth`]: true human positions, headings and speeds, which sensors saw
+//!   each human, and the true robot states (a human's zone is looked up once, by the episode's
+//!   `GroundTruth`: `human_zones`).
 //!
 //! ## Randomness
 //!
@@ -99,8 +100,6 @@ pub struct HumanTruth {
     pub heading: f64,
     /// Speed, m/s.
     pub speed: f64,
-    /// Zone containing the position (`None`: corridor).
-    pub zone: Option<u8>,
 }
 
 /// Ground truth of one step.
@@ -276,7 +275,6 @@ impl World {
 
     fn sense(&mut self) {
         let grid = &self.site.map.grid;
-        let zm = &self.site.zone_map;
         let out = &mut self.out;
         let step = out.step;
         // Truth first (positions are what the cameras look at).
@@ -293,7 +291,6 @@ impl World {
                 y: h.y,
                 heading: h.heading,
                 speed: h.speed,
-                zone: zm.zone_of(xf, yf),
             };
             *p = [xf, yf];
         }
