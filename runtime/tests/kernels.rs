@@ -43,6 +43,19 @@ impl Owned {
     }
 }
 
+/// Runs `f` on `l` with the host's packed copy attached (the AVX-512 VNNI kernel, on an
+/// x86-64 CPU that has it; other x86-64 CPUs run the AVX2 kernel, and `f` sees `l` as it is
+/// on other hosts), so every comparison below also covers that kernel.
+fn on_packed(l: &QLinear<'_>, f: impl FnOnce(&QLinear<'_>)) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        let p = l.host_pack();
+        f(&l.with_host_pack(&p));
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    f(l);
+}
+
 /// The bias add saturates on every path (the AVX2 kernel's eight-row blocks included): rows
 /// whose products sum near ±2^28 with biases near ±2^31, at the common shifts and the others.
 #[test]
@@ -71,8 +84,11 @@ fn linear_saturates_the_bias_add_on_every_path() {
             .collect();
         let o = Owned::new(&w, &bias, &rq, cols);
         let (mut a, mut b) = (vec![0i64; rows], vec![0i64; rows]);
+        let mut p = vec![0i64; rows];
         linear(&o.view(), &x, &mut a, |v| v);
         linear_portable(&o.view(), &x, &mut b, |v| v);
+        on_packed(&o.view(), |l| linear(l, &x, &mut p, |v| v));
+        assert_eq!(p, b, "packed, shift {shift}");
         for r in 0..rows {
             let acc = (0..cols).fold(0i32, |s, c| {
                 s.wrapping_add(i32::from(w[r * cols + c]) * i32::from(x[c]))
@@ -263,6 +279,67 @@ proptest! {
         prop_assert_eq!(&got, &want);
     }
 
+    /// The host's packed kernel (AVX-512 VNNI: sixteen rows per vector, up to eight vectors
+    /// per block for one input and four for two to five) gives every input exactly the
+    /// portable kernel's outputs: layers of up to 200 rows (whole blocks, whole vectors and a
+    /// partial last one), widths odd and even, up to and past the widest it packs (128; a
+    /// wider layer runs another path), int8 and int16 inputs, inputs shorter than a row,
+    /// outputs shorter than the layer (the rest untouched), every row with its own
+    /// multiplier and shift, and biases near the saturation bounds.
+    #[test]
+    fn packed_kernel_equals_the_portable_one(
+        rows in 1usize..200,
+        cols in 1usize..140,
+        seed in any::<u64>(),
+        short in 0usize..3,
+    ) {
+        use cisense_runtime::policy::kernels::linear::{linear_portable, linear_tokens};
+        let mut s = seed;
+        let mut next = || { s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407); (s >> 33) as u32 };
+        let w: Vec<i8> = (0..rows * cols).map(|_| next() as i8).collect();
+        let bias: Vec<i32> = (0..rows)
+            .map(|_| match next() % 8 { 0 => i32::MAX - (next() % 4096) as i32, 1 => i32::MIN + (next() % 4096) as i32, _ => (next() as i32) >> (next() % 24) })
+            .collect();
+        let rq: Vec<Requant> = (0..rows)
+            .map(|_| Requant { m: cisense_runtime::q::Q15::from_bits((next() % (1 << 15)) as i16), shift: 1 + (next() % 62) as u8 })
+            .collect();
+        let o = Owned::new(&w, &bias, &rq, cols);
+        let xlen = cols.saturating_sub(short * cols / 3);
+        let x: Vec<Vec<i16>> = (0..5).map(|_| (0..xlen).map(|_| next() as i16).collect()).collect();
+        let x8: Vec<i8> = (0..xlen).map(|_| next() as i8).collect();
+        let len = rows.saturating_sub(short * rows / 3);
+        let want: Vec<Vec<i64>> = x.iter().map(|x| {
+            let mut out = vec![7i64; len];
+            linear_portable(&o.view(), x, &mut out, |v| v);
+            out
+        }).collect();
+        let mut want8 = vec![7i64; len];
+        linear_portable(&o.view(), &x8, &mut want8, |v| v);
+        let mut got = vec![vec![7i64; len]; 5];
+        let mut got8 = vec![7i64; len + 3];
+        on_packed(&o.view(), |l| {
+            linear(l, &x8, &mut got8, |v| v);
+            let [g0, g1, g2, g3, g4] = &mut got[..] else { unreachable!() };
+            linear(l, &x[0], g0, |v| v);
+            linear_tokens(&l, [&x[1][..], &x[2][..]], [&mut g1[..], &mut g2[..]], |v| v);
+            linear_tokens(&l, [&x[3][..], &x[4][..], &x[0][..]], [&mut g3[..], &mut g4[..], &mut g0[..]], |v| v);
+        });
+        prop_assert_eq!(&got, &want);
+        prop_assert_eq!(&got8[..len], &want8[..]);
+        prop_assert!(got8[len..].iter().all(|v| *v == 7) || len < rows);
+        let mut got5 = vec![vec![7i64; len]; 5];
+        on_packed(&o.view(), |l| {
+            let [g0, g1, g2, g3, g4] = &mut got5[..] else { unreachable!() };
+            linear_tokens(
+                &l,
+                [&x[0][..], &x[1][..], &x[2][..], &x[3][..], &x[4][..]],
+                [&mut g0[..], &mut g1[..], &mut g2[..], &mut g3[..], &mut g4[..]],
+                |v| v,
+            );
+        });
+        prop_assert_eq!(&got5, &want);
+    }
+
     /// The requantisation at its rounding boundaries: accumulators (the biases, the input
     /// being 0) placed within a few units of `(k + ½) · 2^s / m` for every shift, eight rows
     /// with their own multipliers and shifts per block, so the vector requantiser of the
@@ -291,7 +368,10 @@ proptest! {
         let (mut a, mut b) = (vec![0i64; rows], vec![0i64; rows]);
         linear(&o.view(), &[0i16], &mut a, |v| v);
         linear_portable(&o.view(), &[0i16], &mut b, |v| v);
-        prop_assert_eq!(a, b);
+        let mut p = vec![0i64; rows];
+        on_packed(&o.view(), |l| linear(l, &[0i16], &mut p, |v| v));
+        prop_assert_eq!(&a, &b);
+        prop_assert_eq!(&p, &b);
     }
 
     /// Softmax weights e_j / Σe within 2e-3 of the f64 softmax of the same Q.12 scores.

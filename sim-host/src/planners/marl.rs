@@ -89,6 +89,7 @@ impl MarlModel {
         let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
         let weights =
             Weights::from_bytes(bytes).map_err(|e| MarlError::Blob(path.to_path_buf(), e))?;
+        let weights = host_kernels(weights);
         let path: &'static Path = Box::leak(path.to_path_buf().into_boxed_path());
         Ok(MarlModel {
             path,
@@ -465,4 +466,19 @@ mod tests {
         let m = MarlModel::from_bytes(Path::new("r.cisw"), random_blob(7).1).unwrap();
         assert!(m.check(&s).unwrap_err().to_string().contains("map.width"));
     }
+}
+
+/// `w` with the packed copies the AVX-512 VNNI kernel runs on, on a CPU that has it (the
+/// same bits as every other kernel; several times fewer instructions per learned step), and
+/// `w` as it is elsewhere. The copies live, like the blob, for the life of the process.
+fn host_kernels(w: Weights<'static>) -> Weights<'static> {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use cisense_runtime::policy::kernels::linear::avx512;
+        if avx512::available() {
+            let pack: &'static _ = Box::leak(Box::new(w.host_pack()));
+            return w.with_host_pack(pack);
+        }
+    }
+    w
 }

@@ -134,6 +134,10 @@ pub struct QLinear<'a> {
     pub(crate) bias: &'a [u8],
     pub(crate) mult: &'a [u8],
     pub(crate) shift: &'a [u8],
+    /// The host's re-laid copy of `w` for the AVX-512 kernel ([`avx512::pack`]; empty: none).
+    /// Only [`avx512::HostPack`] sets it, from these very weights.
+    #[cfg(all(feature = "std", target_arch = "x86_64"))]
+    pub(crate) packed: &'a [i32],
 }
 
 impl<'a> QLinear<'a> {
@@ -161,6 +165,8 @@ impl<'a> QLinear<'a> {
             bias,
             mult,
             shift,
+            #[cfg(all(feature = "std", target_arch = "x86_64"))]
+            packed: &[],
         };
         if l.requants().all(|r| r.is_valid()) {
             Some(l)
@@ -259,6 +265,13 @@ where
     }
     #[cfg(all(feature = "std", target_arch = "x86_64"))]
     {
+        // SAFETY: the CPU has AVX-512 and VNNI (checked first).
+        if !l.packed.is_empty()
+            && avx512::available()
+            && unsafe { avx512::linear_tokens(l, [x], [out], &conv) }
+        {
+            return;
+        }
         if avx2::available() {
             // SAFETY: the CPU has AVX2 (checked just above).
             unsafe { avx2::linear(l, x, out, conv) };
@@ -273,6 +286,9 @@ where
 /// `vpmaddwd` on the i8 weights widened to i16, eight rows per block. The same products and
 /// wrapping i32 sums as the portable kernel in another order, so the same bits
 /// (`tests/kernels.rs` compares [`linear`] with [`linear_portable`] and a scalar reference).
+#[cfg(all(feature = "std", target_arch = "x86_64"))]
+pub mod avx512;
+
 #[cfg(all(feature = "std", target_arch = "x86_64"))]
 mod avx2 {
     use super::{dot_portable, portable_body, rescale_i32_in_range, QLinear};
@@ -351,7 +367,7 @@ mod avx2 {
 
     /// Rows the layer, its requantisers and an output of `out_len` all hold.
     #[inline]
-    fn usable_rows(l: &QLinear<'_>, out_len: usize) -> usize {
+    pub(super) fn usable_rows(l: &QLinear<'_>, out_len: usize) -> usize {
         out_len
             .min(l.w.len() / l.cols.max(1))
             .min(l.bias.len() / 4)
@@ -718,7 +734,16 @@ pub fn linear_tokens<const T: usize, I, O>(
         }
     }
     #[cfg(all(feature = "std", target_arch = "x86_64"))]
+    let mut outs = outs;
+    #[cfg(all(feature = "std", target_arch = "x86_64"))]
     {
+        // SAFETY: the CPU has AVX-512 and VNNI (checked first).
+        if !l.packed.is_empty()
+            && avx512::available()
+            && unsafe { avx512::linear_tokens(l, xs, outs.each_mut().map(|o| &mut o[..]), &conv) }
+        {
+            return;
+        }
         if avx2::available() {
             // SAFETY: the CPU has AVX2 (checked just above).
             unsafe { avx2::linear_tokens(l, xs, outs, conv) };
