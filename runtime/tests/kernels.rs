@@ -43,17 +43,27 @@ impl Owned {
     }
 }
 
-/// Runs `f` on `l` with the host's packed copy attached (the AVX-512 VNNI kernel, on an
-/// x86-64 CPU that has it; other x86-64 CPUs run the AVX2 kernel, and `f` sees `l` as it is
-/// on other hosts), so every comparison below also covers that kernel.
-fn on_packed(l: &QLinear<'_>, f: impl FnOnce(&QLinear<'_>)) {
+/// Runs `f` on `l` with the host's packed copy attached: on an x86-64 CPU, once with the
+/// AVX-512 VNNI kernel where the CPU has it (else the AVX2 one again) and once with the AVX2
+/// packed kernel; elsewhere `f` sees `l` as it is. So every comparison below also covers
+/// those kernels. (The switch is process-wide, and a test running beside this one may take
+/// either kernel meanwhile: the bits are the same.)
+fn on_packed<R>(l: &QLinear<'_>, mut f: impl FnMut(&QLinear<'_>) -> R) -> Vec<R> {
     #[cfg(target_arch = "x86_64")]
     {
+        use cisense_runtime::policy::kernels::linear::packed::use_avx512;
         let p = l.host_pack();
-        f(&l.with_host_pack(&p));
+        let out = [true, false]
+            .map(|avx512| {
+                use_avx512(avx512);
+                f(&l.with_host_pack(&p))
+            })
+            .into();
+        use_avx512(true);
+        out
     }
     #[cfg(not(target_arch = "x86_64"))]
-    f(l);
+    vec![f(l)]
 }
 
 /// The bias add saturates on every path (the AVX2 kernel's eight-row blocks included): rows
@@ -84,11 +94,15 @@ fn linear_saturates_the_bias_add_on_every_path() {
             .collect();
         let o = Owned::new(&w, &bias, &rq, cols);
         let (mut a, mut b) = (vec![0i64; rows], vec![0i64; rows]);
-        let mut p = vec![0i64; rows];
         linear(&o.view(), &x, &mut a, |v| v);
         linear_portable(&o.view(), &x, &mut b, |v| v);
-        on_packed(&o.view(), |l| linear(l, &x, &mut p, |v| v));
-        assert_eq!(p, b, "packed, shift {shift}");
+        for p in on_packed(&o.view(), |l| {
+            let mut p = vec![0i64; rows];
+            linear(l, &x, &mut p, |v| v);
+            p
+        }) {
+            assert_eq!(p, b, "packed, shift {shift}");
+        }
         for r in 0..rows {
             let acc = (0..cols).fold(0i32, |s, c| {
                 s.wrapping_add(i32::from(w[r * cols + c]) * i32::from(x[c]))
@@ -315,29 +329,30 @@ proptest! {
         }).collect();
         let mut want8 = vec![7i64; len];
         linear_portable(&o.view(), &x8, &mut want8, |v| v);
-        let mut got = vec![vec![7i64; len]; 5];
-        let mut got8 = vec![7i64; len + 3];
-        on_packed(&o.view(), |l| {
+        let runs = on_packed(&o.view(), |l| {
+            let mut got = vec![vec![7i64; len]; 5];
+            let mut got8 = vec![7i64; len + 3];
             linear(l, &x8, &mut got8, |v| v);
             let [g0, g1, g2, g3, g4] = &mut got[..] else { unreachable!() };
             linear(l, &x[0], g0, |v| v);
-            linear_tokens(&l, [&x[1][..], &x[2][..]], [&mut g1[..], &mut g2[..]], |v| v);
-            linear_tokens(&l, [&x[3][..], &x[4][..], &x[0][..]], [&mut g3[..], &mut g4[..], &mut g0[..]], |v| v);
-        });
-        prop_assert_eq!(&got, &want);
-        prop_assert_eq!(&got8[..len], &want8[..]);
-        prop_assert!(got8[len..].iter().all(|v| *v == 7) || len < rows);
-        let mut got5 = vec![vec![7i64; len]; 5];
-        on_packed(&o.view(), |l| {
+            linear_tokens(l, [&x[1][..], &x[2][..]], [&mut g1[..], &mut g2[..]], |v| v);
+            linear_tokens(l, [&x[3][..], &x[4][..], &x[0][..]], [&mut g3[..], &mut g4[..], &mut g0[..]], |v| v);
+            let mut got5 = vec![vec![7i64; len]; 5];
             let [g0, g1, g2, g3, g4] = &mut got5[..] else { unreachable!() };
             linear_tokens(
-                &l,
+                l,
                 [&x[0][..], &x[1][..], &x[2][..], &x[3][..], &x[4][..]],
                 [&mut g0[..], &mut g1[..], &mut g2[..], &mut g3[..], &mut g4[..]],
                 |v| v,
             );
+            (got, got8, got5)
         });
-        prop_assert_eq!(&got5, &want);
+        for (got, got8, got5) in runs {
+            prop_assert_eq!(&got, &want);
+            prop_assert_eq!(&got8[..len], &want8[..]);
+            prop_assert!(got8[len..].iter().all(|v| *v == 7) || len < rows);
+            prop_assert_eq!(&got5, &want);
+        }
     }
 
     /// The requantisation at its rounding boundaries: accumulators (the biases, the input
@@ -368,10 +383,14 @@ proptest! {
         let (mut a, mut b) = (vec![0i64; rows], vec![0i64; rows]);
         linear(&o.view(), &[0i16], &mut a, |v| v);
         linear_portable(&o.view(), &[0i16], &mut b, |v| v);
-        let mut p = vec![0i64; rows];
-        on_packed(&o.view(), |l| linear(l, &[0i16], &mut p, |v| v));
         prop_assert_eq!(&a, &b);
-        prop_assert_eq!(&p, &b);
+        for p in on_packed(&o.view(), |l| {
+            let mut p = vec![0i64; rows];
+            linear(l, &[0i16], &mut p, |v| v);
+            p
+        }) {
+            prop_assert_eq!(&p, &b);
+        }
     }
 
     /// Softmax weights e_j / Σe within 2e-3 of the f64 softmax of the same Q.12 scores.

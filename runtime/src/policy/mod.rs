@@ -75,5 +75,5 @@ pub mod synth;
 pub use blob::{BlobError, Weights};
 pub use float::{FloatLogits, FloatMessage, FloatPolicy, FloatWeights};
 #[cfg(all(feature = "std", target_arch = "x86_64"))]
-pub use kernels::linear::avx512::{HostPack, LayerPack};
+pub use kernels::linear::packed::{HostPack, LayerPack};
 pub use qpolicy::{Policy, PolicyError, QLogits, QProbe, QVals, RecurrentState, TeamKv};

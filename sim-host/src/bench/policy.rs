@@ -27,6 +27,20 @@ pub const DEFAULT_CASE: (usize, usize) = (5, 5);
 const WARMUP: usize = 10;
 const STEPS: usize = 101;
 
+/// Which dense kernels the bench runs (the bits are the same on every one).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Kernel {
+    /// What `cisense eval` and `run` use: the packed copies, AVX-512 VNNI where the CPU has
+    /// it, else AVX2.
+    Auto,
+    /// The packed copies on the AVX2 kernel even where AVX-512 is present.
+    Avx2Packed,
+    /// No packed copies: the row kernels the blob's own layout feeds (AVX2 `vpmaddwd` on an
+    /// x86-64 host, else portable) — what `Policy::new` on bare `Weights` runs.
+    Rows,
+}
+
 /// One case of the grid.
 #[derive(Clone, Debug, Serialize)]
 pub struct PolicyCase {
@@ -45,6 +59,8 @@ pub struct PolicyCase {
 /// What `cisense bench policy` reports.
 #[derive(Clone, Debug, Serialize)]
 pub struct PolicyBench {
+    /// The kernels asked for.
+    pub kernel: Kernel,
     /// MACs per robot-step, default case (5 robots, 5 visible humans).
     pub macs: u64,
     /// Median host ns per robot-step, default case.
@@ -117,20 +133,33 @@ fn time_case(w: &Weights<'_>, humans: usize, robots: usize) -> f64 {
     median(&mut samples)
 }
 
-/// Runs the grid (a second or two in release).
-pub fn bench_policy() -> PolicyBench {
+/// Runs the grid (a second or two in release) on `kernel`.
+pub fn bench_policy(kernel: Kernel) -> PolicyBench {
     let (_, blob) = synth::random_blob(1);
     let w = match Weights::from_bytes(&blob) {
         Ok(w) => w,
         Err(e) => {
             eprintln!("bench policy: test blob rejected: {e}");
             return PolicyBench {
+                kernel,
                 macs: 0,
                 ns_per_step: 0.0,
                 ram_bytes: 0,
                 weight_bytes: 0,
                 cases: Vec::new(),
             };
+        }
+    };
+    #[cfg(target_arch = "x86_64")]
+    let pack = w.host_pack();
+    #[cfg(target_arch = "x86_64")]
+    let w = {
+        use cisense_runtime::policy::kernels::linear::packed;
+        packed::use_avx512(kernel != Kernel::Avx2Packed);
+        if kernel == Kernel::Rows {
+            w
+        } else {
+            w.with_host_pack(&pack)
         }
     };
     let mut cases = Vec::new();
@@ -148,7 +177,10 @@ pub fn bench_policy() -> PolicyBench {
     }
     let (dr, dh) = DEFAULT_CASE;
     let ns_per_step = time_case(&w, dh, dr);
+    #[cfg(target_arch = "x86_64")]
+    cisense_runtime::policy::kernels::linear::packed::use_avx512(true);
     PolicyBench {
+        kernel,
         macs: arch::macs(dh, dr),
         ns_per_step,
         ram_bytes: core::mem::size_of::<Policy<'static>>()
@@ -161,7 +193,10 @@ pub fn bench_policy() -> PolicyBench {
 
 /// Prints the grid as a table.
 pub fn print_human(b: &PolicyBench) {
-    println!("policy bench (integer path, host, median per robot-step; observe + act)");
+    println!(
+        "policy bench (integer path, host, median per robot-step; observe + act; kernels {:?})",
+        b.kernel
+    );
     println!(
         "default case (5 robots, 5 humans): {} MACs, {:.1} µs/step; RAM {} B, weights {} B",
         b.macs,
@@ -191,7 +226,7 @@ mod tests {
 
     #[test]
     fn grid_and_json_shape() {
-        let b = bench_policy();
+        let b = bench_policy(Kernel::Auto);
         print_human(&b);
         assert_eq!(b.cases.len(), 9);
         assert_eq!(b.macs, arch::macs(5, 5));

@@ -20,6 +20,11 @@ pub struct PolicyArgs {
     /// Print one JSON object (`macs`, `ns_per_step`, `ram_bytes`, `weight_bytes`, `cases`).
     #[arg(long)]
     json: bool,
+    /// Dense kernels: `auto` (what `eval` and `run` use: AVX-512 VNNI where the CPU has it,
+    /// else AVX2, on the host's packed weight copies), `avx2-packed`, or `rows` (the blob's
+    /// own layout). The same bits on every one.
+    #[arg(long, value_enum, default_value_t = crate::bench::policy::Kernel::Auto)]
+    kernel: crate::bench::policy::Kernel,
 }
 
 /// Arguments of `cisense bench sim`.
@@ -43,7 +48,7 @@ pub fn run(b: Bench) -> Result<(), String> {
     match b {
         Bench::Sim(a) => sim(a),
         Bench::Policy(a) => {
-            let r = crate::bench::policy::bench_policy();
+            let r = crate::bench::policy::bench_policy(a.kernel);
             if a.json {
                 println!("{}", serde_json::to_string(&r).map_err(|e| e.to_string())?);
             } else {

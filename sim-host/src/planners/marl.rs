@@ -468,14 +468,14 @@ mod tests {
     }
 }
 
-/// `w` with the packed copies the AVX-512 VNNI kernel runs on, on a CPU that has it (the
-/// same bits as every other kernel; several times fewer instructions per learned step), and
-/// `w` as it is elsewhere. The copies live, like the blob, for the life of the process.
+/// `w` with the packed copies the host's fastest kernels run on (AVX-512 VNNI, else AVX2:
+/// the same bits as every other kernel; `cisense bench policy --kernel` compares them), on an
+/// x86-64 CPU with AVX2, and `w` as it is elsewhere. The copies live, like the blob, for the life of the process.
 fn host_kernels(w: Weights<'static>) -> Weights<'static> {
     #[cfg(target_arch = "x86_64")]
     {
-        use cisense_runtime::policy::kernels::linear::avx512;
-        if avx512::available() {
+        use cisense_runtime::policy::kernels::linear::packed;
+        if packed::available() {
             let pack: &'static _ = Box::leak(Box::new(w.host_pack()));
             return w.with_host_pack(pack);
         }

@@ -134,8 +134,8 @@ pub struct QLinear<'a> {
     pub(crate) bias: &'a [u8],
     pub(crate) mult: &'a [u8],
     pub(crate) shift: &'a [u8],
-    /// The host's re-laid copy of `w` for the AVX-512 kernel ([`avx512::pack`]; empty: none).
-    /// Only [`avx512::HostPack`] sets it, from these very weights.
+    /// The host's re-laid copy of `w` for the AVX-512 kernel ([`packed::LayerPack`]; empty: none).
+    /// Only [`QLinear::with_host_pack`] sets it, from these very weights.
     #[cfg(all(feature = "std", target_arch = "x86_64"))]
     pub(crate) packed: &'a [i32],
 }
@@ -265,11 +265,7 @@ where
     }
     #[cfg(all(feature = "std", target_arch = "x86_64"))]
     {
-        // SAFETY: the CPU has AVX-512 and VNNI (checked first).
-        if !l.packed.is_empty()
-            && avx512::available()
-            && unsafe { avx512::linear_tokens(l, [x], [out], &conv) }
-        {
+        if packed::linear_tokens(l, [x], [out], &conv) {
             return;
         }
         if avx2::available() {
@@ -287,10 +283,11 @@ where
 /// wrapping i32 sums as the portable kernel in another order, so the same bits
 /// (`tests/kernels.rs` compares [`linear`] with [`linear_portable`] and a scalar reference).
 #[cfg(all(feature = "std", target_arch = "x86_64"))]
-pub mod avx512;
+pub mod packed;
 
 #[cfg(all(feature = "std", target_arch = "x86_64"))]
 mod avx2 {
+    pub(super) use super::rescale_i32_in_range as rescale_in_range;
     use super::{dot_portable, portable_body, rescale_i32_in_range, QLinear};
     use crate::policy::arch::GRU_IN;
     use core::arch::x86_64::{
@@ -359,10 +356,14 @@ mod avx2 {
             return None;
         }
         let mut xb = [0i16; MAX_COLS];
+        // Checked, not branched, per entry, so that the copy vectorises.
+        let mut fits = true;
         for (d, v) in xb.iter_mut().zip(x.iter().take(cols)) {
-            *d = i16::try_from((*v).into()).ok()?;
+            let v: i32 = (*v).into();
+            fits &= i32::from(v as i16) == v;
+            *d = v as i16;
         }
-        Some(xb)
+        fits.then_some(xb)
     }
 
     /// Rows the layer, its requantisers and an output of `out_len` all hold.
@@ -599,7 +600,7 @@ mod avx2 {
     /// The eight lanes.
     #[inline]
     #[target_feature(enable = "avx2")]
-    fn store(v: __m256i) -> [i32; 8] {
+    pub(super) fn store(v: __m256i) -> [i32; 8] {
         let mut o = [0i32; 8];
         // SAFETY: `o` is 32 bytes.
         unsafe { _mm256_storeu_si256(o.as_mut_ptr().cast(), v) };
@@ -615,7 +616,12 @@ mod avx2 {
     /// floor division commutes with adding a multiple of the divisor.
     #[inline]
     #[target_feature(enable = "avx2")]
-    fn requant8(acc: __m256i, bias: __m256i, m: __m256i, shift: __m256i) -> Option<[i32; 8]> {
+    pub(super) fn requant8(
+        acc: __m256i,
+        bias: __m256i,
+        m: __m256i,
+        shift: __m256i,
+    ) -> Option<[i32; 8]> {
         let in_range = _mm256_and_si256(
             _mm256_cmpgt_epi32(shift, _mm256_setzero_si256()),
             _mm256_cmpgt_epi32(_mm256_set1_epi32(63), shift),
@@ -737,11 +743,7 @@ pub fn linear_tokens<const T: usize, I, O>(
     let mut outs = outs;
     #[cfg(all(feature = "std", target_arch = "x86_64"))]
     {
-        // SAFETY: the CPU has AVX-512 and VNNI (checked first).
-        if !l.packed.is_empty()
-            && avx512::available()
-            && unsafe { avx512::linear_tokens(l, xs, outs.each_mut().map(|o| &mut o[..]), &conv) }
-        {
+        if packed::linear_tokens(l, xs, outs.each_mut().map(|o| &mut o[..]), &conv) {
             return;
         }
         if avx2::available() {
