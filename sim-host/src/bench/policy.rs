@@ -28,7 +28,8 @@ const WARMUP: usize = 10;
 const STEPS: usize = 101;
 
 /// Which dense kernels the bench runs (the bits are the same on every one).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "kebab-case")]
 pub enum Kernel {
     /// What `cisense eval` and `run` use: the packed copies, AVX-512 VNNI where the CPU has
