@@ -23,7 +23,10 @@
 //! Kernel layout for the target: each output row is a contiguous run of int8 weights over a
 //! contiguous activation run, the shape CMSIS-NN's `arm_nn_vec_mat_mult_t_s8` consumes with
 //! `SXTB16` + `SMLAD` (two 16-bit MACs per cycle): the DSP kernels of [`linear`] run it at
-//! ≈ 1.5 instructions per MAC on a Cortex-M4 without changing the blob.
+//! ≈ 1.5 instructions per MAC on a Cortex-M4 without changing the blob. An x86-64 host can
+//! attach a second, column-pair-major copy of each layer (`std` only:
+//! `linear::packed`, made by `Weights::host_pack`), which its AVX-512 VNNI or AVX2 kernels
+//! read with the rows in the vector lanes; every path gives the same bits.
 pub mod attention;
 pub mod gru;
 pub mod linear;

@@ -12,7 +12,7 @@
 //! requantisation — no horizontal sums. Up to five inputs share every weight load.
 //!
 //! Two kernels read the copy: sixteen rows per `vpdpwssd` where the CPU has AVX-512 VNNI
-//! ([`avx512`]), eight per `vpmaddwd` + `vpaddd` on any AVX2 CPU ([`avx2`]). Both are the
+//! (`avx512`), eight per `vpmaddwd` + `vpaddd` on any AVX2 CPU (`avx2`). Both are the
 //! wrapping forms (not `vpdpwssds`): each i8 × i16 product fits i32, and the pair and the
 //! accumulator are summed mod 2^32, as the portable kernel sums. The order of the terms
 //! changes no bit (`tests/kernels.rs` compares every path with the portable kernel and a
