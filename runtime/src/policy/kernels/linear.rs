@@ -134,7 +134,8 @@ pub struct QLinear<'a> {
     pub(crate) bias: &'a [u8],
     pub(crate) mult: &'a [u8],
     pub(crate) shift: &'a [u8],
-    /// The host's re-laid copy of `w` for the AVX-512 kernel ([`packed::LayerPack`]; empty: none).
+    /// The host's re-laid copy of `w` for the packed kernels ([`packed::LayerPack`]; empty:
+    /// none).
     /// Only [`QLinear::with_host_pack`] sets it, from these very weights.
     #[cfg(all(feature = "std", target_arch = "x86_64"))]
     pub(crate) packed: &'a [i32],
@@ -277,14 +278,16 @@ where
     linear_portable(l, x, out, conv)
 }
 
-/// The AVX2 kernel, for x86-64 hosts that have it (the simulation host and the trainer run
-/// every learned episode through these kernels; the robot targets never build this):
-/// `vpmaddwd` on the i8 weights widened to i16, eight rows per block. The same products and
-/// wrapping i32 sums as the portable kernel in another order, so the same bits
-/// (`tests/kernels.rs` compares [`linear`] with [`linear_portable`] and a scalar reference).
+/// The host's packed copies and the kernels that read them (AVX-512 VNNI, AVX2), tried
+/// first where a layer has a copy.
 #[cfg(all(feature = "std", target_arch = "x86_64"))]
 pub mod packed;
 
+/// The AVX2 row kernel, for x86-64 hosts that have it, on layers without a packed copy (the
+/// robot targets never build this):
+/// `vpmaddwd` on the i8 weights widened to i16, eight rows per block. The same products and
+/// wrapping i32 sums as the portable kernel in another order, so the same bits
+/// (`tests/kernels.rs` compares [`linear`] with [`linear_portable`] and a scalar reference).
 #[cfg(all(feature = "std", target_arch = "x86_64"))]
 mod avx2 {
     pub(super) use super::rescale_i32_in_range as rescale_in_range;
