@@ -161,6 +161,7 @@ fn write_merge_regressions() {
         horizon: 20,
         scenario_digest: Scenario::default().digest(),
         version: "test".into(),
+        paper_policy: None,
     };
     let rows: Vec<Row> = (0..c.episodes())
         .map(|i| {

@@ -108,7 +108,7 @@ pub fn export_blob(
 
 /// Runs `methods` (names of `cisense eval`'s registry: the baselines, `marl` / `marl-raw` the
 /// quantised blob behind the shield / raw, `marl-float` / `marl-float-raw` its f32 reference,
-/// `marl-sampled`) on `episodes` evaluation seeds from `seed_base` per team size, through
+/// `marl-sampled`, `marl-paper` the same blob as the paper-observation ablation) on `episodes` evaluation seeds from `seed_base` per team size, through
 /// eval's own harness; returns the suite's configuration and rows (summarise them with
 /// `cisense_sim_host::eval::summary`).
 #[allow(clippy::too_many_arguments)]
@@ -137,11 +137,17 @@ pub fn compare(
         scenario_digest: scenario.digest(),
         version: env!("CARGO_PKG_VERSION").to_string(),
         policy: None,
+        paper_policy: None,
     };
     let mut base = Baselines::prepare(site.clone(), &parsed, sizes).map_err(TrainError::sim)?;
     if parsed.iter().any(|m| m.needs_policy()) {
-        let model = MarlModel::from_bytes(blob.0, blob.1).map_err(TrainError::sim)?;
+        let model = MarlModel::from_bytes(blob.0, blob.1.clone()).map_err(TrainError::sim)?;
         base.set_marl(model).map_err(TrainError::sim)?;
+    }
+    // `marl-paper` runs the same blob (then a paper-mode one: the ablation's checkpoints).
+    if parsed.iter().any(|m| m.needs_paper_policy()) {
+        let model = MarlModel::from_bytes(blob.0, blob.1).map_err(TrainError::sim)?;
+        base.set_marl_paper(model).map_err(TrainError::sim)?;
     }
     if parsed.iter().any(|m| m.needs_float()) {
         base.set_float(fw.clone()).map_err(TrainError::sim)?;

@@ -8,6 +8,9 @@ use crate::eval::{
 
 /// The shipped policy (trained with 5 robots, used zero-shot for other team sizes).
 pub const DEFAULT_POLICY: &str = "weights/policies/marl-n5.cisw";
+/// The paper-observation ablation's blob (issue 19's `marl-paper` row; the main suite adds the
+/// row when it exists).
+pub const DEFAULT_PAPER_POLICY: &str = "weights/policies/marl-paper.cisw";
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 use std::time::Instant;
@@ -24,14 +27,19 @@ pub struct Args {
     /// and the deterministic fc, mcpp, pm; `reward.csv`, `reward.png`, Pearson R per task).
     #[arg(long, default_value = "main")]
     suite: String,
-    /// Methods, comma-separated (fc, ws, mcpp, pm, sf, marl, random, still; reference rows: wsd =
-    /// WS with the discrete actions, wsc = coordinated WS, wsdc = both). Default: the five
-    /// baselines (fc, ws, mcpp, pm, sf), plus marl when the policy blob exists.
+    /// Methods, comma-separated (fc, ws, mcpp, pm, sf, marl, marl-raw, marl-paper, random,
+    /// still; reference rows: wsd = WS with the discrete actions, wsc = coordinated WS, wsdc =
+    /// both). Default: the five baselines (fc, ws, mcpp, pm, sf), plus marl and marl-raw when
+    /// the policy blob exists, and in the main suite marl-paper when its blob exists.
     #[arg(long)]
     methods: Option<String>,
     /// Policy blob for the marl method.
     #[arg(long, default_value = DEFAULT_POLICY)]
     policy: PathBuf,
+    /// Paper-observation blob for the marl-paper ablation row (the same from-scratch recipe on
+    /// this frame's detections only). The main suite adds the row when the file exists.
+    #[arg(long, default_value = DEFAULT_PAPER_POLICY)]
+    paper_policy: PathBuf,
     /// Team sizes, comma-separated (FC: number of fixed cameras). Default: the suite's
     /// (main 3,4,5; scale 1…10; ood 5; reward 5).
     #[arg(long)]
@@ -109,6 +117,7 @@ impl Args {
             suite: suite.into(),
             methods: None,
             policy,
+            paper_policy: DEFAULT_PAPER_POLICY.into(),
             robots: None,
             scenarios: None,
             seed_base: EVAL_SEED_MIN,
@@ -185,6 +194,9 @@ pub fn run(a: Args) -> Result<(), String> {
         None if a.policy.exists() => {
             let mut m = Method::MAIN.to_vec();
             m.extend([Method::Marl, Method::MarlRaw]);
+            if a.suite == "main" && a.paper_policy.exists() {
+                m.push(Method::MarlPaper);
+            }
             m
         }
         None => {
@@ -195,15 +207,13 @@ pub fn run(a: Args) -> Result<(), String> {
             Method::MAIN.to_vec()
         }
     };
-    let policy = if methods.iter().any(|m| m.needs_policy()) {
-        let bytes = std::fs::read(&a.policy)
-            .map_err(|e| format!("cannot read policy blob {}: {e}", a.policy.display()))?;
-        Some(PolicyRef {
-            path: a.policy.display().to_string(),
-            digest: blake3::hash(&bytes).to_hex().to_string(),
-        })
-    } else {
-        None
+    let policy = match methods.iter().any(|m| m.needs_policy()) {
+        true => Some(policy_ref(&a.policy)?),
+        false => None,
+    };
+    let paper = match methods.iter().any(|m| m.needs_paper_policy()) {
+        true => Some(policy_ref(&a.paper_policy)?),
+        false => None,
     };
     if a.suite == "hybrid" && a.robots.is_some() {
         return Err(format!(
@@ -242,7 +252,7 @@ pub fn run(a: Args) -> Result<(), String> {
     if !COMPOSITE.contains(&a.suite.as_str()) {
         let methods: Vec<String> = methods.iter().map(|m| m.name().to_string()).collect();
         let scenario = super::load_scenario(a.scenario.as_deref())?;
-        let cfg = suite_config(&a, &scenario, methods, robots, scenarios, policy)?;
+        let cfg = suite_config(&a, &scenario, methods, robots, scenarios, policy, paper)?;
         return run_one(&a, &scenario, &cfg, shard, &a.out, true);
     }
     // A composite suite: one ordinary suite per part in OUT/<part>/, then combined. Every
@@ -263,7 +273,7 @@ pub fn run(a: Args) -> Result<(), String> {
     let parts = plan.parts().map_err(|e| format!("eval: {e}"))?;
     let configs = parts
         .iter()
-        .map(|p| part_config(&a, p, scenarios, &policy))
+        .map(|p| part_config(&a, p, scenarios, &policy, &paper))
         .collect::<Result<Vec<_>, _>>()?;
     prepare_dir(&a.out).map_err(|e| e.to_string())?;
     plan.write(&a.out).map_err(|e| e.to_string())?;
@@ -291,7 +301,7 @@ pub fn run(a: Args) -> Result<(), String> {
         bar.finish_and_clear();
         let cfgs = found
             .iter()
-            .map(|p| part_config(&a, p, scenarios, &policy))
+            .map(|p| part_config(&a, p, scenarios, &policy, &paper))
             .collect::<Result<Vec<_>, _>>()?;
         run_parts(&found, &cfgs);
     }
@@ -309,12 +319,24 @@ pub fn run(a: Args) -> Result<(), String> {
     Ok(())
 }
 
-/// The configuration of one part of a composite suite (the policy only where a method runs it).
+/// A blob by path and the digest of its bytes.
+fn policy_ref(path: &std::path::Path) -> Result<PolicyRef, String> {
+    let bytes = std::fs::read(path)
+        .map_err(|e| format!("cannot read policy blob {}: {e}", path.display()))?;
+    Ok(PolicyRef {
+        path: path.display().to_string(),
+        digest: blake3::hash(&bytes).to_hex().to_string(),
+    })
+}
+
+/// The configuration of one part of a composite suite (the policies only where a method runs
+/// them).
 fn part_config(
     a: &Args,
     p: &Part,
     scenarios: usize,
     policy: &Option<PolicyRef>,
+    paper: &Option<PolicyRef>,
 ) -> Result<SuiteConfig, String> {
     let methods: Vec<String> = p.methods.iter().map(|m| m.name().to_string()).collect();
     let policy = match (&p.policy, p.methods.iter().any(|m| m.needs_policy())) {
@@ -330,8 +352,19 @@ fn part_config(
             })
         }
     };
-    suite_config(a, &p.scenario, methods, p.robots.clone(), scenarios, policy)
-        .map_err(|e| format!("part `{}`: {e}", p.name))
+    let paper = paper
+        .clone()
+        .filter(|_| p.methods.iter().any(|m| m.needs_paper_policy()));
+    suite_config(
+        a,
+        &p.scenario,
+        methods,
+        p.robots.clone(),
+        scenarios,
+        policy,
+        paper,
+    )
+    .map_err(|e| format!("part `{}`: {e}", p.name))
 }
 
 /// A progress bar of `len` steps.
@@ -355,6 +388,7 @@ fn suite_config(
     robots: Vec<usize>,
     scenarios: usize,
     policy: Option<PolicyRef>,
+    paper_policy: Option<PolicyRef>,
 ) -> Result<SuiteConfig, String> {
     let cfg = SuiteConfig {
         suite: a.suite.clone(),
@@ -366,6 +400,7 @@ fn suite_config(
         scenario_digest: scenario.digest(),
         version: env!("CARGO_PKG_VERSION").to_string(),
         policy,
+        paper_policy,
     };
     if cfg.horizon == 0 {
         return Err("--steps must be at least 1".into());

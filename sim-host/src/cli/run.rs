@@ -15,12 +15,15 @@ use std::time::Instant;
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// Planner: any method of `cisense eval` (random, still, fc, ws, mcpp, pm, sf, marl, marl-raw,
-    /// …; FC: `--robots` fixed cameras, no robots).
+    /// marl-paper, …; FC: `--robots` fixed cameras, no robots).
     #[arg(long, default_value = "random")]
     planner: String,
     /// Policy blob of the `marl` methods.
     #[arg(long, default_value = super::eval::DEFAULT_POLICY)]
     policy: PathBuf,
+    /// Paper-observation blob of the `marl-paper` ablation.
+    #[arg(long, default_value = super::eval::DEFAULT_PAPER_POLICY)]
+    paper_policy: PathBuf,
     /// Team size N (default: the scenario's `robots.count`).
     #[arg(long)]
     robots: Option<usize>,
@@ -67,6 +70,10 @@ pub fn run(a: Args) -> Result<(), String> {
     if m.needs_policy() {
         let model = MarlModel::load(&a.policy).map_err(|e| e.to_string())?;
         base.set_marl(model).map_err(|e| e.to_string())?;
+    }
+    if m.needs_paper_policy() {
+        let model = MarlModel::load(&a.paper_policy).map_err(|e| e.to_string())?;
+        base.set_marl_paper(model).map_err(|e| e.to_string())?;
     }
     let team = base.team(m, n);
     scenario.robots.count = team.robots;

@@ -101,6 +101,14 @@ pub fn check_config(cfg: &SuiteConfig) -> Result<(), String> {
     {
         return Err(bad("method marl without a policy".into()));
     }
+    if cfg
+        .methods
+        .iter()
+        .any(|m| Method::parse(m).is_ok_and(|m| m.needs_paper_policy()))
+        && cfg.paper_policy.is_none()
+    {
+        return Err(bad("method marl-paper without a paper-mode policy".into()));
+    }
     Ok(())
 }
 
@@ -249,6 +257,7 @@ mod tests {
             horizon: 20,
             scenario_digest: crate::scenario::Scenario::default().digest(),
             version: "test".into(),
+            paper_policy: None,
         }
     }
 

@@ -335,6 +335,39 @@ fn main_claims(dir: &Path, out: &mut Vec<Claim>) {
             "no PM rows at n = 3 and 4".into(),
         )),
     }
+    out.extend(ablation_claim(&s, &sizes));
+}
+
+const A1: &str =
+    "The team belief as the policy's input beats the paper's observation (issue 19's ablation)";
+
+/// A1: `marl` − `marl-paper` (the same from-scratch recipe and budget on the paper's
+/// observation), paired over seeds, in every task × n — what the belief input adds. Our claim,
+/// not the paper's: checked only where the suite ran both rows (the ablation's blob is
+/// optional), never reported as not run.
+fn ablation_claim(s: &Suite, sizes: &[usize]) -> Option<Claim> {
+    if !(s.has("marl") && s.has("marl-paper")) {
+        return None;
+    }
+    let (mut won, mut total, mut cells) = (0, 0, Vec::new());
+    for task in TASKS {
+        for &n in sizes {
+            let d = paired_between((&s.rows, "marl", n), (&s.rows, "marl-paper", n), task);
+            total += 1;
+            won += usize::from(wins(d));
+            cells.push(format!("{task} n={n} {}", d.map_or("–".into(), pm)));
+        }
+    }
+    Some(Claim {
+        id: "A1",
+        suite: "main",
+        claim: A1,
+        test: format!(
+            "MARL − MARL-paper, paired over seeds, < −{SIGNIFICANT} SE in every task × n"
+        ),
+        measured: format!("{won} of {total} won: {}", cells.join("; ")),
+        verdict: verdict(total > 0 && won == total),
+    })
 }
 
 const O1: &str = "Most methods show only minor variations under Sparse, Crowded and Long Dwell";
@@ -923,9 +956,14 @@ mod tests {
 
     /// A main suite of crafted rows: `error(method, n, scenario)` for all three tasks.
     fn crafted(dir: &Path, error: impl Fn(&str, usize, usize) -> f64) {
+        crafted_with(dir, &["fc", "ws", "marl"], error)
+    }
+
+    /// [`crafted`] with these methods.
+    fn crafted_with(dir: &Path, methods: &[&str], error: impl Fn(&str, usize, usize) -> f64) {
         let cfg = SuiteConfig {
             suite: "main".into(),
-            methods: vec!["fc".into(), "ws".into(), "marl".into()],
+            methods: methods.iter().map(|m| m.to_string()).collect(),
             robots: vec![3, 4, 5],
             scenarios: 6,
             seed_base: 1_000_000_000,
@@ -936,6 +974,12 @@ mod tests {
                 path: "crafted.cisw".into(),
                 digest: "0".repeat(64),
             }),
+            paper_policy: methods
+                .contains(&"marl-paper")
+                .then(|| crate::eval::PolicyRef {
+                    path: "crafted-paper.cisw".into(),
+                    digest: "1".repeat(64),
+                }),
         };
         let mut rows = Vec::new();
         let mut timings = Vec::new();
@@ -1006,6 +1050,31 @@ mod tests {
         assert_eq!(verdict_of(b.path(), "M4"), Verdict::DoesNotHold);
         let t = table(&check(b.path()));
         assert!(t.contains("| M1 |") && t.contains("**does not hold**") && t.contains("not run"));
+    }
+
+    /// A1 is checked only where the suite ran `marl` beside `marl-paper`, and holds only if
+    /// `marl` wins every task × n.
+    #[test]
+    fn the_ablation_claim_needs_both_rows_and_every_cell() {
+        let wiggle = |s: usize| 0.01 * (s % 3) as f64;
+        let a = tempfile::tempdir().unwrap();
+        crafted(a.path(), |_, n, s| 10.0 - n as f64 + wiggle(s));
+        assert!(check(a.path()).iter().all(|c| c.id != "A1"));
+        let b = tempfile::tempdir().unwrap();
+        let better = |m: &str, n: usize, s: usize| match m {
+            "marl" => 10.0 - n as f64 + wiggle(s),
+            _ => 11.0 - n as f64 + 2.0 * wiggle(s),
+        };
+        crafted_with(b.path(), &["ws", "marl", "marl-paper"], better);
+        assert_eq!(verdict_of(b.path(), "A1"), Verdict::Holds);
+        let c = tempfile::tempdir().unwrap();
+        crafted_with(c.path(), &["ws", "marl", "marl-paper"], |m, n, s| {
+            match (m, n) {
+                ("marl-paper", 4) => 1.0,
+                _ => better(m, n, s),
+            }
+        });
+        assert_eq!(verdict_of(c.path(), "A1"), Verdict::DoesNotHold);
     }
 
     #[test]

@@ -21,6 +21,7 @@ use crate::planners::wsd::WsdPlanner;
 use crate::planners::{Planner, RandomPlanner, StillPlanner};
 use crate::sensors::camera::{Camera, Pose};
 use crate::world::Site;
+use cisense_runtime::policy::arch::Obs;
 use cisense_runtime::policy::float::FloatWeights;
 use cisense_runtime::shield::Shield;
 use std::collections::BTreeMap;
@@ -58,6 +59,11 @@ pub enum Method {
     Marl,
     /// The same policy without the shield: its greedy action executed as is (ablation row).
     MarlRaw,
+    /// The paper-observation ablation (issue 19): a policy trained by the same from-scratch
+    /// recipe and budget on the paper's observation (this frame's detections only, no belief
+    /// tokens), quantised, behind the shield — what the belief input adds is `marl` − this
+    /// row (needs a paper-mode blob, `--paper-policy`).
+    MarlPaper,
     /// The same quantised policy, actions sampled from its distribution (the reward analysis's
     /// varied behaviour).
     MarlSampled,
@@ -83,6 +89,7 @@ impl Method {
         Method::Still,
         Method::Marl,
         Method::MarlRaw,
+        Method::MarlPaper,
         Method::MarlSampled,
         Method::MarlFloat,
         Method::MarlFloatRaw,
@@ -106,6 +113,7 @@ impl Method {
             Method::Still => "still",
             Method::Marl => "marl",
             Method::MarlRaw => "marl-raw",
+            Method::MarlPaper => "marl-paper",
             Method::MarlSampled => "marl-sampled",
             Method::MarlFloat => "marl-float",
             Method::MarlFloatRaw => "marl-float-raw",
@@ -127,6 +135,7 @@ impl Method {
             Method::Still => "Still",
             Method::Marl => "MARL",
             Method::MarlRaw => "MARL-raw",
+            Method::MarlPaper => "MARL-paper",
             Method::MarlSampled => "MARL-sampled",
             Method::MarlFloat => "MARL-float",
             Method::MarlFloatRaw => "MARL-float-raw",
@@ -136,6 +145,11 @@ impl Method {
     /// Whether the method runs the quantised policy (and so needs a policy blob).
     pub fn needs_policy(self) -> bool {
         matches!(self, Method::Marl | Method::MarlRaw | Method::MarlSampled)
+    }
+
+    /// Whether the method runs the paper-observation blob (the `marl-paper` ablation).
+    pub fn needs_paper_policy(self) -> bool {
+        self == Method::MarlPaper
     }
 
     /// Whether the method runs the f32 reference (and so needs float weights).
@@ -199,6 +213,7 @@ pub struct Baselines {
     /// refused ([`Baselines::make_planner`]), every other method still runs.
     failed: BTreeMap<(Method, usize), String>,
     marl: Option<MarlModel>,
+    paper: Option<MarlModel>,
     float: Option<FloatWeights<Vec<f32>>>,
     shield: Option<Arc<Shield>>,
 }
@@ -223,6 +238,7 @@ impl Baselines {
             pm: BTreeMap::new(),
             failed: BTreeMap::new(),
             marl: None,
+            paper: None,
             float: None,
             shield: None,
             site: site.clone(),
@@ -280,6 +296,23 @@ impl Baselines {
             .check(&self.site.scenario)
             .map_err(|e| EvalError::Plan(e.to_string()))?;
         self.marl = Some(model);
+        self.build_shield()
+    }
+
+    /// Sets the paper-observation blob the `marl-paper` ablation runs (checked against the
+    /// site's scenario; a blob that reads the belief is refused, or the row would not be the
+    /// ablation its name says).
+    pub fn set_marl_paper(&mut self, model: MarlModel) -> Result<(), EvalError> {
+        if model.weights.obs != Obs::Paper {
+            return Err(EvalError::Plan(format!(
+                "marl-paper needs a paper-observation blob; this one reads the `{}` tokens",
+                model.weights.obs.name()
+            )));
+        }
+        model
+            .check(&self.site.scenario)
+            .map_err(|e| EvalError::Plan(e.to_string()))?;
+        self.paper = Some(model);
         self.build_shield()
     }
 
@@ -341,6 +374,13 @@ impl Baselines {
                 .map(|m| PolicyWeights::Quantised(m.weights))
                 .ok_or_else(|| EvalError::Plan(format!("{method} needs a policy blob (--policy)")))
         };
+        let paper = || {
+            self.paper
+                .map(|m| PolicyWeights::Quantised(m.weights))
+                .ok_or_else(|| {
+                    EvalError::Plan(format!("{method} needs a paper-mode blob (--paper-policy)"))
+                })
+        };
         let float = || {
             self.float
                 .as_ref()
@@ -375,6 +415,7 @@ impl Baselines {
             Method::Still => Box::new(StillPlanner),
             Method::Marl => marl(blob()?, Acting::Shielded),
             Method::MarlRaw => marl(blob()?, Acting::Greedy),
+            Method::MarlPaper => marl(paper()?, Acting::Shielded),
             Method::MarlSampled => marl(blob()?, Acting::Sampled),
             Method::MarlFloat => marl(float()?, Acting::Shielded),
             Method::MarlFloatRaw => marl(float()?, Acting::Greedy),

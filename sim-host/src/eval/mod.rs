@@ -166,6 +166,10 @@ pub struct SuiteConfig {
     /// The policy blob the `marl` method runs, and the BLAKE3 digest of its bytes.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub policy: Option<PolicyRef>,
+    /// The paper-observation blob the `marl-paper` ablation runs (absent otherwise, so the
+    /// configurations and digests of suites without that row are what they were).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub paper_policy: Option<PolicyRef>,
 }
 
 /// A policy blob by path and content digest (the digest is what binds results to weights).
@@ -321,17 +325,29 @@ pub fn prepare(scenario: &Scenario, cfg: &SuiteConfig) -> Result<Baselines, Eval
             .policy
             .as_ref()
             .ok_or_else(|| EvalError::Usage("method marl needs --policy".into()))?;
-        let model = MarlModel::load(std::path::Path::new(&p.path))
-            .map_err(|e| EvalError::Plan(e.to_string()))?;
-        if blake3::hash(model.bytes).to_hex().as_str() != p.digest {
-            return Err(EvalError::Plan(format!(
-                "policy blob {} changed during the run",
-                p.path
-            )));
-        }
-        base.set_marl(model)?;
+        base.set_marl(load_checked(p)?)?;
+    }
+    if methods.iter().any(|m| m.needs_paper_policy()) {
+        let p = cfg
+            .paper_policy
+            .as_ref()
+            .ok_or_else(|| EvalError::Usage("method marl-paper needs --paper-policy".into()))?;
+        base.set_marl_paper(load_checked(p)?)?;
     }
     Ok(base)
+}
+
+/// The blob `p` names, refused if its bytes are no longer the ones the suite was started with.
+fn load_checked(p: &PolicyRef) -> Result<MarlModel, EvalError> {
+    let model = MarlModel::load(std::path::Path::new(&p.path))
+        .map_err(|e| EvalError::Plan(e.to_string()))?;
+    if blake3::hash(model.bytes).to_hex().as_str() != p.digest {
+        return Err(EvalError::Plan(format!(
+            "policy blob {} changed during the run",
+            p.path
+        )));
+    }
+    Ok(model)
 }
 
 /// The site of `scenario` with every human route computed. The last site built is kept: the

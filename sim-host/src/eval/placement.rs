@@ -196,6 +196,7 @@ pub fn search(
         scenario_digest: base.digest(),
         version: env!("CARGO_PKG_VERSION").to_string(),
         policy: policy.cloned(),
+        paper_policy: None,
     };
     let b = super::prepare(&base, &cfg)?;
     let map = &b.site().map;

@@ -179,6 +179,7 @@ mod tests {
             scenario_digest: String::new(),
             version: String::new(),
             policy: None,
+            paper_policy: None,
         }
     }
 

@@ -14,6 +14,7 @@ fn cfg(methods: &[&str], robots: &[usize], scenarios: usize) -> SuiteConfig {
         horizon: 20,
         scenario_digest: Scenario::default().digest(),
         version: "test".into(),
+        paper_policy: None,
     }
 }
 
@@ -196,6 +197,45 @@ fn marl_runs_through_the_runtime_policy_reproducibly() {
     // A digest that does not match the file is refused.
     c.policy.as_mut().unwrap().digest = "0".repeat(64);
     assert!(run_suite(&scenario, &c, Shard::ALL, 1, &|| {}).is_err());
+}
+
+/// The `marl-paper` ablation row is the `marl` planner over a paper-observation blob: the
+/// same errors episode for episode as `marl` given that blob; without the blob, or with a
+/// belief-mode one, the suite is refused with the reason.
+#[test]
+fn marl_paper_is_the_marl_planner_over_a_paper_blob() {
+    use cisense_runtime::policy::arch::Obs;
+    use cisense_runtime::policy::synth::random_blob_obs;
+    let scenario = Scenario::default();
+    let dir = tempfile::tempdir().unwrap();
+    let write = |name: &str, blob: &[u8]| {
+        let path = dir.path().join(name);
+        std::fs::write(&path, blob).unwrap();
+        PolicyRef {
+            path: path.display().to_string(),
+            digest: blake3::hash(blob).to_hex().to_string(),
+        }
+    };
+    let paper = write("paper.cisw", &random_blob_obs(3, Obs::Paper).1);
+    let belief = write("belief.cisw", &random_blob_obs(3, Obs::Belief).1);
+    let mut c = cfg(&["marl-paper", "marl"], &[2], 2);
+    c.horizon = 25;
+    c.policy = Some(paper.clone());
+    let e = run_suite(&scenario, &c, Shard::ALL, 1, &|| {}).unwrap_err();
+    assert!(e.to_string().contains("--paper-policy"), "{e}");
+    c.paper_policy = Some(belief);
+    let e = run_suite(&scenario, &c, Shard::ALL, 1, &|| {}).unwrap_err();
+    assert!(e.to_string().contains("paper-observation blob"), "{e}");
+    c.paper_policy = Some(paper);
+    let (rows, _) = run_suite(&scenario, &c, Shard::ALL, 2, &|| {}).unwrap();
+    let errors = |m: &str| -> Vec<[f64; 3]> {
+        rows.iter()
+            .filter(|r| r.method == m)
+            .map(|r| [r.tracking_error, r.occupancy_error, r.flow_error])
+            .collect()
+    };
+    assert_eq!(errors("marl-paper").len(), 2);
+    assert_eq!(errors("marl-paper"), errors("marl"));
 }
 
 /// One method failing never loses the others' episodes (issue 17): with PM at n = 3 refused,
