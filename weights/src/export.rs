@@ -39,6 +39,7 @@ pub fn record_episodes(
         .map(|i| (robots[i % robots.len()], seed_base + i as u64))
         .collect();
     let cameras = cisense_sim_host::planners::fc::scenario_cameras(scenario, &site.map);
+    let fw = &fw.clone().host_packed();
     jobs.par_iter()
         .map(|&(n, seed)| {
             let mut s = scenario.clone();

@@ -223,7 +223,7 @@ impl Trainer {
     /// Validation of the current actor (greedy, float; behind the shield when the run
     /// trains behind it) on the validation seeds.
     pub fn validate(&self) -> Result<ValResult> {
-        let fw = self.float_weights();
+        let fw = self.float_weights().host_packed();
         let (n, vs, site) = (self.cfg().val_episodes, &self.val_scenario, &self.site);
         let sh = self.val_shield.clone();
         self.pool.install(|| validate(vs, site, n, &fw, sh))
@@ -243,7 +243,9 @@ impl Trainer {
         );
         // ---- ROLLOUT -----------------------------------------------------------------------
         let t0 = Instant::now();
-        let fw = self.float_weights();
+        // The same weights with a packed copy of each matrix for the host's vector kernel
+        // (the same bits, built once per update; runtime `policy::float::packed`).
+        let fw = self.float_weights().host_packed();
         let cx = RolloutCtx {
             fw: &fw,
             worlds: &self.worlds,

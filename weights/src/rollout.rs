@@ -24,7 +24,7 @@ use cisense_runtime::config::MAX_HUMANS;
 use cisense_runtime::metrics::StepErrors;
 use cisense_runtime::policy::arch::{D, EGO_IN, HUM_IN, N_SPEEDS, N_TURNS};
 use cisense_runtime::policy::features::{dequantised, ego_features, human_tokens, Norm};
-use cisense_runtime::policy::float::{FloatLogits, FloatWeights};
+use cisense_runtime::policy::float::{FloatLogits, FloatWeights, Store};
 use cisense_runtime::policy::QLogits;
 use cisense_runtime::shield::{Shield, State};
 use cisense_runtime::{Frame, StepReward, TeamBelief};
@@ -100,7 +100,7 @@ pub fn norm_of(s: &Scenario) -> Norm {
 /// observation mode picks the human tokens from the frame and the team belief b(t−1), `prior`;
 /// quantised at the door): the ego features into `ego` (`EGO_IN`), the human tokens into `hum`
 /// (`MAX_HUMANS × HUM_IN`, in token order). Returns the token count.
-pub fn fill_inputs<T: AsRef<[f32]>>(
+pub fn fill_inputs<T: Store>(
     fw: &FloatWeights<T>,
     f: &Frame,
     prior: &TeamBelief,
@@ -511,7 +511,7 @@ pub struct RolloutCtx<'a, T> {
 }
 
 /// Steps one slot for a whole rollout, filling its buffer.
-pub fn rollout_env<T: AsRef<[f32]>>(
+pub fn rollout_env<T: Store>(
     cx: &RolloutCtx<'_, T>,
     env: &mut Slot,
     buf: &mut EnvBuf,

@@ -3,6 +3,7 @@
 //! the runtime's belief and metrics).
 use crate::error::{Result, TrainError};
 use crate::rollout::val_seed;
+use cisense_runtime::policy::float::packed::HostF32;
 use cisense_runtime::policy::float::FloatWeights;
 use cisense_runtime::shield::Shield;
 use cisense_sim_host::episode::{run_episode, Env, EpisodeOptions, Sensing};
@@ -32,7 +33,7 @@ pub fn validate(
     scenario: &Scenario,
     site: &Arc<Site>,
     episodes: usize,
-    fw: &FloatWeights<Vec<f32>>,
+    fw: &FloatWeights<HostF32>,
     shield: Option<Arc<Shield>>,
 ) -> Result<ValResult> {
     let acting = if shield.is_some() {

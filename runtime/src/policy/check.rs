@@ -6,7 +6,7 @@
 //! Feed it [`super::synth`] episodes today and simulator recordings tomorrow: anything that
 //! yields [`TeamStep`]s.
 use super::arch::Tensor;
-use super::float::{argmax_f32, FloatMessage, FloatPolicy, FloatWeights, Probe};
+use super::float::{argmax_f32, FloatMessage, FloatPolicy, FloatWeights, Probe, Store};
 use super::qpolicy::{Policy, QProbe, QVals};
 use super::Weights;
 use crate::action::Action;
@@ -103,7 +103,7 @@ fn margin(v: &[f32]) -> f32 {
 }
 
 /// Runs both policies over `steps` and compares greedy actions and logits.
-pub fn agreement<'a, T: AsRef<[f32]>>(
+pub fn agreement<'a, T: Store>(
     fw: &FloatWeights<T>,
     qw: &Weights<'_>,
     steps: impl IntoIterator<Item = TeamStep<'a>>,

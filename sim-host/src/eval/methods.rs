@@ -22,6 +22,7 @@ use crate::planners::{Planner, RandomPlanner, StillPlanner};
 use crate::sensors::camera::{Camera, Pose};
 use crate::world::Site;
 use cisense_runtime::policy::arch::Obs;
+use cisense_runtime::policy::float::packed::HostF32;
 use cisense_runtime::policy::float::FloatWeights;
 use cisense_runtime::shield::Shield;
 use std::collections::BTreeMap;
@@ -214,7 +215,7 @@ pub struct Baselines {
     failed: BTreeMap<(Method, usize), String>,
     marl: Option<MarlModel>,
     paper: Option<MarlModel>,
-    float: Option<FloatWeights<Vec<f32>>>,
+    float: Option<FloatWeights<HostF32>>,
     shield: Option<Arc<Shield>>,
 }
 
@@ -321,7 +322,7 @@ impl Baselines {
         weights
             .check()
             .map_err(|e| EvalError::Plan(format!("float weights: {e:?}")))?;
-        self.float = Some(weights);
+        self.float = Some(weights.host_packed());
         self.build_shield()
     }
 

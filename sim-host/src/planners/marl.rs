@@ -19,8 +19,9 @@ use super::{Command, EpisodeContext, Observation, Planner};
 use crate::scenario::rng::{stream, Rng};
 use crate::scenario::Scenario;
 use cisense_runtime::policy::arch::D;
+use cisense_runtime::policy::float::packed::HostF32;
 use cisense_runtime::policy::float::{
-    argmax_f32, FloatLogits, FloatMessage, FloatPolicy, FloatWeights,
+    argmax_f32, FloatLogits, FloatMessage, FloatPolicy, FloatWeights, Store,
 };
 use cisense_runtime::policy::{BlobError, Policy, QLogits, Weights};
 use cisense_runtime::shield::Shield;
@@ -137,8 +138,8 @@ pub enum PolicyWeights<'w> {
     /// The runtime's quantised policy: the code a robot runs.
     Quantised(&'w Weights<'w>),
     /// The runtime's f32 reference of the same network (the trainer's; validation and the
-    /// quantised-vs-float comparison).
-    Float(&'w FloatWeights<Vec<f32>>),
+    /// quantised-vs-float comparison), with the host's packed copies (the same bits).
+    Float(&'w FloatWeights<HostF32>),
 }
 
 /// How a [`MarlPlanner`] turns each robot's logits into its action.
@@ -282,7 +283,7 @@ pub type FloatState = ([f32; D], [f32; D]);
 /// recurrent states `(h_ego, h_int)`: the new states and each robot's logits. The trainer's
 /// rollout steps its policy with this function too.
 #[allow(clippy::type_complexity)] // (new states, logits): a tuple the trainer destructures
-pub fn float_team_step<T: AsRef<[f32]>>(
+pub fn float_team_step<T: Store>(
     fw: &FloatWeights<T>,
     state: &[FloatState],
     frames: &[Frame],

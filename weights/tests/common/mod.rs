@@ -9,6 +9,7 @@ pub fn root() -> PathBuf {
 }
 
 /// The committed checkpoint of `weights/runs/<name>`.
+#[allow(dead_code)] // not every test crate that shares this module reads a run
 pub fn run(name: &str) -> TrainState {
     checkpoint::load(
         &root()

@@ -17,7 +17,7 @@ pub mod rounding;
 
 use super::arch::{LayerInput, Tensor, D, GATES, HEAD_DIM, N_TENSORS};
 use super::blob::format::{header, AttnRepr, GruRepr, LinearRepr, PayloadRepr};
-use super::float::{FloatMessage, FloatPolicy, FloatWeights, Gru, Linear, Mha, Probe};
+use super::float::{FloatMessage, FloatPolicy, FloatWeights, Gru, Linear, Mha, Probe, Store};
 use super::kernels::{Requant, TableKind};
 use crate::belief::TeamBelief;
 use crate::frame::Frame;
@@ -87,10 +87,7 @@ pub type RecordedFrames = Vec<RecordedStep>;
 
 /// Runs the float reference over episodes (reset at each start, all robots observing, then
 /// acting on the team's messages — the deployed order) and records activation ranges.
-pub fn calibrate<T: AsRef<[f32]>>(
-    fw: &FloatWeights<T>,
-    episodes: &[RecordedFrames],
-) -> Calibration {
+pub fn calibrate<T: Store>(fw: &FloatWeights<T>, episodes: &[RecordedFrames]) -> Calibration {
     let mut cal = Calibration::empty();
     for ep in episodes {
         let robots = ep.first().map_or(0, |s| s.frames.len());
@@ -194,7 +191,7 @@ fn qlinear(
     out
 }
 
-fn ql<T: AsRef<[f32]>>(l: &Linear<T>, s_in: f64, s_out: f64, m: &Moments) -> OwnedLinear {
+fn ql<T: Store>(l: &Linear<T>, s_in: f64, s_out: f64, m: &Moments) -> OwnedLinear {
     qlinear(
         l.w.as_ref(),
         l.b.as_ref(),
@@ -219,7 +216,7 @@ struct AttnInputs {
     o: Moments,
 }
 
-fn qattn<T: AsRef<[f32]>>(
+fn qattn<T: Store>(
     m: &Mha<T>,
     s_q_in: f64,
     s_kv_in: f64,
@@ -250,7 +247,7 @@ fn attn_repr(a: &OwnedAttn) -> AttnRepr<'_> {
 
 /// GRU → (ih, hh) with `b_hr`, `b_hz` folded into the input bias and `b_hn` kept on the hidden
 /// side, both halves producing Q3.12 gate pre-activations.
-fn qgru<T: AsRef<[f32]>>(
+fn qgru<T: Store>(
     g: &Gru<T>,
     s_x: f64,
     (mx, mh): (&Moments, &Moments),
@@ -300,7 +297,7 @@ impl core::fmt::Display for ExportError {
 impl std::error::Error for ExportError {}
 
 /// Quantises float weights against a calibration and writes a complete `.cisw` blob.
-pub fn write_blob<T: AsRef<[f32]>>(
+pub fn write_blob<T: Store>(
     fw: &FloatWeights<T>,
     cal: &Calibration,
 ) -> Result<Vec<u8>, ExportError> {

@@ -1,6 +1,6 @@
 //! The f32 reference of the network: the definition the integer policy is measured against,
 //! and what training's export calibrates on. `no_std` (math from `libm`), no heap: weights are
-//! held in any `T: AsRef<[f32]>` (`Vec<f32>` from a trainer, `&'static [f32]` on a target).
+//! held in any `T: `[`Store`] (`Vec<f32>` from a trainer, `&'static [f32]` on a target).
 //!
 //! ## Weight layout (PyTorch's, so a trainer hands tensors over unchanged)
 //! * [`Linear`]: `w` is `[rows × cols]` row-major (`nn.Linear.weight`, out × in), `b` is
@@ -14,6 +14,10 @@
 //!
 //! The MLPs apply ReLU after both layers (MAPPO's `MLPBase` habit); there is no LayerNorm (the
 //! paper names none, and an integer LayerNorm would cost a square root per token).
+//!
+//! A tensor's storage is any [`Store`]; a host may use [`packed::HostF32`], which also carries
+//! a copy of each weight matrix laid out for a vector kernel that keeps [`dot_f32`]'s order
+//! (the same bits, faster: the trainer's rollout runs every robot-step here).
 use super::arch::Obs;
 use super::arch::{
     LayerInput, Tensor, D, EGO_IN, GATES, GRU_IN, HEADS, HEAD_DIM, HUM_IN, N_SPEEDS, N_TURNS,
@@ -22,6 +26,26 @@ use super::features::{dequantised, ego_features, human_tokens, Norm};
 use crate::belief::TeamBelief;
 use crate::config::{MAX_HUMANS, MAX_ROBOTS};
 use crate::frame::Frame;
+
+#[cfg(feature = "std")]
+pub mod packed;
+
+/// The storage of one float tensor: its values, and where a host made one, a copy of a weight
+/// matrix in [`packed`]'s layout (only ever a second layout of the same values).
+pub trait Store: AsRef<[f32]> {
+    /// The packed copy of this matrix, if this storage carries one.
+    #[inline]
+    fn packed(&self) -> Option<&[f32]> {
+        None
+    }
+}
+
+impl Store for &[f32] {}
+
+impl<const N: usize> Store for [f32; N] {}
+
+#[cfg(feature = "std")]
+impl Store for std::vec::Vec<f32> {}
 
 /// A dense layer: `w` row-major `[rows × cols]`, `b` `[rows]`.
 #[derive(Clone, Debug, PartialEq)]
@@ -102,7 +126,7 @@ impl core::fmt::Display for ShapeError {
     }
 }
 
-fn lin_ok<T: AsRef<[f32]>>(
+fn lin_ok<T: Store>(
     l: &Linear<T>,
     rows: usize,
     cols: usize,
@@ -119,7 +143,7 @@ fn lin_ok<T: AsRef<[f32]>>(
     }
 }
 
-fn gru_ok<T: AsRef<[f32]>>(g: &Gru<T>, name: &'static str) -> Result<(), ShapeError> {
+fn gru_ok<T: Store>(g: &Gru<T>, name: &'static str) -> Result<(), ShapeError> {
     if g.input == GRU_IN
         && g.w_ih.as_ref().len() == GATES * GRU_IN
         && g.w_hh.as_ref().len() == GATES * D
@@ -132,7 +156,7 @@ fn gru_ok<T: AsRef<[f32]>>(g: &Gru<T>, name: &'static str) -> Result<(), ShapeEr
     }
 }
 
-impl<T: AsRef<[f32]>> FloatWeights<T> {
+impl<T: Store> FloatWeights<T> {
     /// Checks every tensor's shape against the architecture (and that all values are finite).
     pub fn check(&self) -> Result<(), ShapeError> {
         lin_ok(&self.ego_mlp[0], D, EGO_IN, "ego_mlp[0]")?;
@@ -281,8 +305,8 @@ pub fn dot_f32(w: &[f32], x: &[f32]) -> f32 {
 }
 
 /// y = W x + b over slices (lengths from the weights; short inputs read as missing terms).
-pub fn linear_f32<T: AsRef<[f32]>>(l: &Linear<T>, x: &[f32], y: &mut [f32], relu: bool) {
-    let written = affine_f32(l.w.as_ref(), l.cols, l.b.as_ref(), x, y);
+pub fn linear_f32<T: Store>(l: &Linear<T>, x: &[f32], y: &mut [f32], relu: bool) {
+    let written = affine_f32(l.w.as_ref(), l.w.packed(), l.cols, l.b.as_ref(), x, y);
     if relu {
         for o in y.iter_mut().take(written) {
             *o = o.max(0.0);
@@ -290,13 +314,29 @@ pub fn linear_f32<T: AsRef<[f32]>>(l: &Linear<T>, x: &[f32], y: &mut [f32], relu
     }
 }
 
-/// `y_o = b_o + dot_f32(W_o, x)` for the rows of `w` (`cols` wide), on x86-64 hosts with AVX2
-/// compiled for it: the eight lanes of [`dot_f32`] then fill one 256-bit register instead of
-/// two 128-bit ones. The same operations in the same order (Rust neither fuses nor
-/// reassociates), so the same bits; the trainer's rollouts and the `marl-float` methods run
-/// every robot-step through here. Returns the outputs written.
+/// `y_o = b_o + dot_f32(W_o, x)` for the rows of `w` (`cols` wide). With `w`'s packed copy
+/// ([`packed`]) on a host whose CPU has the vector kernel, that kernel; else, on x86-64 hosts
+/// with AVX2, this loop compiled for it: the eight lanes of [`dot_f32`] then fill one 256-bit
+/// register instead of two 128-bit ones. The same operations in the same order (Rust neither
+/// fuses nor reassociates), so the same bits; the trainer's rollouts and the `marl-float`
+/// methods run every robot-step through here. Returns the outputs written.
 #[inline]
-fn affine_f32(w: &[f32], cols: usize, b: &[f32], x: &[f32], y: &mut [f32]) -> usize {
+fn affine_f32(
+    w: &[f32],
+    packed: Option<&[f32]>,
+    cols: usize,
+    b: &[f32],
+    x: &[f32],
+    y: &mut [f32],
+) -> usize {
+    #[cfg(feature = "std")]
+    if let Some(p) = packed {
+        if let Some(written) = packed::affine(p, w.len() / cols.max(1), cols, b, x, y) {
+            return written;
+        }
+    }
+    #[cfg(not(feature = "std"))]
+    let _ = packed;
     #[cfg(all(feature = "std", target_arch = "x86_64"))]
     {
         if std::is_x86_feature_detected!("avx2") {
@@ -330,11 +370,25 @@ fn sigmoid(x: f32) -> f32 {
 }
 
 /// One PyTorch `GRUCell` step: `h ← GRU(h, x)`.
-pub fn gru_f32<T: AsRef<[f32]>>(g: &Gru<T>, x: &[f32], h: &mut [f32; D]) {
+pub fn gru_f32<T: Store>(g: &Gru<T>, x: &[f32], h: &mut [f32; D]) {
     let mut gi = [0.0f32; GATES];
     let mut gh = [0.0f32; GATES];
-    affine_f32(g.w_ih.as_ref(), g.input, g.b_ih.as_ref(), x, &mut gi);
-    affine_f32(g.w_hh.as_ref(), D, g.b_hh.as_ref(), &h[..], &mut gh);
+    affine_f32(
+        g.w_ih.as_ref(),
+        g.w_ih.packed(),
+        g.input,
+        g.b_ih.as_ref(),
+        x,
+        &mut gi,
+    );
+    affine_f32(
+        g.w_hh.as_ref(),
+        g.w_hh.packed(),
+        D,
+        g.b_hh.as_ref(),
+        &h[..],
+        &mut gh,
+    );
     let (gi_r, rest) = gi.split_at(D);
     let (gi_z, gi_n) = rest.split_at(D);
     let (gh_r, rest) = gh.split_at(D);
@@ -410,7 +464,7 @@ pub struct FloatPolicy<'w, T> {
     h_int: [f32; D],
 }
 
-impl<'w, T: AsRef<[f32]>> FloatPolicy<'w, T> {
+impl<'w, T: Store> FloatPolicy<'w, T> {
     /// A fresh policy (zero recurrent state). Call [`FloatWeights::check`] first; wrong shapes
     /// give wrong numbers, never a panic.
     pub fn new(w: &'w FloatWeights<T>) -> Self {
