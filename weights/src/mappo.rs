@@ -14,7 +14,7 @@
 //!   run per world on the same pool; each minibatch's gradient is computed in
 //!   `update_shards` shards on the pool (burn's flex backend, built without its `rayon`
 //!   feature, runs every op on one thread, so the cores are used by running independent
-//!   autodiff graphs side by side) and summed in shard order.
+//!   autodiff graphs side by side), largest first, and summed in shard order.
 //! * Team sizes may differ between worlds (`robots = [lo, hi]`): a minibatch pads its teams
 //!   to the largest, masks the padding out of team attention and the critic's attention, and
 //!   divides every loss term by its live count.
@@ -45,7 +45,8 @@ use rand_core::RngCore;
 use rayon::prelude::*;
 use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 /// Adam's β₁, β₂ and ε (PyTorch's defaults but ε, which is the reference's 1e-5).
@@ -460,9 +461,7 @@ impl Trainer {
             totals,
             device: &self.device,
         };
-        let outs: Vec<ShardOut> = self
-            .pool
-            .install(|| parts.par_iter().map(|p| shard_grad(&cx, p)).collect());
+        let outs = self.run_shards(&cx, &parts);
         let mut ga = vec![0.0f32; self.st.actor.len()];
         let mut gc = vec![0.0f32; self.st.critic.len()];
         let mut pre = [0.0f64; 7];
@@ -500,6 +499,38 @@ impl Trainer {
         out[..7].copy_from_slice(&pre);
         out[8] = f64::from(nc);
         Ok(out)
+    }
+
+    /// Every shard's gradient, in shard order. The pool's threads take the shards largest
+    /// first (chunks × padded team size, the rows of its graph), each the next one left, so the
+    /// last shard to finish is a small one; parts sorted by team size would otherwise leave the
+    /// largest teams' shards at the tail. Which thread computes a shard changes nothing in it,
+    /// and the caller sums them in shard order: the same bits as any other schedule.
+    fn run_shards(&self, cx: &ShardCtx<'_>, parts: &[&[(usize, usize)]]) -> Vec<ShardOut> {
+        let cost = |p: &[(usize, usize)]| {
+            p.iter()
+                .map(|&(e, _)| self.bufs[e].agents)
+                .max()
+                .unwrap_or(0)
+                * p.len()
+        };
+        let mut order: Vec<usize> = (0..parts.len()).collect();
+        order.sort_by_key(|&i| (std::cmp::Reverse(cost(parts[i])), i));
+        let next = AtomicUsize::new(0);
+        let slots: Vec<Mutex<Option<ShardOut>>> = parts.iter().map(|_| Mutex::new(None)).collect();
+        self.pool.broadcast(|_| {
+            while let Some(&i) = order.get(next.fetch_add(1, Ordering::Relaxed)) {
+                let out = shard_grad(cx, parts[i]);
+                *slots[i].lock().unwrap_or_else(|e| e.into_inner()) = Some(out);
+            }
+        });
+        slots
+            .into_iter()
+            .map(|m| {
+                let out = m.into_inner().unwrap_or_else(|e| e.into_inner());
+                out.expect("the broadcast computes every shard")
+            })
+            .collect()
     }
 }
 
