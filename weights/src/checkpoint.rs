@@ -289,3 +289,36 @@ pub fn load(path: &Path) -> Result<TrainState> {
     let b = std::fs::read(path).map_err(|e| TrainError::io(path, e))?;
     from_bytes(&b)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The header's f64s (the value normaliser's running moments) read back bit for bit, or a
+    /// resumed run drifts from the uninterrupted one. The first value came out one ulp off
+    /// with serde_json's default float parser (a resume test caught it in session 30).
+    #[test]
+    fn header_floats_read_back_exactly() {
+        let mut x = 0x9e37_79b9_7f4a_7c15u64;
+        let mut values = vec![0.000_228_410_175_702_119_32_f64];
+        for _ in 0..20_000 {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            // Finite doubles of every exponent from 2^-60 to 2^60.
+            let bits = (x & 0x800f_ffff_ffff_ffff) | ((0x3c3 + (x >> 52) % 120) << 52);
+            values.push(f64::from_bits(bits));
+        }
+        for v in values {
+            let vn = ValueNorm {
+                running_mean: v,
+                running_mean_sq: v * v,
+                ..ValueNorm::default()
+            };
+            let json = serde_json::to_vec(&vn).unwrap();
+            let back: ValueNorm = serde_json::from_slice(&json).unwrap();
+            assert_eq!(back.running_mean.to_bits(), v.to_bits(), "{v:e}");
+            assert_eq!(back.running_mean_sq.to_bits(), (v * v).to_bits(), "{v:e}");
+        }
+    }
+}
