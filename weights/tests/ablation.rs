@@ -12,7 +12,7 @@ use cisense_weights::export::export_blob;
 use cisense_weights::rollout::{norm_of, scenarios};
 
 mod common;
-use common::{root, run};
+use common::{lead, log, root, run};
 
 /// The ablation's legs, in order (weights/README.md, "The ablation").
 const CHAIN: [&str; 4] = [
@@ -52,18 +52,6 @@ fn the_ablation_differs_from_the_shipped_recipe_in_its_observation_alone() {
     }
 }
 
-/// The leading columns (update, global step, wall time, phase, episode reward) of a run's
-/// log's first `rows` rows.
-fn lead(name: &str, rows: usize) -> Vec<String> {
-    let log = std::fs::read_to_string(root().join("weights/runs").join(name).join("log.csv"))
-        .unwrap_or_else(|e| panic!("runs/{name}/log.csv: {e}"));
-    log.lines()
-        .skip(1)
-        .take(rows)
-        .map(|l| l.split(',').take(5).collect::<Vec<_>>().join(","))
-        .collect()
-}
-
 #[test]
 fn the_ablation_blob_is_the_export_of_its_committed_chain() {
     let root = root();
@@ -90,8 +78,8 @@ fn the_ablation_blob_is_the_export_of_its_committed_chain() {
         states.iter().map(|s| s.config.lr).collect::<Vec<_>>(),
         [3e-4, 1e-4, 3e-5, 1e-4]
     );
-    assert!(lead(CHAIN[1], 1038) == lead(CHAIN[0], 1038));
-    assert!(lead(CHAIN[2], 1200) == lead(CHAIN[1], 1200));
+    assert!(lead(&log(CHAIN[1]), 1038) == lead(&log(CHAIN[0]), 1038));
+    assert!(lead(&log(CHAIN[2]), 1200) == lead(&log(CHAIN[1]), 1200));
     let own = &states[3].config;
     assert_eq!(
         own.init_from,

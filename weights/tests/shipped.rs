@@ -15,21 +15,7 @@ use cisense_weights::rollout::norm_of;
 use cisense_weights::rollout::scenarios;
 
 mod common;
-use common::{root, run};
-
-fn log(name: &str) -> String {
-    std::fs::read_to_string(root().join("weights/runs").join(name).join("log.csv")).unwrap()
-}
-
-/// The leading columns (update, global step, wall time, phase, episode reward) of a log's
-/// first `rows` rows.
-fn lead(log: &str, rows: usize) -> Vec<String> {
-    log.lines()
-        .skip(1)
-        .take(rows)
-        .map(|l| l.split(',').take(5).collect::<Vec<_>>().join(","))
-        .collect()
-}
+use common::{lead, log, root, run};
 
 #[test]
 fn shipped_blob_is_the_export_of_the_committed_run() {

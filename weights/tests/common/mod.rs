@@ -19,3 +19,21 @@ pub fn run(name: &str) -> TrainState {
     )
     .unwrap_or_else(|e| panic!("runs/{name}: {e}"))
 }
+
+/// The committed `log.csv` of `weights/runs/<name>`.
+#[allow(dead_code)]
+pub fn log(name: &str) -> String {
+    let p = root().join("weights/runs").join(name).join("log.csv");
+    std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+/// The leading columns (update, global step, wall time, phase, episode reward) of a log's
+/// first `rows` rows: equal when one run's curve continues another's.
+#[allow(dead_code)]
+pub fn lead(log: &str, rows: usize) -> Vec<String> {
+    log.lines()
+        .skip(1)
+        .take(rows)
+        .map(|l| l.split(',').take(5).collect::<Vec<_>>().join(","))
+        .collect()
+}
