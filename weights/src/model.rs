@@ -106,6 +106,125 @@ fn attend(q: Tensor<4>, k: Tensor<3>, v: Tensor<3>, mask: Option<Tensor<4>>) -> 
     p.matmul(v).swap_dims(1, 2).reshape([g, qn, D])
 }
 
+/// `[D, HEADS·D]` 0/1: entry `(i, h·D + e)` is 1 where channel `i` belongs to head `h`.
+fn head_blocks(dev: &Device) -> Tensor<2> {
+    let mut m = vec![0.0f32; D * HEADS * D];
+    for i in 0..D {
+        let h = i / HEAD_DIM;
+        m[i * HEADS * D + h * D..i * HEADS * D + (h + 1) * D].fill(1.0);
+    }
+    tensor(m, [D, HEADS * D], dev)
+}
+
+/// `w` `[D, D]` (out × in) spread over the heads: `(i, h·D + e)` is `w[i, e]` where channel
+/// `i` belongs to head `h`, else 0.
+fn per_head(w: Tensor<2>, blocks: &Tensor<2>) -> Tensor<2> {
+    w.repeat_dim(1, HEADS) * blocks.clone()
+}
+
+/// Single-query multi-head attention over token groups with the key and value projections
+/// folded into the query and the output, so no key or value is ever formed: per head
+/// `q_h·(W_k t + b_k)_h = (W_k,hᵀ q_h)·t + const` (the constant cancels in the softmax, so
+/// `b_k` has no effect and no gradient) and `Σ_t p_t (W_v t + b_v)_h = W_v,h (Σ_t p_t t) +
+/// b_v,h` (the weights sum to 1). The same function as [`attend`] after the `wk`/`wv`
+/// linears over the groups' concatenation, at a fraction of the arithmetic where many tokens
+/// share one query (the token-wide projections were most of the update's matrix work), and
+/// without copying the tokens into one tensor (only the small score tensors are joined).
+///
+/// `qk`: the folded query `[G, HEADS·D]` (`q · per_head(W_k)`) or, shared by every group,
+/// `[1, HEADS·D]`; `groups`: token tensors `[G, T_i, D]`, or `[1, T_i, D]` for tokens every
+/// group shares (the dummy token), in key order; `mask`: additive `[G, ΣT_i, HEADS]`.
+/// Returns `[G, D]` before the output projection.
+fn attend_folded(
+    qk: Tensor<2>,
+    groups: &[Tensor<3>],
+    wv: &Tensor<2>,
+    bv: Tensor<2>,
+    blocks: &Tensor<2>,
+    mask: Option<Tensor<3>>,
+) -> Tensor<2> {
+    let g = groups
+        .iter()
+        .map(|t| t.dims()[0])
+        .max()
+        .unwrap_or(1)
+        .max(qk.dims()[0]);
+    let shared_q = qk.dims()[0] == 1;
+    let scale = 1.0 / (HEAD_DIM as f32).sqrt();
+    // Scores [G, T_i, H] per group.
+    let scores: Vec<Tensor<3>> = groups
+        .iter()
+        .map(|t| {
+            let [tg, tn, _] = t.dims();
+            if tg == g && shared_q {
+                // One query for all: [G·T, D] × [D, H].
+                let qk = qk.clone().reshape([HEADS, D]).transpose();
+                t.clone()
+                    .reshape([g * tn, D])
+                    .matmul(qk)
+                    .reshape([g, tn, HEADS])
+            } else if tg == g {
+                // A query per group: [G] × ([T, D] × [D, H]).
+                t.clone()
+                    .matmul(qk.clone().reshape([g, HEADS, D]).swap_dims(1, 2))
+            } else {
+                // Tokens for all: [G·H, D] × [D, T].
+                let rows = qk.dims()[0];
+                let tt = t.clone().reshape([tn, D]).transpose();
+                let st = qk.clone().reshape([rows * HEADS, D]).matmul(tt);
+                st.reshape([rows, HEADS, tn])
+                    .swap_dims(1, 2)
+                    .expand([g, tn, HEADS])
+            }
+        })
+        .collect();
+    let mut s = Tensor::cat(scores, 1) * scale;
+    if let Some(m) = mask {
+        s = s + m;
+    }
+    let p = softmax(s, 1);
+    // Σ_t p_t t per head, [G, H, D].
+    let mut u: Option<Tensor<3>> = None;
+    let mut at = 0;
+    for t in groups {
+        let [tg, tn, _] = t.dims();
+        let pi = p.clone().narrow(1, at, tn).swap_dims(1, 2); // [G, H, T_i]
+        at += tn;
+        let ui = if tg == g {
+            pi.matmul(t.clone())
+        } else {
+            pi.reshape([g * HEADS, tn])
+                .matmul(t.clone().reshape([tn, D]))
+                .reshape([g, HEADS, D])
+        };
+        u = Some(match u {
+            Some(acc) => acc + ui,
+            None => ui,
+        });
+    }
+    let u = u
+        .unwrap_or_else(|| Tensor::zeros([g, HEADS, D], &bv.device()))
+        .reshape([g, HEADS * D]);
+    u.matmul(per_head(wv.clone(), blocks).transpose()) + bv
+}
+
+/// `t`'s steps along dim 0, each `[1, …]`, sliced out of blocks of about √L steps: the
+/// gradient of a slice is a zero tensor of the whole sliced tensor with the slice's gradient
+/// written in, so L slices straight out of `[L, G, 3D]` cost L whole-size tensors (zeroed,
+/// filled and summed) in the backward pass, the blocks about 2√L. Each gradient entry still
+/// receives exactly one non-zero term, so the sums are the same bits.
+fn steps(t: Tensor<3>) -> Vec<Tensor<3>> {
+    let l = t.dims()[0];
+    let block = l.isqrt().max(1);
+    let mut out = Vec::with_capacity(l);
+    for at in (0..l).step_by(block) {
+        let n = block.min(l - at);
+        let b = t.clone().narrow(0, at, n);
+        out.extend((0..n).map(|i| b.clone().narrow(0, i, 1)));
+    }
+    out
+}
+
 /// One recurrent pass of a PyTorch `GRUCell` over `L` steps: `gi` `[L, G, 3D]` is the input
 /// projection (with `b_ih`) of every step, `h0` `[G, D]`; returns every step's state
 /// `[L·G, D]`, step-major.
@@ -115,7 +234,7 @@ fn gru_seq(net: &Net, name: &str, gi: Tensor<3>, h0: Tensor<2>) -> Tensor<2> {
     let bhh = net.p(&format!("{name}.b_hh"));
     let mut h = h0;
     let mut hs = Vec::with_capacity(l);
-    for gi_t in gi.chunk(l, 0) {
+    for gi_t in steps(gi) {
         let gi_t = gi_t.reshape([g, 3 * D]);
         let gh = h.clone().matmul(whh_t.clone()) + bhh.clone();
         let rz = sigmoid(gi_t.clone().narrow(1, 0, 2 * D) + gh.clone().narrow(1, 0, 2 * D));
@@ -216,36 +335,28 @@ pub fn actor_forward(net: &Net, b: &ActorBatch) -> ActorOut {
     let xe = tensor(b.ego.clone(), [r, EGO_IN], dev);
     let h_rob = relu(net.lin("ego_mlp.1", relu(net.lin("ego_mlp.0", xe))));
     // Human tokens (+ dummy), masked cross-attention with h_rob as the query.
-    let dummy = net.p("dummy_token").reshape([1, 1, D]).expand([r, 1, D]);
-    let tokens = if b.hmax > 0 {
+    let dummy = net.p("dummy_token").reshape([1, 1, D]);
+    let mut tokens = Vec::with_capacity(2);
+    if b.hmax > 0 {
         let xh = tensor(b.hum.clone(), [r * b.hmax, HUM_IN], dev);
         let t = relu(net.lin("human_mlp.1", relu(net.lin("human_mlp.0", xh))));
-        Tensor::cat(vec![t.reshape([r, b.hmax, D]), dummy], 1)
-    } else {
-        dummy
-    };
+        tokens.push(t.reshape([r, b.hmax, D]));
+    }
+    tokens.push(dummy);
     let nt = b.hmax + 1;
-    let tok2 = tokens.reshape([r * nt, D]);
-    let k = net.lin("cross.wk", tok2.clone()).reshape([r, nt, D]);
-    let v = net.lin("cross.wv", tok2).reshape([r, nt, D]);
-    let q = net
+    let blocks = head_blocks(dev);
+    let qk = net
         .lin("cross.wq", h_rob.clone())
-        .reshape([r, 1, HEADS, HEAD_DIM])
-        .swap_dims(1, 2);
-    let mask = if b.hmax > 0 {
-        let mut m = vec![0.0f32; r * HEADS * nt];
+        .matmul(per_head(net.p("cross.wk.w"), &blocks));
+    let mask = (b.hmax > 0).then(|| {
+        let mut m = vec![0.0f32; r * nt * HEADS];
         for (row, c) in b.counts.iter().enumerate() {
-            for h in 0..HEADS {
-                for j in usize::from(*c)..b.hmax {
-                    m[(row * HEADS + h) * nt + j] = -1e9;
-                }
-            }
+            m[(row * nt + usize::from(*c)) * HEADS..(row * nt + b.hmax) * HEADS].fill(-1e9);
         }
-        Some(tensor(m, [r, HEADS, 1, nt], dev))
-    } else {
-        None
-    };
-    let a = attend(q, k, v, mask).reshape([r, D]);
+        tensor(m, [r, nt, HEADS], dev)
+    });
+    let wv = net.p("cross.wv.w");
+    let a = attend_folded(qk, &tokens, &wv, net.p("cross.wv.b"), &blocks, mask);
     let c_hum = net.lin("cross.wo", a);
     // GRU_ego over h_rob ∥ c_hum.
     let x1 = Tensor::cat(vec![h_rob, c_hum], 1);
@@ -319,27 +430,27 @@ pub fn critic_forward(net: &Net, c: &CriticBatch) -> Tensor<2> {
     let (s, n, m) = (c.samples, c.agents, c.humans);
     let hr = tensor(c.h_int.clone(), [s * n, D], dev);
     let tr = relu(net.lin("critic.robot", hr)).reshape([s, n, D]);
-    let tokens = if m > 0 {
+    let mut tokens = vec![tr.clone()];
+    if m > 0 {
         let xh = tensor(c.hum.clone(), [s * m, CRITIC_HUM_IN], dev);
         let th = relu(net.lin("critic.human.1", relu(net.lin("critic.human.0", xh))));
-        Tensor::cat(vec![tr.clone(), th.reshape([s, m, D])], 1)
-    } else {
-        tr.clone()
-    };
+        tokens.push(th.reshape([s, m, D]));
+    }
     let nt = n + m;
-    let t2 = tokens.reshape([s * nt, D]);
-    let k = net.lin("critic.attn.wk", t2.clone()).reshape([s, nt, D]);
-    let v = net.lin("critic.attn.wv", t2).reshape([s, nt, D]);
-    let q = net
+    let blocks = head_blocks(dev);
+    let qk = net
         .lin("critic.attn.wq", net.p("critic.query"))
-        .reshape([1, HEADS, 1, HEAD_DIM])
-        .expand([s, HEADS, 1, HEAD_DIM]);
-    let mask = c
-        .live
-        .iter()
-        .any(|k| usize::from(*k) < n)
-        .then(|| key_mask([s, 1, nt], |g| usize::from(c.live[g])..n, dev));
-    let z = net.lin("critic.attn.wo", attend(q, k, v, mask).reshape([s, D]));
+        .matmul(per_head(net.p("critic.attn.wk.w"), &blocks));
+    let mask = c.live.iter().any(|k| usize::from(*k) < n).then(|| {
+        let mut mk = vec![0.0f32; s * nt * HEADS];
+        for (g, live) in c.live.iter().enumerate() {
+            mk[(g * nt + usize::from(*live).min(n)) * HEADS..(g * nt + n) * HEADS].fill(-1e9);
+        }
+        tensor(mk, [s, nt, HEADS], dev)
+    });
+    let wv = net.p("critic.attn.wv.w");
+    let a = attend_folded(qk, &tokens, &wv, net.p("critic.attn.wv.b"), &blocks, mask);
+    let z = net.lin("critic.attn.wo", a);
     if c.per_robot {
         let own = net
             .lin(CRITIC_SELF, tr.reshape([s * n, D]))
@@ -392,3 +503,95 @@ pub fn one_hot(idx: &[u8], k: usize, device: &Device) -> Tensor<2> {
 
 /// Widths used in this module (asserted against the runtime's).
 pub const WIDTHS: (usize, usize, usize, usize) = (EGO_IN, HUM_IN, N_SPEEDS, N_TURNS);
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Deterministic values in [-1, 1).
+    fn values(n: usize, seed: u64) -> Vec<f32> {
+        let mut s = seed;
+        (0..n)
+            .map(|_| {
+                s = s
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                ((s >> 40) as f32 / (1u64 << 23) as f32) - 1.0
+            })
+            .collect()
+    }
+
+    /// The folded attention against the literal one (keys and values formed, then
+    /// [`attend`]), with masked tokens, for per-group and shared queries.
+    #[test]
+    fn folded_attention_is_the_literal_attention() {
+        let dev = Device::flex();
+        let (g, t) = (7, 5);
+        let hidden = |row: usize, j: usize| j + 1 >= t - row % 3 && j + 1 < t; // never the last
+                                                                               // Every group's last token is the same (the dummy), passed once as a shared group.
+        let dummy = values(D, 7);
+        let mut tv = values(g * t * D, 1);
+        for row in 0..g {
+            tv[(row * t + t - 1) * D..(row * t + t) * D].copy_from_slice(&dummy);
+        }
+        let tokens = tensor(tv, [g, t, D], &dev);
+        let (wk, bk) = (
+            tensor(values(D * D, 2), [D, D], &dev),
+            tensor(values(D, 3), [1, D], &dev),
+        );
+        let (wv, bv) = (
+            tensor(values(D * D, 4), [D, D], &dev),
+            tensor(values(D, 5), [1, D], &dev),
+        );
+        let blocks = head_blocks(&dev);
+        let mut m3 = vec![0.0f32; g * t * HEADS];
+        let mut m4 = vec![0.0f32; g * HEADS * t];
+        for row in 0..g {
+            for j in (0..t).filter(|j| hidden(row, *j)) {
+                m3[(row * t + j) * HEADS..(row * t + j + 1) * HEADS].fill(-1e9);
+                for h in 0..HEADS {
+                    m4[(row * HEADS + h) * t + j] = -1e9;
+                }
+            }
+        }
+        let flat = tokens.clone().reshape([g * t, D]);
+        let k = (flat.clone().matmul(wk.clone().transpose()) + bk).reshape([g, t, D]);
+        let v = (flat.matmul(wv.clone().transpose()) + bv.clone()).reshape([g, t, D]);
+        for shared in [false, true] {
+            let q = tensor(
+                values(if shared { D } else { g * D }, 6),
+                [if shared { 1 } else { g }, D],
+                &dev,
+            );
+            let q4 = q
+                .clone()
+                .reshape([q.dims()[0], 1, HEADS, HEAD_DIM])
+                .swap_dims(1, 2);
+            let q4 = if shared {
+                q4.expand([g, HEADS, 1, HEAD_DIM])
+            } else {
+                q4
+            };
+            let literal = attend(
+                q4,
+                k.clone(),
+                v.clone(),
+                Some(tensor(m4.clone(), [g, HEADS, 1, t], &dev)),
+            );
+            let qk = q.matmul(per_head(wk.clone(), &blocks));
+            let mask = Some(tensor(m3.clone(), [g, t, HEADS], &dev));
+            let parts = [
+                tokens.clone().narrow(1, 0, t - 1),
+                tensor(dummy.clone(), [1, 1, D], &dev),
+            ];
+            let folded = attend_folded(qk, &parts, &wv, bv.clone(), &blocks, mask);
+            let (a, b) = (to_vec(literal.reshape([g, D])), to_vec(folded));
+            let worst = a
+                .iter()
+                .zip(&b)
+                .map(|(x, y)| (x - y).abs())
+                .fold(0.0f32, f32::max);
+            assert!(worst < 1e-4, "shared={shared}: worst {worst}");
+        }
+    }
+}

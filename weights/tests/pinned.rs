@@ -39,16 +39,15 @@ fn fnv(h: &mut u64, bytes: &[u8]) {
 /// `(run, parameter digest, log digest)` on this development machine.
 /// Re-pinned once (session 15, before the per-robot credit): the digests of `c02cf12`, where
 /// this guard began, stopped holding when issue 19 made the belief observation the default;
-/// the credit change then reproduced these values exactly. Re-pinned again in session 28,
-/// when gemm's AVX-512 microkernels were turned on (`weights/Cargo.toml`), on an AVX-512 host
-/// (AMD Zen 5): there the parameters differ from the AVX2/FMA kernels' in the last bits, and
-/// the log digests had already moved when session 24 removed the shield-rule loss columns. A
-/// CPU without AVX-512F runs the AVX2/FMA kernels, whose parameter digests are still those
-/// of `abbecdb` (base `0x98e9_84dd_fcb3_9dbb`, team `0x90da_ba06_bd49_da13`; base checked
-/// on the Zen 5 with the feature off, log `0xe5fd_0817_27aa_beca` there as here).
+/// the credit change then reproduced these values exactly. Re-pinned in session 28, when
+/// gemm's AVX-512 microkernels were turned on (`weights/Cargo.toml`), on an AVX-512 host (AMD
+/// Zen 5). Re-pinned in session 31, when the model's single-query attentions (the actor's
+/// cross-attention, the critic's) folded their key and value projections into the query and
+/// the output (`model::attend_folded`): the same function, other rounding. The AVX2/FMA
+/// kernels' digests (a CPU without AVX-512F) were not re-measured after that change.
 const PINNED: [(&str, u64, u64); 2] = [
-    ("base", 0x1582_0b9d_e708_10fa, 0xe5fd_0817_27aa_beca),
-    ("team", 0x976d_04d7_b21b_7ce1, 0xb230_238c_2c07_cbd3),
+    ("base", 0x7d68_1477_8f60_c0e6, 0x3b60_e8e0_3d56_b3c7),
+    ("team", 0xb424_09fd_55ee_8da1, 0xced7_da03_5aa1_96ac),
 ];
 
 #[test]
