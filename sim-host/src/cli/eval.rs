@@ -70,6 +70,10 @@ pub struct Args {
     /// Print one JSON object instead of the table.
     #[arg(long)]
     json: bool,
+    /// Run the learned rows' packed kernels as a CPU without AVX-512 does (AVX2), to time
+    /// what such a host takes on this one (x86_64; the episodes are the same bits either way).
+    #[arg(long)]
+    no_avx512: bool,
 }
 
 /// Arguments of `cisense merge`.
@@ -127,6 +131,7 @@ impl Args {
             shard: None,
             out,
             json: false,
+            no_avx512: false,
         }
     }
 
@@ -161,6 +166,8 @@ pub fn run(a: Args) -> Result<(), String> {
             ))
         }
     };
+    #[cfg(target_arch = "x86_64")]
+    cisense_runtime::policy::kernels::linear::packed::use_avx512(!a.no_avx512);
     let scenarios = a.scenarios.unwrap_or(default_scenarios);
     let methods = match &a.methods {
         Some(m) => Method::parse_list(m).map_err(|e| e.to_string())?,
