@@ -316,6 +316,22 @@ fn key_mask(
     tensor(m, [g, HEADS, q, t], dev)
 }
 
+/// [`attend_folded`]'s additive mask `[G, T, HEADS]`: `-1e9` on the tokens `hide(g)` of group
+/// `g` (clipped to `T`), for every head.
+fn token_mask(
+    [g, t]: [usize; 2],
+    hide: impl Fn(usize) -> std::ops::Range<usize>,
+    dev: &Device,
+) -> Tensor<3> {
+    let mut m = vec![0.0f32; g * t * HEADS];
+    for gi in 0..g {
+        let k = hide(gi);
+        let (a, b) = (k.start.min(t), k.end.min(t).max(k.start.min(t)));
+        m[(gi * t + a) * HEADS..(gi * t + b) * HEADS].fill(-1e9);
+    }
+    tensor(m, [g, t, HEADS], dev)
+}
+
 /// What the actor computes for a batch.
 pub struct ActorOut {
     /// Speed logits `[R, 3]`.
@@ -348,13 +364,8 @@ pub fn actor_forward(net: &Net, b: &ActorBatch) -> ActorOut {
     let qk = net
         .lin("cross.wq", h_rob.clone())
         .matmul(per_head(net.p("cross.wk.w"), &blocks));
-    let mask = (b.hmax > 0).then(|| {
-        let mut m = vec![0.0f32; r * nt * HEADS];
-        for (row, c) in b.counts.iter().enumerate() {
-            m[(row * nt + usize::from(*c)) * HEADS..(row * nt + b.hmax) * HEADS].fill(-1e9);
-        }
-        tensor(m, [r, nt, HEADS], dev)
-    });
+    let mask =
+        (b.hmax > 0).then(|| token_mask([r, nt], |row| usize::from(b.counts[row])..b.hmax, dev));
     let wv = net.p("cross.wv.w");
     let a = attend_folded(qk, &tokens, &wv, net.p("cross.wv.b"), &blocks, mask);
     let c_hum = net.lin("cross.wo", a);
@@ -441,13 +452,11 @@ pub fn critic_forward(net: &Net, c: &CriticBatch) -> Tensor<2> {
     let qk = net
         .lin("critic.attn.wq", net.p("critic.query"))
         .matmul(per_head(net.p("critic.attn.wk.w"), &blocks));
-    let mask = c.live.iter().any(|k| usize::from(*k) < n).then(|| {
-        let mut mk = vec![0.0f32; s * nt * HEADS];
-        for (g, live) in c.live.iter().enumerate() {
-            mk[(g * nt + usize::from(*live).min(n)) * HEADS..(g * nt + n) * HEADS].fill(-1e9);
-        }
-        tensor(mk, [s, nt, HEADS], dev)
-    });
+    let mask = c
+        .live
+        .iter()
+        .any(|k| usize::from(*k) < n)
+        .then(|| token_mask([s, nt], |g| usize::from(c.live[g])..n, dev));
     let wv = net.p("critic.attn.wv.w");
     let a = attend_folded(qk, &tokens, &wv, net.p("critic.attn.wv.b"), &blocks, mask);
     let z = net.lin("critic.attn.wo", a);
